@@ -1,0 +1,21 @@
+# `make bench` and `make test` each set themselves up on a fresh clone (scripts/setup.sh, idempotent).
+VENV ?= .venv
+PY := $(VENV)/bin/python
+export MUJOCO_GL ?= egl
+
+.PHONY: setup test test-fast bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+test: setup
+	$(PY) -m pytest -q
+
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow"
+
+bench: setup
+	$(PY) -m pace_twin bench quick --out results/quick
+
+clean:
+	rm -rf $(VENV) results .pytest_cache

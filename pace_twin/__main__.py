@@ -1,0 +1,3 @@
+from pace_twin.cli import main
+
+raise SystemExit(main())

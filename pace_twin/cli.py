@@ -1,0 +1,60 @@
+"""The ``pace-twin`` command: ``pace-twin data | tune | train | eval | twin | render | bench ...``.
+
+Each area registers its own sub-commands in ``pace_twin/<area>/cli.py`` through
+``add_commands(subparsers)``; those modules import their heavy dependencies inside the handlers so that
+``--help`` stays instant.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from pace_twin import __version__
+
+#: Modules that contribute sub-commands, in the order they appear in ``--help``.
+COMMAND_MODULES = (
+    "pace_twin.data.cli",  # data generate | import | info | plot
+    "pace_twin.estimators.cli",  # tune
+    "pace_twin.policies.cli",  # train, eval
+    "pace_twin.twin.cli",  # twin run | fit-durations
+    "pace_twin.render.cli",  # render
+    "pace_twin.bench.cli",  # bench
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="pace-twin",
+        description="Digital-twin benchmark for human progress estimation and proactive robot assistance.",
+    )
+    parser.add_argument("--version", action="version", version=f"pace-twin {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as exc:  # an area not built into this checkout
+            if exc.name != name:
+                raise
+            continue
+        module.add_commands(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        result = args.func(args)
+    except (ValueError, FileNotFoundError) as exc:  # bad input: a clear one-line error, no traceback
+        print(f"pace-twin {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    return int(result or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

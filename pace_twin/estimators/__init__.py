@@ -1,0 +1,1 @@
+"""pace_twin.estimators"""

@@ -1,0 +1,142 @@
+"""Gaussian duration model of the collaboration, in one place (paper 2.4.3).
+
+Every duration is ``N(mean, std^2)`` in seconds: human-only actions (fitted from demonstrations,
+``pace_twin.data.fit_human_durations``), joint actions, and per joint action the robot's preparatory and
+homing actions, and the robot-task (cube-sorting) actions. Defaults come from the task definitions; the
+twin measures the robot's durations (``pace-twin twin fit-durations``) and writes a file that
+``DurationModel.load`` reads.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
+from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
+
+__all__ = ["Gaussian", "DurationModel", "DEFAULT_DURATION_FILE", "atomic_write_text"]
+
+#: Written by ``pace-twin twin fit-durations``; loaded by default when present.
+DEFAULT_DURATION_FILE = Path(__file__).with_name("duration_model.json")
+
+Gaussian = tuple[float, float]  # (mean, std), seconds
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _check_gaussian(value, where: str) -> Gaussian:
+    try:
+        mean, std = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where}: expected [mean, std] in seconds, got {value!r}") from None
+    if not (np.isfinite(mean) and np.isfinite(std) and mean > 0 and std >= 0):
+        raise ValueError(f"{where}: expected a finite mean > 0 and std >= 0, got [{mean}, {std}]")
+    return mean, std
+
+
+@dataclass
+class DurationModel:
+    """All the Gaussians of one collaboration.
+
+    Attributes:
+        human: per human-only action id, (mean, std) s.
+        joint, prepare, homing: per joint action (L entries, in order A1..AL), (mean, std) s.
+        robot_task: per robot-task action (M entries), (mean, std) s.
+        source: where the numbers came from (for manifests).
+    """
+
+    human: dict[str, Gaussian]
+    joint: list[Gaussian]
+    prepare: list[Gaussian]
+    homing: list[Gaussian]
+    robot_task: list[Gaussian]
+    source: str = "task definitions"
+    extra: dict = field(default_factory=dict)
+
+    @classmethod
+    def from_task(cls) -> "DurationModel":
+        """The task definitions' durations (FACTS.md means; this project's spreads)."""
+        return cls(
+            human={a.name: a.duration for a in HUMAN_ACTIONS if not a.is_joint},
+            joint=[j.joint for j in JOINT_ACTIONS],
+            prepare=[j.prepare for j in JOINT_ACTIONS],
+            homing=[j.homing for j in JOINT_ACTIONS],
+            robot_task=[r.duration for r in ROBOT_TASK_ACTIONS],
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike | None = None) -> "DurationModel":
+        """Read a model from JSON; ``None`` reads the twin-measured default file, or the task's numbers."""
+        if path is None:
+            if not DEFAULT_DURATION_FILE.exists():
+                return cls.from_task()
+            path = DEFAULT_DURATION_FILE
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path}: not valid JSON ({exc})") from None
+        return cls.from_dict(doc, where=str(path))
+
+    @classmethod
+    def from_dict(cls, doc: dict, where: str = "duration model") -> "DurationModel":
+        for key in ("human", "joint", "prepare", "homing", "robot_task"):
+            if key not in doc:
+                raise ValueError(f"{where}: missing field {key!r}")
+        human = {}
+        for name in HUMAN_ONLY_ACTIONS:
+            if name not in doc["human"]:
+                raise ValueError(f"{where}: field 'human' lacks action {name!r}")
+            human[name] = _check_gaussian(doc["human"][name], f"{where}: human.{name}")
+        lists = {}
+        for key, n in (("joint", len(JOINT_ACTIONS)), ("prepare", len(JOINT_ACTIONS)),
+                       ("homing", len(JOINT_ACTIONS)), ("robot_task", len(ROBOT_TASK_ACTIONS))):
+            if len(doc[key]) != n:
+                raise ValueError(f"{where}: field {key!r} needs {n} entries, got {len(doc[key])}")
+            lists[key] = [_check_gaussian(v, f"{where}: {key}[{i}]") for i, v in enumerate(doc[key])]
+        return cls(human=human, source=str(doc.get("source", where)), extra=dict(doc.get("extra", {})), **lists)
+
+    def to_dict(self) -> dict:
+        return {
+            "human": {k: list(v) for k, v in self.human.items()},
+            "joint": [list(v) for v in self.joint],
+            "prepare": [list(v) for v in self.prepare],
+            "homing": [list(v) for v in self.homing],
+            "robot_task": [list(v) for v in self.robot_task],
+            "source": self.source,
+            "extra": self.extra,
+        }
+
+    def save(self, path: str | os.PathLike) -> None:
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
+
+    def with_human(self, human: dict[str, Gaussian], source: str | None = None) -> "DurationModel":
+        """A copy with the human-only durations replaced (e.g. fitted from a dataset)."""
+        merged = dict(self.human)
+        merged.update({k: _check_gaussian(v, f"human.{k}") for k, v in human.items()})
+        return DurationModel(merged, list(self.joint), list(self.prepare), list(self.homing),
+                             list(self.robot_task), source or self.source, dict(self.extra))
+
+    @staticmethod
+    def sample(gaussian: Gaussian, rng: np.random.Generator, minimum: float = 0.5) -> float:
+        """One draw of ``N(mean, std^2)``, clipped below at ``minimum`` s (durations are positive)."""
+        mean, std = gaussian
+        return float(max(minimum, rng.normal(mean, std)))
