@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from pace_twin import __version__
@@ -43,6 +44,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    # MuJoCo reads MUJOCO_GL once, when first imported (some command modules import it): headless EGL
+    # unless the caller chose (pace_twin.render.gl.configure falls back to OSMesa if mujoco is not yet in).
+    os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):

@@ -1,1 +1,26 @@
-"""pace_twin.dtw"""
+"""pace_twin.dtw: the alignment core (METHODS.md section 1).
+
+Offline Soft-DTW (value and expected alignment), open-end DTW / Soft-DTW phases over whole queries and
+batches of queries, and the online estimator :class:`OnlineOSDTW`, for the Euclidean, squared Euclidean
+and windowed-Pearson distances. Arrays are (time, dim), float64; hot loops are numba kernels.
+"""
+
+from .distances import METRICS, Metric, WindowedPearson, distance_matrix, distance_row, pair_distance
+from .offline import alignment_phase, soft_dtw, soft_dtw_alignment
+from .online import OnlineOSDTW
+from .open_end import batch_open_end_phases, open_end_phases
+
+__all__ = [
+    "METRICS",
+    "Metric",
+    "OnlineOSDTW",
+    "WindowedPearson",
+    "alignment_phase",
+    "batch_open_end_phases",
+    "distance_matrix",
+    "distance_row",
+    "open_end_phases",
+    "pair_distance",
+    "soft_dtw",
+    "soft_dtw_alignment",
+]

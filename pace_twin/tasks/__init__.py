@@ -13,7 +13,7 @@ from pace_twin.tasks.chair_assembly import (
     joint_index,
 )
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS, ROBOT_TASK_ACTIONS, RobotTaskAction
-from pace_twin.tasks.durations import DurationModel, atomic_write_text
+from pace_twin.tasks.durations import DurationModel
 
 __all__ = [
     "workcell",
@@ -30,5 +30,4 @@ __all__ = [
     "ROBOT_TASK_ACTIONS",
     "RobotTaskAction",
     "DurationModel",
-    "atomic_write_text",
 ]

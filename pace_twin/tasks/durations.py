@@ -11,35 +11,21 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from pace_twin.files import atomic_write_text
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 
-__all__ = ["Gaussian", "DurationModel", "DEFAULT_DURATION_FILE", "atomic_write_text"]
+__all__ = ["Gaussian", "DurationModel", "DEFAULT_DURATION_FILE"]
 
 #: Written by ``pace-twin twin fit-durations``; loaded by default when present.
 DEFAULT_DURATION_FILE = Path(__file__).with_name("duration_model.json")
 
 Gaussian = tuple[float, float]  # (mean, std), seconds
-
-
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder, then rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def _check_gaussian(value, where: str) -> Gaussian:

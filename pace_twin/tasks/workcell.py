@@ -84,11 +84,11 @@ PEDESTAL = Box("pedestal", (0.0, 0.0, TABLE_HEIGHT / 2), (0.28, 0.28, TABLE_HEIG
 
 SORTING_TABLE = Box("sorting_table", (0.55, 0.0, TABLE_HEIGHT / 2), (0.50, 0.90, TABLE_HEIGHT))
 WAREHOUSE_TABLE = Box("warehouse_table", (-0.05, 0.62, TABLE_HEIGHT / 2), (0.80, 0.40, TABLE_HEIGHT))
-ASSEMBLY_TABLE = Box("assembly_table", (-0.10, -0.85, TABLE_HEIGHT / 2), (1.10, 0.70, TABLE_HEIGHT))
+ASSEMBLY_TABLE = Box("assembly_table", (-0.10, -0.85, TABLE_HEIGHT / 2), (1.30, 0.70, TABLE_HEIGHT))
 TABLES = (SORTING_TABLE, WAREHOUSE_TABLE, ASSEMBLY_TABLE)
 
 #: The explicit-assistance button, on the assembly table's near corner (centre of its cap).
-BUTTON = np.array([0.32, -0.62, TABLE_HEIGHT + 0.02])
+BUTTON = np.array([0.46, -1.12, TABLE_HEIGHT + 0.02])
 
 # --- cube sorting -----------------------------------------------------------------------------------
 
@@ -131,7 +131,7 @@ CHAIR = ChairDims()
 
 #: The right side lies flat on the assembly table. Its frame: origin at the foot of its front leg,
 #: legs along +x (length = chair height), front-to-back along +y (chair depth), thickness along +z.
-RIGHT_SIDE_ORIGIN = np.array([-0.50, -1.05, TABLE_HEIGHT])
+RIGHT_SIDE_ORIGIN = np.array([-0.62, -1.05, TABLE_HEIGHT])
 RAIL_LENGTH = CHAIR.width - 2 * CHAIR.leg_section  # between the two sides, m
 RAIL_SECTION = (0.06, 0.02)  # cross-section of a rail, m
 
@@ -147,9 +147,10 @@ RAIL_SLOTS = np.array(
     ]
 )
 
-#: Rails wait on the assembly table's far end, lying along y, side by side (centre of each rail).
+#: Rails wait on the assembly table's far end, clear of the lying right side (x up to 0.26), lying along
+#: y, side by side (centre of each rail).
 RAIL_STARTS = np.array(
-    [[0.10 + 0.07 * k, -0.72, TABLE_HEIGHT + RAIL_SECTION[1] / 2] for k in range(4)]
+    [[0.30 + 0.07 * k, -0.74, TABLE_HEIGHT + RAIL_SECTION[1] / 2] for k in range(4)]
 )
 
 #: The left side starts flat on the warehouse table (same local frame as the right side: origin at the
@@ -170,7 +171,7 @@ SCREW_HOLES = np.array(
     ]
 )
 #: Screws wait in a small box on the assembly table.
-SCREW_STARTS = np.array([[0.18 + 0.03 * k, -0.60, TABLE_HEIGHT + 0.005] for k in range(3)])
+SCREW_STARTS = np.array([[0.34 + 0.03 * k, -1.02, TABLE_HEIGHT + 0.005] for k in range(3)])
 #: The two Allen keys start on the warehouse table, in the robot's reach (the robot hands them over).
 ALLEN_KEY_STARTS = np.array([[0.10, 0.52, TABLE_HEIGHT + 0.004], [0.18, 0.52, TABLE_HEIGHT + 0.004]])
 #: Where the robot hands a key to the human (gripper centre), above the assembly table's near edge.

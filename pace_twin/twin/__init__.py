@@ -1,1 +1,57 @@
-"""pace_twin.twin"""
+"""The MuJoCo digital twin: the Panda, the workcell scene, the replayed human hand, skills and episodes.
+
+    from pace_twin.twin import TwinRunner, run_episode
+    runner = TwinRunner("explicit", seed=0)      # one episode of a policy on a seed
+    runner.advance(5.0)                          # 5 s of physics and logic
+    runner.status()                              # the HUD's numbers
+    summary = run_episode("pace", seed=0)        # one seed headless, to the end: the summary dict
+
+Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
+``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),
+``runner`` (episodes), ``cli`` (``pace-twin twin run | fit-durations``).
+
+The names below load on first use: importing this package (or ``pace_twin.twin.cli``) does not import
+``mujoco``, so ``pace-twin --help`` stays fast and ``pace-twin render`` can still choose ``MUJOCO_GL``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = [
+    # robot and motion (pace_twin.twin.robot, pace_twin.twin.motion)
+    "HOME_Q", "PANDA_LIMITS", "PANDA_XML", "JointLimits", "RobotModel", "RobotNames", "attach_panda",
+    "load_panda", "panda_spec", "DEFAULT_ACCELERATION_SCALING", "DEFAULT_VELOCITY_SCALING", "IKResult",
+    "InverseKinematics", "JointTrajectory", "UnreachableGoalError", "plan", "top_down_rotation",
+    # scene, hand, skills, episodes
+    "CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec",
+    "HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic",
+    "Skill", "SkillExecutor", "SkillLibrary",
+    "Twin", "TwinRunner", "run_episode",
+]
+
+#: Public name -> the submodule of ``pace_twin.twin`` that defines it.
+_LAZY = {
+    **dict.fromkeys(("HOME_Q", "PANDA_LIMITS", "PANDA_XML", "JointLimits", "RobotModel", "RobotNames",
+                     "attach_panda", "load_panda", "panda_spec"), "robot"),
+    **dict.fromkeys(("DEFAULT_ACCELERATION_SCALING", "DEFAULT_VELOCITY_SCALING", "IKResult",
+                     "InverseKinematics", "JointTrajectory", "UnreachableGoalError", "plan",
+                     "top_down_rotation"), "motion"),
+    **dict.fromkeys(("CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec"), "scene"),
+    **dict.fromkeys(("HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic"), "hand"),
+    **dict.fromkeys(("Skill", "SkillExecutor", "SkillLibrary"), "skills"),
+    **dict.fromkeys(("Twin", "TwinRunner", "run_episode"), "runner"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        value = getattr(importlib.import_module(f"pace_twin.twin.{_LAZY[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'pace_twin.twin' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(__all__) | set(globals()))

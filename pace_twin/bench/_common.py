@@ -1,0 +1,78 @@
+"""What the parts of a suite share, on the worker side and in the parent: data, estimators, statistics."""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+
+import numpy as np
+
+#: The paper's estimators (Fig. 9, Table 1), in its order; ``nominal`` is the time-only baseline.
+PAPER_ESTIMATORS = ("nominal", "oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp")
+
+
+@functools.lru_cache(maxsize=4)
+def load_data(path: str | None):
+    """The dataset at ``path`` (a folder written by ``pace-twin data``), or the built-in one; cached per process."""
+    from pace_twin.data import builtin_dataset, load_dataset
+
+    return builtin_dataset() if path is None else load_dataset(path)
+
+
+def data_fingerprint(dataset) -> str:
+    """sha256 (16 hex digits) over every trajectory's action, split, name, dt, positions and phase."""
+    h = hashlib.sha256()
+    for split, traj in dataset.trajectories():
+        h.update(f"{traj.action}|{split}|{traj.name}|{traj.dt!r}|".encode())
+        h.update(np.ascontiguousarray(traj.positions, dtype=np.float64).tobytes())
+        if traj.phase is not None:
+            h.update(np.ascontiguousarray(traj.phase, dtype=np.float64).tobytes())
+    return h.hexdigest()[:16]
+
+
+def inputs_fingerprint() -> str:
+    """sha256 (16 hex digits) of what decides the numbers besides the data and the cell's own parameters:
+    the pace-twin version, the estimator parameter files (packaged + ``$PACE_TWIN_PARAMS``), the duration
+    model and the shipped trained policies. Part of every cell's id, so a re-run after any of them changed
+    recomputes instead of reusing stale cells."""
+    import json
+    from pathlib import Path
+
+    import pace_twin
+    from pace_twin.estimators.parameters import load_params
+    from pace_twin.tasks import DurationModel
+
+    h = hashlib.sha256(pace_twin.__version__.encode())
+    h.update(json.dumps(load_params(), sort_keys=True, default=str).encode())
+    h.update(json.dumps(DurationModel.load().to_dict(), sort_keys=True, default=str).encode())
+    trained = Path(pace_twin.__file__).parent / "policies" / "trained"
+    for path in sorted(trained.rglob("*")):
+        if path.is_file() and path.suffix in (".zip", ".json"):
+            h.update(str(path.relative_to(trained)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def prepared_estimator(spec: str, action: str, dataset):
+    """``pace_twin.estimators.make(spec, action=action)`` prepared on the action's reference and training split."""
+    from pace_twin.estimators import make
+
+    est = make(spec, action=action)
+    est.prepare(dataset.reference(action).positions, [t.positions for t in dataset.split(action, "training")],
+                dataset.dt)
+    return est
+
+
+def limited(dataset, action: str, test_limit: int | None):
+    """``dataset`` restricted to ``action``, with only its first ``test_limit`` test trajectories (all: None)."""
+    from pace_twin.data import STORED_SPLITS, Dataset
+
+    splits = {name: dataset.split(action, name) for name in STORED_SPLITS if name != "reference"}
+    if test_limit is not None:
+        splits["test"] = splits["test"][: int(test_limit)]
+    return Dataset({action: {"reference": [dataset.reference(action)], **splits}}, meta=dataset.meta)
+
+
+def rounded(values, digits: int = 6) -> list[float]:
+    """A float array as a JSON list, rounded to keep cell files small (plots only)."""
+    return [round(float(x), digits) for x in np.asarray(values, dtype=np.float64)]

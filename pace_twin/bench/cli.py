@@ -1,0 +1,65 @@
+"""``pace-twin bench SUITE [--estimator NAME|module:attr ...] [--data DIR] [--seeds N] [--executor local|ray]
+[--address ADDR] [--workers N] [--out DIR]``."""
+
+from __future__ import annotations
+
+import argparse
+
+SUITE_NAMES = ("phase", "completion", "assembly", "twin", "quick", "paper")
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser(
+        "bench", help="run a benchmark suite and write its report",
+        description="Run a benchmark suite headless and write report.md, CSV/JSON tables, PNG plots, raw "
+                    "results and a manifest. Completed cells are cached under OUT/cells and skipped on a "
+                    "re-run (which also re-aggregates); failing cells are reported and retried next time.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="suites: phase (Fig. 9, Figs. 7-8), completion (Table 1, Fig. 10), assembly (Tables 3-4), "
+               "twin (policies in physics), quick (all, small, with one video: `make bench`), paper (all, "
+               "paper sizes)")
+    p.add_argument("suite", choices=SUITE_NAMES, help="which suite to run")
+    p.add_argument("--estimator", action="append", default=[], metavar="NAME|module:attr",
+                   help="add an estimator (registered name, entry point of group pace_twin.estimators, or "
+                        "module:attr); scored in every part beside the paper's; repeatable")
+    p.add_argument("--data", default=None, metavar="DIR", help="dataset folder (default: the built-in data)")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="evaluation seeds per policy (assembly; twin: its episode count, at most the suite's "
+                        "own in quick/paper); default per suite (1000 for assembly and paper)")
+    p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool or Ray")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="Ray cluster address (auto or HOST:PORT); without it a local Ray instance is started")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="worker processes (local) or CPUs of the local Ray instance (default: all CPUs)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: results/SUITE/)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.set_defaults(func=_bench)
+
+
+def _bench(args) -> int:
+    import sys
+    from pathlib import Path
+
+    from pace_twin.bench.executors import make_executor
+    from pace_twin.bench.suites import prepare_gl, run_suite, suite_config
+
+    # "--estimator a,b" works too (no estimator name or module:attr path holds a comma)
+    specs = [s.strip() for arg in args.estimator for s in arg.split(",") if s.strip()]
+    if args.data is not None and not Path(args.data).is_dir():
+        raise FileNotFoundError(f"--data {args.data}: no such dataset folder")
+    config = suite_config(args.suite, estimators=specs, seeds=args.seeds,
+                          data=str(Path(args.data).resolve()) if args.data else None)
+    out = Path(args.out) if args.out else Path("results") / args.suite
+    command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs]]
+    for flag in ("data", "seeds", "executor", "address", "workers", "out"):
+        if getattr(args, flag) is not None:
+            command.append(f"--{flag}={getattr(args, flag)}")
+    prepare_gl(config)  # before Ray starts its workers with this environment
+    with make_executor(args.executor, workers=args.workers, address=args.address) as executor:
+        result = run_suite(config, out, executor=executor, progress=not args.no_progress, command=command)
+    t = result.manifest["timings"]
+    print(f"wrote {result.report} ({t['cells']['ran']} cells run, {t['cells']['cached']} cached, "
+          f"{t['cells']['failed']} failed; {t['total_s']:.1f} s)")
+    for f in result.failures:
+        print(f"failed cell {f['id']}: {f['traceback'].strip().splitlines()[-1]}", file=sys.stderr)
+    return 1 if result.failures or result.manifest["aggregate_failures"] else 0

@@ -1,0 +1,289 @@
+"""The benchmark suites and the runner that plans their cells, runs them and writes the report.
+
+A suite is a set of parts at given sizes:
+
+=============  ====================================================================================
+part           reproduces
+=============  ====================================================================================
+phase          Fig. 9 (phase MSE per quartile, task and estimator; exact and Soft-DTW truth), Figs. 7-8
+completion     Table 1 (completion-time MAE per quartile) and Fig. 10 (error curves)
+assembly       Tables 3 (train split) and 4 (test split): waits and cost of every policy over N seeds
+twin           the same policies in the MuJoCo twin (fewer seeds): waits, cost, robot durations
+video          one evaluation video of the twin with the HUD (and its contact sheet)
+=============  ====================================================================================
+
+Suites ``phase``, ``completion``, ``assembly`` and ``twin`` run one part each; ``quick`` runs all of
+them small (what ``make bench`` runs), ``paper`` all of them at the paper's sizes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from pace_twin.bench._common import PAPER_ESTIMATORS, data_fingerprint, inputs_fingerprint, load_data
+from pace_twin.bench.cells import CellRun, run_cells
+from pace_twin.bench.executors import Executor, make_executor
+from pace_twin.bench.report import Report, library_versions
+from pace_twin.files import atomic_write_text
+from pace_twin.tasks import HUMAN_ONLY_ACTIONS
+
+__all__ = ["SuiteConfig", "SUITES", "PARTS", "PAPER_POLICIES", "suite_config", "run_suite", "SuiteResult",
+           "prepare_gl"]
+
+#: The policies of the paper's Tables 2-4, in its order.
+PAPER_POLICIES = ("explicit", "no-phase", "pace-eu", "pace", "oracle")
+
+#: Part name -> module with ``plan(config)``, ``run_cell(cell, scratch)`` and ``aggregate(config, run, report)``.
+PARTS = {
+    "phase": "pace_twin.bench.phase",
+    "completion": "pace_twin.bench.completion",
+    "assembly": "pace_twin.bench.assembly",
+    "twin": "pace_twin.bench.twin",
+    "video": "pace_twin.bench.video",
+}
+
+
+@dataclass(frozen=True)
+class SuiteConfig:
+    """Everything that decides a suite's numbers (recorded in the manifest).
+
+    Attributes:
+        name: suite name. parts: parts it runs (keys of :data:`PARTS`), in report order.
+        actions: human-only actions scored by phase/completion. estimators: estimator names or
+            ``module:attr`` paths (the paper's five, then plug-ins). test_limit: at most this many test
+            trajectories per action (None: all).
+        policies: policies of assembly/twin (plug-ins add ``pace`` variants fed their phase).
+        assembly_seeds, assembly_chunk: seeds per policy and split, seeds per cell. assembly_splits:
+            ``("train", "test")`` for Tables 3 and 4.
+        twin_seeds: episodes per policy in physics. twin_max_time_s: stop an episode after this much
+            simulated time (None: run to the end).
+        video: ``{"policy", "seed", "seconds", "size", "fps", "camera"}`` of the evaluation video.
+        data: dataset folder, or None for the built-in data. data_key: fingerprint of the data and of the
+            other inputs (estimator parameters, duration model, trained policies; set by the runner).
+        plugins: the estimators given on the command line (they also get a PACE variant).
+    """
+
+    name: str
+    parts: tuple[str, ...]
+    actions: tuple[str, ...] = HUMAN_ONLY_ACTIONS
+    estimators: tuple[str, ...] = PAPER_ESTIMATORS
+    test_limit: int | None = None
+    policies: tuple[str, ...] = PAPER_POLICIES
+    assembly_seeds: int = 1000
+    assembly_chunk: int = 100
+    assembly_splits: tuple[str, ...] = ("train", "test")
+    twin_seeds: int = 10
+    twin_max_time_s: float | None = None
+    video: dict = field(default_factory=lambda: {"policy": "pace", "seed": 0, "seconds": 30.0,
+                                                  "size": [480, 360], "fps": 15, "camera": "overview"})
+    data: str | None = None
+    data_key: str = ""
+    plugins: tuple[str, ...] = ()
+
+    def replace(self, **changes) -> "SuiteConfig":
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+_ALL = ("phase", "completion", "assembly", "twin", "video")
+
+#: The suites and their sizes. ``--seeds`` replaces ``assembly_seeds`` (and ``twin_seeds`` of ``twin``).
+SUITES: dict[str, SuiteConfig] = {
+    "phase": SuiteConfig("phase", ("phase",)),
+    "completion": SuiteConfig("completion", ("completion",)),
+    "assembly": SuiteConfig("assembly", ("assembly",), assembly_seeds=1000, assembly_chunk=100),
+    "twin": SuiteConfig("twin", ("twin",), twin_seeds=20),
+    "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3,
+                         video={"policy": "pace", "seed": 0, "seconds": 60.0, "size": [480, 360], "fps": 15,
+                                "camera": "overview"}),
+    "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=20,
+                         video={"policy": "pace", "seed": 0, "seconds": None, "size": [640, 480], "fps": 30,
+                                "camera": "overview"}),
+}
+
+
+def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: str | None = None,
+                 base_estimators=None, **overrides) -> SuiteConfig:
+    """The configuration of suite ``name`` with plug-in ``estimators`` added and ``seeds`` applied.
+
+    ``estimators`` are plug-ins (names or ``module:attr``): appended to ``base_estimators`` (default the
+    paper's five) and each also gets a ``pace[...]`` policy variant. ``overrides`` replace other fields of
+    :class:`SuiteConfig` (sizes).
+
+    Raises:
+        ValueError: unknown suite, bad seed count, or an estimator that does not resolve.
+    """
+    if name not in SUITES:
+        raise ValueError(f"suite: unknown suite {name!r}; expected one of {', '.join(SUITES)}")
+    config = SUITES[name]
+    base = tuple(config.estimators if base_estimators is None else base_estimators)
+    plugins = []
+    for spec in estimators or ():
+        _check_estimator_spec(spec)
+        if spec not in base and spec not in plugins:
+            plugins.append(spec)
+    changes: dict = {"estimators": base + tuple(plugins), "plugins": tuple(plugins), "data": data}
+    if seeds is not None:
+        if int(seeds) < 1:
+            raise ValueError(f"--seeds: expected an integer >= 1, got {seeds!r}")
+        changes["assembly_seeds"] = int(seeds)
+        changes["twin_seeds"] = int(seeds) if name == "twin" else min(int(seeds), config.twin_seeds)
+    changes.update(overrides)
+    unknown = set(changes.get("parts", config.parts)) - set(PARTS)
+    if unknown:
+        raise ValueError(f"parts: unknown part(s) {sorted(unknown)}; expected {', '.join(PARTS)}")
+    return config.replace(**changes)
+
+
+def _check_estimator_spec(spec: str) -> None:
+    from pace_twin.estimators import resolve
+
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"--estimator: expected a name or 'module:attr', got {spec!r}")
+    resolve(spec)  # raises ValueError naming the estimator when it cannot be found
+
+
+@dataclass
+class SuiteResult:
+    """What :func:`run_suite` wrote: the output folder, report, manifest, and the cells' fate."""
+
+    out: Path
+    report: Path
+    manifest: dict
+    run: CellRun
+
+    @property
+    def failures(self) -> list[dict]:
+        return self.run.failures
+
+
+def prepare_gl(config: SuiteConfig) -> str | None:
+    """Choose the OpenGL backend (``pace_twin.render.configure``: EGL, OSMesa fallback) in this process when
+    the suite renders a video, so every worker inherits ``MUJOCO_GL`` before it first imports mujoco.
+
+    Returns the backend, or None when there is no video part or no backend starts (the video cell then
+    fails with the reason and the other cells still run).
+    """
+    if "video" not in config.parts:
+        return None
+    from pace_twin.render.gl import GLUnavailableError, configure
+
+    try:
+        return configure()
+    except (GLUnavailableError, ValueError):
+        return None
+
+
+def _module(part: str):
+    import importlib
+
+    return importlib.import_module(PARTS[part])
+
+
+def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor | None = None,
+              progress: bool = True, command: list[str] | None = None) -> SuiteResult:
+    """Plan ``config``'s cells, run the ones not cached under ``out``, aggregate and write the report.
+
+    ``executor`` defaults to a local pool of ``os.cpu_count()`` workers (closed afterwards; a given one
+    is left open). Failing cells are listed in the report and manifest; the rest still aggregate.
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = datetime.now(timezone.utc)
+    t0 = time.perf_counter()
+    dataset = load_data(config.data)
+    missing = [a for a in config.actions if a not in dataset.actions]
+    if missing:
+        raise ValueError(f"--data {config.data or '(built-in)'}: no demonstrations of {', '.join(missing)}")
+    # the data's and the other inputs' fingerprints go into every cell's parameters, hence its id
+    config = config.replace(data_key=f"{data_fingerprint(dataset)}-{inputs_fingerprint()}")
+    cells = [cell for part in config.parts for cell in _module(part).plan(config)]
+    gl_backend = prepare_gl(config)
+    t_plan = time.perf_counter() - t0
+    own = executor is None
+    executor = executor or make_executor("local")
+    try:
+        run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}")
+        executor_info = executor.describe()
+    finally:
+        if own:
+            executor.close()
+    t_cells = time.perf_counter() - t0 - t_plan
+
+    report = Report(out, f"pace-twin benchmark: `{config.name}` suite", _intro(config, dataset))
+    aggregate_errors = []
+    for part in config.parts:
+        try:
+            _module(part).aggregate(config, run, report)
+        except Exception as exc:  # one broken aggregation must not lose the other parts' tables
+            import traceback
+
+            aggregate_errors.append({"part": part, "traceback": traceback.format_exc()})
+            report.section(f"{part}: aggregation failed", f"`{type(exc).__name__}: {exc}` (see manifest.json)")
+    _failures_section(report, run, aggregate_errors)
+    report_path = report.write()
+    t_total = time.perf_counter() - t0
+    counts = {s: sum(1 for v in run.status.values() if v["status"] == s) for s in ("ran", "cached", "failed")}
+    manifest = {
+        "format": "pace-twin-bench-manifest/1",
+        "suite": config.name,
+        "command": command if command is not None else sys.argv,
+        "started_utc": started.isoformat(timespec="seconds"),
+        "versions": library_versions(),
+        "parameters": config.to_dict(),
+        "seeds": {"assembly": [0, config.assembly_seeds] if "assembly" in config.parts else None,
+                  "twin": [0, config.twin_seeds] if "twin" in config.parts else None,
+                  "video": config.video.get("seed") if "video" in config.parts else None},
+        "data": {"path": config.data, "fingerprint": config.data_key.split("-")[0],
+                 "inputs_fingerprint": config.data_key.split("-")[1], "meta": _jsonable(dataset.meta),
+                 "actions": list(dataset.actions), "dt": dataset.dt,
+                 "params_file": os.environ.get("PACE_TWIN_PARAMS") or None},
+        "executor": executor_info,
+        "gl_backend": gl_backend,
+        "timings": {"total_s": t_total, "plan_s": t_plan, "cells_s": t_cells,
+                    "aggregate_s": t_total - t_plan - t_cells, "cells": counts, "per_cell": run.status},
+        "failures": run.failures,
+        "aggregate_failures": aggregate_errors,
+    }
+    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True, default=str))
+    return SuiteResult(out=out, report=report_path, manifest=manifest, run=run)
+
+
+def _jsonable(obj):
+    return json.loads(json.dumps(obj, default=str))
+
+
+def _intro(config: SuiteConfig, dataset) -> str:
+    data = config.data or "the built-in synthetic dataset"
+    data_fp, inputs_fp = config.data_key.split("-")
+    lines = [f"Data: {data} (fingerprint `{data_fp}`, dt = {dataset.dt} s; estimator parameters, duration model "
+             f"and trained policies: `{inputs_fp}`). "
+             f"Parts: {', '.join(config.parts)}."]
+    if config.plugins:
+        lines.append(f"Plug-in estimators: {', '.join(f'`{p}`' for p in config.plugins)} (scored in every part; "
+                     "in the policy parts as the paper's PACE policy fed the plug-in's phase).")
+    lines.append("Versions, parameters, seeds and timings: [manifest.json](manifest.json); per-episode and "
+                 "per-trajectory results: `raw/`; every table also as CSV and JSON under `tables/`.")
+    return "\n\n".join(lines)
+
+
+def _failures_section(report: Report, run: CellRun, aggregate_errors: list[dict]) -> None:
+    if not run.failures and not aggregate_errors:
+        return
+    text = [f"{len(run.failures)} cell(s) failed; their results are missing from the tables above and a re-run "
+            "retries them (completed cells are cached). Tracebacks are in manifest.json."]
+    for f in run.failures:
+        last = f["traceback"].strip().splitlines()[-1] if f["traceback"].strip() else "?"
+        text.append(f"- `{f['id']}` ({f['kind']}): `{last}`")
+    for f in aggregate_errors:
+        text.append(f"- aggregation of part `{f['part']}`: `{f['traceback'].strip().splitlines()[-1]}`")
+    report.section("Failures", "\n".join(text))

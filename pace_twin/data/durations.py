@@ -1,0 +1,43 @@
+"""Gaussian fits of the human-only actions' durations from demonstrations (paper 2.4.3).
+
+    >>> from pace_twin.tasks import DurationModel
+    >>> model = DurationModel.from_task().with_human(fit_human_durations(builtin_dataset()))
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pace_twin.data.trajectory import SPLITS, Dataset
+
+__all__ = ["fit_human_durations"]
+
+
+def fit_human_durations(dataset: Dataset, split: str = "training", *, include_reference: bool = True
+                        ) -> dict[str, tuple[float, float]]:
+    """Per action, the Gaussian ``(mean, std)`` in seconds of the trajectory durations ``(m - 1) * dt``.
+
+    Args:
+        dataset: the demonstrations.
+        split: which split to fit (default ``training``: train + validation, 20 per action).
+        include_reference: also count the reference demonstration (default True: the paper tunes and
+            trains on 21 trajectories per action, and METHODS.md's nominal duration ``t_bar`` averages
+            the training trajectories and the reference). Ignored when ``split`` is ``reference``.
+
+    Returns:
+        ``{action: (mean, std)}`` for every action of the dataset; ``std`` is the sample standard deviation
+        (ddof = 1; 0 for a single trajectory).
+    """
+    if split not in SPLITS:
+        raise ValueError(f"fit_human_durations: unknown split {split!r}; expected one of {', '.join(SPLITS)}")
+    fits = {}
+    for action in dataset.actions:
+        trajs = dataset.split(action, split)
+        if include_reference and split != "reference":
+            trajs = trajs + dataset.split(action, "reference")
+        if not trajs:
+            raise ValueError(f"fit_human_durations: action {action!r} has no trajectories in split {split!r}")
+        durations = np.array([t.duration for t in trajs])
+        std = float(durations.std(ddof=1)) if len(durations) > 1 else 0.0
+        fits[action] = (float(durations.mean()), std)
+    return fits

@@ -1,0 +1,39 @@
+"""Input validation at the public boundary of `pace_twin.dtw` (the kernels trust their inputs)."""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+import numpy as np
+
+
+def as_series(x, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:
+    """A finite float64 C-contiguous (m, d) array; 1-D input is a univariate series (m,) -> (m, 1)."""
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: expected a numeric array of shape (m, d), got {type(x).__name__}") from exc
+    if a.ndim == 1:
+        a = a[:, None]
+    if a.ndim != 2:
+        raise ValueError(f"{name}: expected an array of shape (m, d), got {a.ndim} dimensions {a.shape}")
+    if a.shape[0] < min_length:
+        raise ValueError(f"{name}: expected at least {min_length} samples, got {a.shape[0]}")
+    if a.shape[1] < 1:
+        raise ValueError(f"{name}: expected at least 1 dimension, got shape {a.shape}")
+    if dim is not None and a.shape[1] != dim:
+        raise ValueError(f"{name}: expected dimension d = {dim} (as the reference), got {a.shape[1]}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name}: expected finite values, found NaN or inf")
+    return np.ascontiguousarray(a)
+
+
+def check_gamma(gamma) -> float:
+    """gamma as a float >= 0 (0 is classic DTW)."""
+    if isinstance(gamma, bool) or not isinstance(gamma, Real):
+        raise ValueError(f"gamma: expected a real number >= 0, got {gamma!r}")
+    g = float(gamma)
+    if not math.isfinite(g) or g < 0.0:
+        raise ValueError(f"gamma: expected a finite number >= 0, got {gamma!r}")
+    return g

@@ -1,0 +1,616 @@
+"""numba kernels of the alignment core (private: validate at the NumPy-facing functions, not here).
+
+Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
+(cached on disk with ``cache=True``). No ``fastmath``: the DTW boundaries are ``+inf`` and the kernels rely
+on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
++inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
+
+Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``log1p_unit`` are
+branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
+row (``_soft_row``) is rewritten as a prefix soft-minimum, so only additions stay on the sequential path;
+the offline kernels (``_block_rows``) sweep BLOCK query rows at once along anti-diagonals.
+
+Layouts
+-------
+``pack`` (P, d, n): the reference prepared for a metric, one contiguous row per dimension.
+  Euclidean metrics: P = 1, ``pack[0] = reference.T``.
+  Windowed Pearson (window w): P = 6,
+  ``pack[0] = b`` (sample b_j), ``pack[1] = mb`` (mean of the window ending at j), ``pack[2] = sb``
+  (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
+  ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``).
+Stream state (windowed Pearson only; zero-size arrays for the Euclidean metrics):
+  ``hist`` (w, d) ring buffer of the last w (front-padded) samples, ``qstat`` (2, d) the query window's
+  mean and co-moment sum of squares, ``comom`` (2, d, n) double-buffered co-moments
+  ``C[k, j] = sum_t (a_{i-t,k} - ma_k) (b_{j-t,k} - mb_{j,k})`` of the current query window with every
+  reference window.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import numpy as np
+from numba import njit, prange
+
+SQEUCLIDEAN = 0
+EUCLIDEAN = 1
+WINDOWED_PEARSON = 2
+
+VAR_EPS = 1e-12
+INF = np.inf
+
+
+# --------------------------------------------------------------------------------------------------
+# branch-free exp / log (inlined, so LLVM vectorises the loops that call them)
+# --------------------------------------------------------------------------------------------------
+jit = functools.partial(njit, cache=True, error_model="numpy")
+_inline = functools.partial(njit, cache=True, error_model="numpy", inline="always")
+
+_LN2_HI = 6.93147180369123816490e-01
+_LN2_LO = 1.90821492927058770002e-10
+_INV_LN2 = 1.4426950408889634
+_SQRT2 = 1.4142135623730951
+_MANTISSA = 0x000FFFFFFFFFFFFF
+_ONE_BITS = 0x3FF0000000000000
+E_FLUSH = 1e-250
+EXP_CLAMP = 60.0  # exp(-60) = 8.8e-27: below it, terms are negligible next to the 1 every sum holds
+
+
+@_inline
+def exp_neg(z):
+    """exp(-z) for z in [0, 60] (z is clamped to that range), relative error < 1e-15.
+
+    z = k ln2 / 2 + r with |r| <= ln2 / 4 (Cody-Waite), exp(-r) by a degree-10 Taylor polynomial,
+    then an exact scaling by 2**-(k // 2) bit by bit and by 1/sqrt2 when k is odd.
+    """
+    z = min(max(z, 0.0), EXP_CLAMP)
+    k = math.floor(z * (2.0 * _INV_LN2) + 0.5)
+    x = -((z - k * (0.5 * _LN2_HI)) - k * (0.5 * _LN2_LO))  # |x| <= ln2 / 4
+    p = 1.0 / 3628800.0
+    p = p * x + 1.0 / 362880.0
+    p = p * x + 1.0 / 40320.0
+    p = p * x + 1.0 / 5040.0
+    p = p * x + 1.0 / 720.0
+    p = p * x + 1.0 / 120.0
+    p = p * x + 1.0 / 24.0
+    p = p * x + 1.0 / 6.0
+    p = p * x + 0.5
+    p = p * x + 1.0
+    p = p * x + 1.0
+    ki = int(k)  # 0..174
+    sc = 0.7071067811865476 if ki & 1 else 1.0
+    sc = sc * 0.5 if ki & 2 else sc
+    sc = sc * 0.25 if ki & 4 else sc
+    sc = sc * 0.0625 if ki & 8 else sc
+    sc = sc * 0.00390625 if ki & 16 else sc
+    sc = sc * 1.52587890625e-05 if ki & 32 else sc
+    sc = sc * 2.3283064365386963e-10 if ki & 64 else sc
+    sc = sc * 5.421010862427522e-20 if ki & 128 else sc
+    return p * sc
+
+
+@_inline
+def _log_reduced(y, k):
+    """k ln2 + log(y) for y in [1/sqrt2, sqrt2] (atanh series)."""
+    u = (y - 1.0) / (y + 1.0)  # |u| <= 0.1716, u**2 <= 0.0295
+    w = u * u
+    p = 1.0 / 21.0
+    p = p * w + 1.0 / 19.0
+    p = p * w + 1.0 / 17.0
+    p = p * w + 1.0 / 15.0
+    p = p * w + 1.0 / 13.0
+    p = p * w + 1.0 / 11.0
+    p = p * w + 1.0 / 9.0
+    p = p * w + 1.0 / 7.0
+    p = p * w + 1.0 / 5.0
+    p = p * w + 1.0 / 3.0
+    p = p * w + 1.0
+    return k * _LN2_HI + (k * _LN2_LO + 2.0 * u * p)
+
+
+@_inline
+def log1p_unit(s):
+    """log(1 + s) for s in [0, 1]."""
+    y = 1.0 + s
+    c = 1.0 * (y > _SQRT2)
+    return _log_reduced(y * (1.0 - 0.5 * c), c)
+
+
+@_inline
+def log_small(y):
+    """log(y) for y in [1, 4)."""
+    c = 1.0 * (y >= 2.0)
+    y = y * (1.0 - 0.5 * c)
+    k = c
+    c = 1.0 * (y > _SQRT2)
+    y = y * (1.0 - 0.5 * c)
+    k = k + c
+    return _log_reduced(y, k)
+
+
+# --------------------------------------------------------------------------------------------------
+# one accumulated-cost row
+# --------------------------------------------------------------------------------------------------
+@jit
+def _soft_row(dist, row, gamma, center, work):
+    """Next row of R for gamma > 0, in place, as a prefix soft-minimum (vectorisable passes).
+
+    r[j] = d[j] + min_g(p[j-1], p[j], r[j-1]) unrolls to r[j] = C[j] + min_g_{k<=j}(v[k]) with
+    t[k] = min_g(p[k-1], p[k]) (t[0] = p[0]), C the cumulative distance and v[k] = t[k] - C[k-1];
+    the prefix soft-minimum is a running minimum M and a running sum acc of exp(-(v - M) / gamma)
+    (one exponential per cell), so only additions remain on the sequential path. C is offset so that
+    C[center] ~ 0 (the previous argmin), where the row matters most for rounding.
+    """
+    n = dist.shape[0]
+    inv = 1.0 / gamma
+    v = work[0]
+    cum = work[1]
+    mins = work[2]
+    dz = work[3]
+    acc = work[4]
+    v[0] = row[0]
+    for j in range(1, n):
+        a = row[j - 1]
+        b = row[j]
+        lo = min(a, b)
+        v[j] = lo - gamma * log1p_unit(exp_neg((max(a, b) - lo) * inv))
+    base = 0.0
+    for j in range(center):
+        base += dist[j]
+    c = -base
+    m = INF
+    for j in range(n):
+        vj = v[j] - c
+        c += dist[j]
+        cum[j] = c
+        dz[j] = (vj - m) * inv
+        m = min(m, vj)
+        mins[j] = m
+    for j in range(1, n):
+        acc[j] = exp_neg(abs(dz[j]))
+    a = 1.0
+    acc[0] = 1.0
+    for j in range(1, n):
+        e = acc[j]
+        a = a * e + 1.0 if dz[j] < 0.0 else a + e
+        acc[j] = a
+    # log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits (two vectorised passes)
+    bits = acc.view(np.int64)
+    mant_bits = dz.view(np.int64)
+    for j in range(n):
+        b = bits[j]
+        v[j] = float((b >> 52) - 1023)
+        mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
+    for j in range(n):
+        y = dz[j]  # in [1, 2)
+        c = 1.0 * (y > _SQRT2)
+        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y * (1.0 - 0.5 * c), v[j] + c)
+
+
+@jit
+def dtw_row(dist, row, first, gamma, rebase, center, work):
+    """Overwrite ``row`` (the previous accumulated-cost row) with the next one; return its argmin.
+
+    ``first``: this is query row 0 (cumulative sum of ``dist``). ``rebase``: subtract the row minimum.
+    ``center``: the previous row's argmin. ``work``: scratch (5, n).
+    """
+    n = dist.shape[0]
+    if first:
+        acc = 0.0
+        for j in range(n):
+            acc += dist[j]
+            row[j] = acc
+    elif gamma == 0.0:
+        diag = row[0]
+        row[0] = dist[0] + diag
+        left = row[0]
+        for j in range(1, n):
+            up = row[j]
+            left = dist[j] + min(min(diag, up), left)
+            row[j] = left
+            diag = up
+    else:
+        _soft_row(dist, row, gamma, center, work)
+    best = 0
+    best_v = row[0]
+    for j in range(1, n):
+        if row[j] < best_v:
+            best_v = row[j]
+            best = j
+    if rebase and best_v != 0.0:
+        for j in range(n):
+            row[j] -= best_v
+    return best
+
+
+BLOCK = 32  # query rows per anti-diagonal sweep of the offline kernels (one SIMD lane per row)
+
+
+@jit
+def _block_rows(dblk, kb, above, below, gamma, prob, i0, store):
+    """Rows i0 .. i0+kb-1 of R (kb <= BLOCK) in one skewed sweep: lane q handles cell (i0+q, t-q) at step
+    t, so the BLOCK cells of a step are independent and their soft minima vectorise.
+
+    ``dblk`` (BLOCK, n): the block's distances. ``above`` (n+1,): R[i0-1, j-1] at index j (index 0 is the
+    virtual column R[i0-1, -1]: 0 for i0 == 0, else +inf). ``below`` (n+1,): receives row i0+kb-1 in the
+    same convention. ``store``: also write into ``prob`` (3, m, n) the probability of each predecessor
+    (diag, up, left) of every cell under the soft minimum (gamma = 0: the hard choice; ties: diag, up,
+    left); a missing predecessor has probability 0.
+    """
+    n = dblk.shape[1]
+    inv = 1.0 / gamma if gamma > 0.0 else 0.0
+    cur = np.full(BLOCK, INF)  # each lane's last value (its left neighbour)
+    old = np.full(BLOCK, INF)  # the one before (the next lane's diagonal)
+    up = np.empty(BLOCK)
+    diag = np.empty(BLOCK)
+    dv = np.empty(BLOCK)
+    val = np.empty(BLOCK)
+    pd = np.zeros(BLOCK)
+    pu = np.zeros(BLOCK)
+    pl = np.zeros(BLOCK)
+    below[0] = INF
+    for t in range(n + kb - 1):
+        up[0] = above[t + 1] if t < n else INF
+        diag[0] = above[t] if t <= n else INF
+        for q in range(1, BLOCK):
+            up[q] = cur[q - 1]
+            diag[q] = old[q - 1]
+        for q in range(BLOCK):
+            j = min(max(t - q, 0), n - 1)
+            dv[q] = dblk[q, j]
+        if gamma > 0.0 and store:
+            for q in range(BLOCK):
+                a = diag[q]
+                b = up[q]
+                c = cur[q]
+                lo = min(min(a, b), c)
+                fin = lo < INF
+                base = lo if fin else 0.0
+                ea = exp_neg((a - base) * inv) if a < INF else 0.0
+                eb = exp_neg((b - base) * inv) if b < INF else 0.0
+                ec = exp_neg((c - base) * inv) if c < INF else 0.0
+                tot = ea + eb + ec  # in [1, 3]: the minimum's own term is exp(0) = 1
+                inv_tot = 1.0 / tot
+                pd[q] = ea * inv_tot
+                pu[q] = eb * inv_tot
+                pl[q] = ec * inv_tot
+                soft = dv[q] + (lo - gamma * log_small(tot))
+                val[q] = soft if fin else INF
+        elif gamma > 0.0:
+            for q in range(BLOCK):
+                lo_ab = min(diag[q], up[q])
+                hi_ab = max(diag[q], up[q])
+                lo = min(lo_ab, cur[q])
+                hi = max(lo_ab, cur[q])
+                fin = lo < INF
+                base = lo if fin else 0.0
+                e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
+                soft = dv[q] + (lo - gamma * log_small(1.0 + e))
+                val[q] = soft if fin else INF
+        else:
+            for q in range(BLOCK):
+                a = diag[q]
+                b = up[q]
+                c = cur[q]
+                lo = min(min(a, b), c)
+                val[q] = dv[q] + lo
+                if store:
+                    da = a <= b and a <= c
+                    db = (not da) and b <= c
+                    pd[q] = 1.0 if da else 0.0
+                    pu[q] = 1.0 if db else 0.0
+                    pl[q] = 0.0 if (da or db) else 1.0
+        for q in range(min(kb, t + 1)):
+            j = t - q
+            if j < n:
+                old[q] = cur[q]
+                cur[q] = val[q]
+                if store:
+                    prob[0, i0 + q, j] = pd[q]
+                    prob[1, i0 + q, j] = pu[q]
+                    prob[2, i0 + q, j] = pl[q]
+        j = t - (kb - 1)
+        if 0 <= j < n:
+            below[j + 1] = val[kb - 1]
+
+
+@jit
+def _block_sweep(query, pack, metric, w, gamma, prob, store):
+    """All rows of R, BLOCK rows at a time; returns the last row (n+1,) (index 0 is the virtual column).
+    ``store``: also write the predecessor probabilities into ``prob`` (3, m, n)."""
+    m, d = query.shape
+    n = pack.shape[2]
+    hist, qstat, comom = _new_state(d, n, metric, w)
+    dblk = np.zeros((BLOCK, n))
+    above = np.full(n + 1, INF)
+    above[0] = 0.0
+    below = np.empty(n + 1)
+    for i0 in range(0, m, BLOCK):
+        kb = min(BLOCK, m - i0)
+        for q in range(kb):
+            distance_step(query[i0 + q], i0 + q, pack, metric, w, hist, qstat, comom, dblk[q])
+        _block_rows(dblk, kb, above, below, gamma, prob, i0, store)
+        above, below = below, above
+    return above
+
+
+# --------------------------------------------------------------------------------------------------
+# distances
+# --------------------------------------------------------------------------------------------------
+@jit
+def wp_reference_pack(ref, w):
+    """Prepare a reference (n, d) for the windowed Pearson distance (direct two-pass window stats)."""
+    n, d = ref.shape
+    pack = np.empty((6, d, n))
+    for k in range(d):
+        for j in range(n):
+            m = 0.0
+            for t in range(w):
+                m += ref[max(j - t, 0), k]
+            m /= w
+            v = 0.0
+            for t in range(w):
+                e = ref[max(j - t, 0), k] - m
+                v += e * e
+            v /= w - 1
+            pack[0, k, j] = ref[j, k]
+            pack[1, k, j] = m
+            pack[2, k, j] = 1.0 / ((w - 1) * math.sqrt(v + VAR_EPS))
+        for j in range(n):
+            mb_prev = pack[1, k, j - 1] if j > 0 else ref[0, k]
+            b_in = ref[j, k]
+            b_out = ref[max(j - w, 0), k]
+            pack[3, k, j] = b_in - mb_prev
+            pack[4, k, j] = b_out - mb_prev
+            pack[5, k, j] = (b_in - b_out) / w
+    return pack
+
+
+@jit
+def _exact_query_stats(hist, qstat, w):
+    d = hist.shape[1]
+    for k in range(d):
+        m = 0.0
+        for t in range(w):
+            m += hist[t, k]
+        m /= w
+        v = 0.0
+        for t in range(w):
+            e = hist[t, k] - m
+            v += e * e
+        qstat[0, k] = m
+        qstat[1, k] = v
+
+
+@jit
+def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
+    """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
+
+    Windowed Pearson: O(n d) by sliding co-moments along the diagonals of the (query, reference) window
+    grid; the co-moments of the columns j = i (mod w) are recomputed exactly at every step, so each
+    diagonal restarts from an exact value at least every w steps (bounded drift, cost O(n d) per step).
+    """
+    d = pack.shape[1]
+    n = pack.shape[2]
+    if metric != WINDOWED_PEARSON:
+        for j in range(n):
+            dist[j] = 0.0
+        for k in range(d):
+            xk = x[k]
+            bk = pack[0, k]
+            for j in range(n):
+                t = xk - bk[j]
+                dist[j] += t * t
+        if metric == EUCLIDEAN:
+            for j in range(n):
+                dist[j] = math.sqrt(dist[j])
+        return
+    cur = comom[i % 2]
+    old = comom[(i + 1) % 2]
+    slot = i % w
+    if i == 0:
+        for k in range(d):
+            for t in range(w):
+                hist[t, k] = x[k]
+            qstat[0, k] = x[k]
+            qstat[1, k] = 0.0
+            for j in range(n):
+                cur[k, j] = 0.0
+    else:
+        inv_w = 1.0 / w
+        for k in range(d):
+            x_in = x[k]
+            x_out = hist[slot, k]
+            ma = qstat[0, k]
+            dx = x_in - x_out
+            ai = x_in - ma
+            ao = x_out - ma
+            c_new = cur[k]
+            c_old = old[k]
+            p3 = pack[3, k]
+            p4 = pack[4, k]
+            p5 = pack[5, k]
+            c_new[0] = 0.0
+            for j in range(1, n):
+                c_new[j] = c_old[j - 1] + ai * p3[j] - ao * p4[j] - dx * p5[j]
+            qstat[1, k] += ai * ai - ao * ao - dx * dx * inv_w
+            qstat[0, k] = ma + dx * inv_w
+            hist[slot, k] = x_in
+        if slot == 0:
+            _exact_query_stats(hist, qstat, w)
+        # exact co-moments for the columns whose diagonal is due (win: the centred window, newest first)
+        win = np.empty(w)
+        for k in range(d):
+            ma = qstat[0, k]
+            for t in range(slot + 1):
+                win[t] = hist[slot - t, k] - ma
+            for t in range(slot + 1, w):
+                win[t] = hist[slot - t + w, k] - ma
+            c_new = cur[k]
+            bk = pack[0, k]
+            mbk = pack[1, k]
+            for j in range(slot, n, w):
+                mb = mbk[j]
+                s = 0.0
+                if j >= w - 1:
+                    for t in range(w):
+                        s += win[t] * (bk[j - t] - mb)
+                else:
+                    for t in range(w):
+                        s += win[t] * (bk[max(j - t, 0)] - mb)
+                c_new[j] = s
+    for j in range(n):
+        dist[j] = float(d)
+    for k in range(d):
+        ca = qstat[1, k]
+        if ca < 0.0:
+            ca = 0.0
+        sa = 1.0 / math.sqrt(ca / (w - 1) + VAR_EPS)
+        c_new = cur[k]
+        sb = pack[2, k]
+        for j in range(n):
+            dist[j] -= c_new[j] * sb[j] * sa
+    return
+
+
+@jit
+def wp_direct_row(window, ref, w):
+    """Direct windowed Pearson between one padded query window (w, d) and every reference window."""
+    n, d = ref.shape
+    out = np.empty(n)
+    for j in range(n):
+        total = 0.0
+        for k in range(d):
+            ma = 0.0
+            mb = 0.0
+            for t in range(w):
+                ma += window[t, k]
+                mb += ref[max(j - w + 1 + t, 0), k]
+            ma /= w
+            mb /= w
+            cab = 0.0
+            caa = 0.0
+            cbb = 0.0
+            for t in range(w):
+                ea = window[t, k] - ma
+                eb = ref[max(j - w + 1 + t, 0), k] - mb
+                cab += ea * eb
+                caa += ea * ea
+                cbb += eb * eb
+            total += 1.0 - (cab / (w - 1)) / math.sqrt(
+                (caa / (w - 1) + VAR_EPS) * (cbb / (w - 1) + VAR_EPS)
+            )
+        out[j] = total
+    return out
+
+
+@jit
+def distance_matrix(query, pack, metric, w, out):
+    """Full distance matrix into ``out`` (m, n), row by row with the streaming distance."""
+    m, d = query.shape
+    n = pack.shape[2]
+    hist, qstat, comom = _new_state(d, n, metric, w)
+    for i in range(m):
+        distance_step(query[i], i, pack, metric, w, hist, qstat, comom, out[i])
+    return out
+
+
+@jit
+def _new_state(d, n, metric, w):
+    if metric == WINDOWED_PEARSON:
+        return np.zeros((w, d)), np.zeros((2, d)), np.zeros((2, d, n))
+    return np.zeros((0, d)), np.zeros((2, 0)), np.zeros((2, 0, 0))
+
+
+# --------------------------------------------------------------------------------------------------
+# streams: open-end alignment
+# --------------------------------------------------------------------------------------------------
+@jit
+def online_step(x, i, center, pack, metric, w, gamma, hist, qstat, comom, dist, row, work):
+    """One step of Algorithm 2 (query step ``i``; ``center``: the previous argmin); returns the argmin of
+    the new (rebased) row, or -1 (state untouched) when ``x`` holds a non-finite value."""
+    for k in range(x.shape[0]):
+        if not math.isfinite(x[k]):
+            return -1
+    distance_step(x, i, pack, metric, w, hist, qstat, comom, dist)
+    return dtw_row(dist, row, i == 0, gamma, True, center, work)
+
+
+@jit
+def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, row, work, out):
+    """Feed ``query`` (k, d) into a stream whose next step index is ``i0``; argmins into ``out`` (k,)."""
+    for i in range(query.shape[0]):
+        distance_step(query[i], i0 + i, pack, metric, w, hist, qstat, comom, dist)
+        center = dtw_row(dist, row, i0 + i == 0, gamma, True, center, work)
+        out[i] = center
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def batch_open_end(queries, offsets, pack, metric, w, gamma):
+    """Open-end argmins of many streams (concatenated in ``queries``, stream s = rows offsets[s]:offsets[s+1])
+    against one reference, in parallel across streams."""
+    d = queries.shape[1]
+    n = pack.shape[2]
+    n_streams = offsets.shape[0] - 1
+    out = np.empty(queries.shape[0], dtype=np.int64)
+    for s in prange(n_streams):
+        a = offsets[s]
+        b = offsets[s + 1]
+        hist, qstat, comom = _new_state(d, n, metric, w)
+        # contiguous copies keep `stream` on its one C-layout specialisation (and vectorised)
+        q = np.ascontiguousarray(queries[a:b])
+        o = np.empty(b - a, dtype=np.int64)
+        stream(q, 0, 0, pack, metric, w, gamma, hist, qstat, comom, np.empty(n), np.empty(n),
+               np.empty((5, n)), o)
+        out[a:b] = o
+    return out
+
+
+# --------------------------------------------------------------------------------------------------
+# offline Soft-DTW
+# --------------------------------------------------------------------------------------------------
+@jit
+def soft_dtw_value(query, pack, metric, w, gamma):
+    """R[m-1, n-1] with O(n) memory (skewed BLOCK-row sweeps)."""
+    last = _block_sweep(query, pack, metric, w, gamma, np.empty((3, 0, 0)), False)
+    return last[pack.shape[2]]
+
+
+@jit
+def soft_dtw_alignment(query, pack, metric, w, gamma, prob, e):
+    """Expected alignment into ``e`` (m, n); returns the value R[m-1, n-1]. ``prob``: scratch (3, m, n)
+    (buffers come from the caller: NumPy reuses large blocks, where NRT would fault in fresh pages).
+
+    The forward sweep stores the probability P_x(i, j) of each predecessor x of every cell under the
+    soft minimum; Cuturi & Blondel's backward recursion is then
+    E[i, j] = E[i+1, j] P_up(i+1, j) + E[i+1, j+1] P_diag(i+1, j+1) + E[i, j+1] P_left(i, j+1),
+    E[m-1, n-1] = 1. For gamma = 0 the probabilities are the hard choices, so E is the 0/1 indicator of
+    the backtracked classic DTW path.
+    """
+    m = query.shape[0]
+    n = pack.shape[2]
+    last = _block_sweep(query, pack, metric, w, gamma, prob, True)
+    p_diag = prob[0]
+    p_up = prob[1]
+    p_left = prob[2]
+    from_below = np.empty(n)
+    for i in range(m - 1, -1, -1):
+        ei = e[i]
+        if i == m - 1:
+            for j in range(n):
+                from_below[j] = 0.0
+        else:
+            eb = e[i + 1]
+            ub = p_up[i + 1]
+            db = p_diag[i + 1]
+            for j in range(n - 1):
+                from_below[j] = eb[j] * ub[j] + eb[j + 1] * db[j + 1]
+            from_below[n - 1] = eb[n - 1] * ub[n - 1]
+        li = p_left[i]
+        ei[n - 1] = 1.0 if i == m - 1 else from_below[n - 1]
+        # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
+        for j in range(n - 2, -1, -1):
+            v = from_below[j] + ei[j + 1] * li[j + 1]
+            ei[j] = v if v > E_FLUSH else 0.0
+    return last[n]

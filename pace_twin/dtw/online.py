@@ -1,0 +1,136 @@
+"""Online Open-end Soft-DTW (the paper's Algorithm 2): one accumulated-cost row, updated per sample."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _kernels
+from ._checks import as_series, check_gamma
+from .distances import Metric, reference_pack
+
+
+class OnlineOSDTW:
+    """Streaming phase estimator against a fixed reference (n, d), n >= 2.
+
+    ``update(sample)`` costs O(n d) for every metric (the windowed Pearson keeps sliding co-moments, so
+    the cost does not grow with the window); memory is O(n d + w d). Each accumulated-cost row is
+    rebased (its minimum subtracted), so a stream of any length stays finite and the argmin is that of
+    Algorithm 1 (same kernel as :func:`~pace_twin.dtw.open_end_phases`).
+
+    ``temperature``: temperature of the soft-argmin distribution behind :attr:`confidence`; default
+    ``gamma`` when gamma > 0, else the mean of the current distance row (the cost of one step, so the
+    confidence does not depend on the metric's units).
+    """
+
+    def __init__(self, reference, gamma: float, metric: Metric = "sqeuclidean", *,
+                 temperature: float | None = None):
+        self._gamma = check_gamma(gamma)
+        self._reference = as_series(reference, "reference", min_length=2)
+        if temperature is not None and not (
+            isinstance(temperature, (int, float)) and math.isfinite(temperature) and temperature > 0
+        ):
+            raise ValueError(f"temperature: expected a finite number > 0 or None, got {temperature!r}")
+        self._temperature = None if temperature is None else float(temperature)
+        self._metric = metric
+        self._pack, self._code, self._window = reference_pack(self._reference, metric)
+        self._n, self._d = self._reference.shape
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget the stream (the next sample is query step 0)."""
+        self._hist, self._qstat, self._comom = _kernels._new_state(self._d, self._n, self._code, self._window)
+        self._dist = np.full(self._n, np.inf)
+        self._row = np.full(self._n, np.inf)
+        self._work = np.empty((5, self._n))
+        self._steps = 0
+        self._argmin = 0
+
+    def _check_sample(self, sample) -> np.ndarray:
+        try:
+            x = np.asarray(sample, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"sample: expected a numeric array of shape ({self._d},), got {sample!r}") from exc
+        if x.shape != (self._d,):
+            raise ValueError(f"sample: expected shape ({self._d},) (the reference's dimension), got {x.shape}")
+        return x if x.flags.c_contiguous else np.ascontiguousarray(x)
+
+    def update(self, sample) -> float:
+        """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf)
+        raises ValueError and leaves the state unchanged."""
+        x = self._check_sample(sample)
+        j = _kernels.online_step(x, self._steps, self._argmin, self._pack, self._code, self._window,
+                                 self._gamma, self._hist, self._qstat, self._comom, self._dist, self._row,
+                                 self._work)
+        if j < 0:
+            raise ValueError(f"sample: expected finite values, got {x.tolist()}")
+        self._steps += 1
+        self._argmin = j
+        return j / (self._n - 1)
+
+    def update_many(self, samples) -> np.ndarray:
+        """Feed samples (k, d) in order; return their phases (k,). All-or-nothing: if any sample is bad,
+        ValueError and the state is unchanged."""
+        q = as_series(samples, "samples", min_length=0, dim=self._d)
+        out = np.empty(q.shape[0], dtype=np.int64)
+        if q.shape[0] == 0:
+            return out / (self._n - 1)
+        _kernels.stream(q, self._steps, self._argmin, self._pack, self._code, self._window, self._gamma,
+                        self._hist, self._qstat, self._comom, self._dist, self._row, self._work, out)
+        self._steps += q.shape[0]
+        self._argmin = int(out[-1])
+        return out / (self._n - 1)
+
+    # ------------------------------------------------------------------ read-outs
+    @property
+    def reference(self) -> np.ndarray:
+        """The reference (n, d) (a copy)."""
+        return self._reference.copy()
+
+    @property
+    def gamma(self) -> float:
+        return self._gamma
+
+    @property
+    def metric(self) -> Metric:
+        return self._metric
+
+    @property
+    def n_steps(self) -> int:
+        """Samples consumed since the last reset."""
+        return self._steps
+
+    @property
+    def phase(self) -> float:
+        """argmin_j r[j] / (n - 1) of the current row; 0 before the first sample."""
+        return self._argmin / (self._n - 1)
+
+    @property
+    def cost_row(self) -> np.ndarray:
+        """Current accumulated-cost row r (n,), rebased so its minimum is 0 (+inf before any sample)."""
+        return self._row.copy()
+
+    @property
+    def distance_row(self) -> np.ndarray:
+        """Distances d[j] = delta(a_i, b_j) of the last sample (n,) (+inf before any sample)."""
+        return self._dist.copy()
+
+    @property
+    def confidence(self) -> float:
+        """1 - H(p) / log(n) in [0, 1], with p = softmax(-r / T) the soft-argmin distribution over the
+        reference (T: see the class docstring). 1: all mass on one reference index; 0: uniform (and
+        before the first sample)."""
+        if self._steps == 0:
+            return 0.0
+        t = self._temperature
+        if t is None:
+            t = self._gamma if self._gamma > 0 else float(np.mean(self._dist))
+        z = -self._row / t if t > 0 else np.where(self._row == 0.0, 0.0, -np.inf)
+        z = z - z.max()
+        p = np.exp(z)
+        p /= p.sum()
+        nz = p[p > 0]
+        h = float(-(nz * np.log(nz)).sum())
+        return float(min(1.0, max(0.0, 1.0 - h / math.log(self._n))))

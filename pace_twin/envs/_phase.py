@@ -1,0 +1,109 @@
+"""Phase streams of stretched demonstrations (paper 2.4.3), computed once and shared.
+
+Per episode, each human-only action replays one demonstration whose time axis is stretched linearly to
+the sampled duration ``S``: the samples revealed to the robot are the demonstration resampled at its own
+rate ``dt`` (10 Hz) on the stretched axis. The duration is rounded to the sample grid for this,
+``n = round(S / dt) + 1`` samples spanning ``(n - 1) * dt`` seconds (at most ``dt / 2`` off ``S``), so the
+stream is a function of (action, demonstration, n) and its phases are computed once per process and
+reused by every environment with the same estimator (:func:`shared_streams`). The estimator runs
+online over the stream (``start()`` then ``update_many``); because it is causal, the phase after the
+first ``i`` samples is the ``i``-th entry of the whole stream's output, exactly what feeding the samples
+decision by decision gives (a test checks it).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import OrderedDict
+
+import numpy as np
+
+from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
+
+__all__ = ["stretch", "sample_count", "PhaseStreams", "shared_streams"]
+
+
+def sample_count(duration_s: float, dt: float) -> int:
+    """Samples of a stream lasting ``duration_s`` at period ``dt``: ``round(duration / dt) + 1`` (>= 2)."""
+    return max(2, int(round(duration_s / dt)) + 1)
+
+
+def stretch(positions: np.ndarray, n: int) -> np.ndarray:
+    """Resample ``positions`` (m, d) linearly onto ``n`` samples spanning the same (stretched) time axis.
+
+    Sample ``i`` of the result is the demonstration at fraction ``i / (n - 1)`` of its duration, so with
+    the original period kept the trajectory lasts ``(n - 1) * dt`` seconds. Returns (n, d) float64.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    m = positions.shape[0]
+    src = np.linspace(0.0, m - 1.0, n)
+    lo = np.minimum(np.floor(src).astype(np.int64), m - 2)
+    w = (src - lo)[:, None]
+    return positions[lo] * (1.0 - w) + positions[lo + 1] * w
+
+
+class PhaseStreams:
+    """Prepared estimators (one per human-only action) and a cache of phase streams.
+
+    Args:
+        dataset: a :class:`pace_twin.data.Dataset`.
+        split: the split whose demonstrations the episodes replay.
+        estimator: registry name for :func:`pace_twin.estimators.make`.
+        estimator_params: keyword parameters overriding the tuned defaults.
+        max_cached: streams kept (least recently used dropped first).
+    """
+
+    def __init__(self, dataset, split: str, estimator: str, estimator_params: dict | None = None,
+                 max_cached: int = 50_000):
+        from pace_twin.estimators import make
+
+        self.split = split
+        self.estimator = estimator
+        self.estimator_params = dict(estimator_params or {})
+        self.demos: dict[str, list[np.ndarray]] = {}
+        self.dt: dict[str, float] = {}
+        self._estimators = {}
+        for action in HUMAN_ONLY_ACTIONS:
+            demos = dataset.split(action, split)
+            if not demos:
+                raise ValueError(f"split {split!r}: no demonstrations of action {action!r}")
+            reference = dataset.reference(action)
+            training = [t.positions for t in dataset.split(action, "training")]
+            est = make(estimator, action=action, **self.estimator_params)
+            est.prepare(reference.positions, training, reference.dt)
+            self._estimators[action] = est
+            self.demos[action] = [t.positions for t in demos]
+            self.dt[action] = float(reference.dt)
+        self._cache: OrderedDict[tuple[str, int, int], np.ndarray] = OrderedDict()
+        self.max_cached = int(max_cached)
+
+    def stream(self, action: str, demo: int, n: int) -> np.ndarray:
+        """Phases (n,) in [0, 1] of demonstration ``demo`` of ``action`` stretched to ``n`` samples."""
+        key = (action, demo, n)
+        cached = self._cache.get(key)
+        if cached is not None:
+            self._cache.move_to_end(key)
+            return cached
+        from pace_twin.estimators import estimate_phases  # start(), then update_many, or update for plug-ins without it
+
+        est = self._estimators[action]
+        phases = np.clip(estimate_phases(est, [stretch(self.demos[action][demo], n)])[0], 0, 1)
+        phases.setflags(write=False)
+        self._cache[key] = phases
+        if len(self._cache) > self.max_cached:
+            self._cache.popitem(last=False)
+        return phases
+
+
+_SHARED: dict[tuple, PhaseStreams] = {}
+
+
+def shared_streams(dataset, split: str, estimator: str, estimator_params: dict | None = None) -> PhaseStreams:
+    """The process-wide :class:`PhaseStreams` for this dataset, split and estimator configuration."""
+    key = (id(dataset), split, estimator, json.dumps(estimator_params or {}, sort_keys=True, default=str))
+    streams = _SHARED.get(key)
+    if streams is None or streams._dataset_ref is not dataset:
+        streams = PhaseStreams(dataset, split, estimator, estimator_params)
+        streams._dataset_ref = dataset  # keeps id(dataset) valid while cached
+        _SHARED[key] = streams
+    return streams

@@ -1,0 +1,342 @@
+"""The collaboration's event timeline and its idle-time accounting (METHODS.md section 3), pure Python.
+
+Two pieces, usable on their own:
+
+* :class:`WaitLedger` does the accounting from event times alone, so any simulator can use it (the
+  abstract POMDP here, the physics twin by reporting events as they happen). Per joint action ``l`` it
+  keeps the human's waiting interval ``[reached, joint start]`` and the robot's idle interval
+  ``[prepared, joint start]`` (an interval is open until the joint action starts), and
+  :meth:`WaitLedger.charge` returns the idle time inside any window ``[a, b]``: the reward of a POMDP
+  transition is ``-(robot idle + lambda * human idle)`` over its window.
+* :class:`Collaboration` drives the events from explicit durations (:class:`EpisodeDurations`): a
+  deterministic function of the durations and the binary decisions, which is what the tests and the
+  oracle use.
+
+Time is in seconds from the moment the human starts its first action (``t = 0``); the robot is already
+``robot_offset`` seconds into its first sorting move then, so its first decision comes at
+``robot_task[0] - robot_offset``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
+from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
+from pace_twin.tasks.durations import DurationModel
+
+__all__ = [
+    "EpisodeDurations",
+    "sample_episode_durations",
+    "WaitLedger",
+    "Transition",
+    "Collaboration",
+    "JOINT_HUMAN_INDEX",
+    "optimal_decisions",
+]
+
+#: ``alpha(l)``: the human-action index of joint action ``l``.
+JOINT_HUMAN_INDEX = tuple(a.index for a in HUMAN_ACTIONS if a.is_joint)
+
+
+@dataclass(frozen=True)
+class EpisodeDurations:
+    """Every duration of one episode, in seconds.
+
+    Attributes:
+        human: (N,) duration of each human action in task order; for a joint action, the duration of
+            the joint action itself (human and robot together).
+        prepare, homing: (L,) the robot's preparatory and homing action per joint action.
+        robot_task: (K,) the k-th sorting move of the episode (k = 0 is the one running at t = 0); move k
+            is robot-task action ``(first_robot_action + k) % M``.
+        first_robot_action: index of the sorting move running when the human starts.
+        robot_offset: how long that move has already run at t = 0, ``0 <= robot_offset < robot_task[0]``.
+    """
+
+    human: tuple[float, ...]
+    prepare: tuple[float, ...]
+    homing: tuple[float, ...]
+    robot_task: tuple[float, ...]
+    first_robot_action: int = 0
+    robot_offset: float = 0.0
+
+    def __post_init__(self):
+        for name, n in (("human", N_HUMAN_ACTIONS), ("prepare", N_JOINT_ACTIONS), ("homing", N_JOINT_ACTIONS)):
+            value = getattr(self, name)
+            if len(value) != n:
+                raise ValueError(f"EpisodeDurations.{name}: expected {n} durations, got {len(value)}")
+        for name in ("human", "prepare", "homing", "robot_task"):
+            value = getattr(self, name)
+            if len(value) and not (math.isfinite(sum(value)) and min(value) > 0):
+                raise ValueError(f"EpisodeDurations.{name}: expected finite durations > 0 s, got {getattr(self, name)}")
+        if len(self.robot_task) < 1:
+            raise ValueError("EpisodeDurations.robot_task: expected at least one sorting move")
+        if not 0 <= self.first_robot_action < N_ROBOT_TASK_ACTIONS:
+            raise ValueError(f"EpisodeDurations.first_robot_action: expected 0..{N_ROBOT_TASK_ACTIONS - 1}, "
+                             f"got {self.first_robot_action}")
+        if not 0.0 <= self.robot_offset < self.robot_task[0]:
+            raise ValueError(f"EpisodeDurations.robot_offset: expected 0 <= offset < robot_task[0] = "
+                             f"{self.robot_task[0]}, got {self.robot_offset}")
+
+    @property
+    def first_decision(self) -> float:
+        """Time of the robot's first decision (end of the running move), s."""
+        return self.robot_task[0] - self.robot_offset
+
+    def robot_action(self, k: int) -> int:
+        """Robot-task action index of the k-th sorting move."""
+        return (self.first_robot_action + k) % N_ROBOT_TASK_ACTIONS
+
+    def human_only_before(self, l: int) -> float:
+        """Total duration of the human-only actions between joint action ``l - 1`` (or the start) and ``l``."""
+        start = 0 if l == 0 else JOINT_HUMAN_INDEX[l - 1] + 1
+        return float(sum(self.human[start:JOINT_HUMAN_INDEX[l]]))
+
+    def to_dict(self) -> dict:
+        """Plain lists and numbers (JSON-ready); :meth:`from_dict` inverts it."""
+        return {"human": list(self.human), "prepare": list(self.prepare), "homing": list(self.homing),
+                "robot_task": list(self.robot_task), "first_robot_action": self.first_robot_action,
+                "robot_offset": self.robot_offset}
+
+    @classmethod
+    def from_dict(cls, doc: dict) -> "EpisodeDurations":
+        return cls(**{k: tuple(float(x) for x in v) if isinstance(v, list) else v for k, v in doc.items()})
+
+
+def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_robot_moves: int) -> EpisodeDurations:
+    """Draw one episode's durations (paper 2.4.3) in a fixed order from ``rng``.
+
+    The first robot-task action is drawn with probability ``mu_i / sum_k mu_k``, its duration, the
+    offset ``U(0, duration)``, then the human, joint, preparatory and homing durations, and last the
+    ``n_robot_moves - 1`` further sorting moves (last, so that their count changes nothing else).
+    """
+    means = np.array([g[0] for g in model.robot_task])
+    stds = np.array([g[1] for g in model.robot_task])
+    first = min(int(np.searchsorted(np.cumsum(means / means.sum()), rng.random(), side="right")), len(means) - 1)
+    first_duration = model.sample(model.robot_task[first], rng)
+    offset = float(rng.uniform(0.0, first_duration))
+    human = []
+    for action in HUMAN_ACTIONS:
+        if action.is_joint:
+            human.append(model.sample(model.joint[joint_index(action.index)], rng))
+        else:
+            human.append(model.sample(model.human[action.name], rng))
+    prepare = [model.sample(g, rng) for g in model.prepare]
+    homing = [model.sample(g, rng) for g in model.homing]
+    k = (first + np.arange(1, max(1, n_robot_moves))) % len(means)
+    more = np.maximum(0.5, rng.normal(means[k], stds[k]))[: max(0, n_robot_moves - 1)]  # as DurationModel.sample
+    moves = (first_duration, *more.tolist())
+    return EpisodeDurations(tuple(human), tuple(prepare), tuple(homing), moves, first,
+                            min(offset, first_duration * (1 - 1e-12)))
+
+
+def _overlap(a: float, b: float, lo: float | None, hi: float | None) -> float:
+    """Length of ``[a, b] ∩ [lo, hi]``; ``lo is None``: the interval has not begun; ``hi is None``: open."""
+    if lo is None:
+        return 0.0
+    end = b if hi is None else min(b, hi)
+    return max(0.0, end - max(a, lo))
+
+
+class WaitLedger:
+    """Idle-time accounting of one episode from event times (s since the human's start).
+
+    Report, per joint action ``l``, when the human reached it (:meth:`human_reached`), when the robot was
+    prepared (:meth:`robot_prepared`) and when the joint action started (:meth:`joint_started`). Human
+    wait of ``l`` = start - reached; robot wait = start - prepared. Until the start is known the intervals
+    are open and count up to the time asked about.
+    """
+
+    def __init__(self, n_joint: int = N_JOINT_ACTIONS, lam: float = 3.0):
+        if not lam > 0:
+            raise ValueError(f"lam: expected a weight > 0, got {lam}")
+        self.lam = float(lam)
+        self.names = tuple(f"A{l + 1}" for l in range(n_joint))
+        self.reached: list[float | None] = [None] * n_joint
+        self.prepared: list[float | None] = [None] * n_joint
+        self.started: list[float | None] = [None] * n_joint
+
+    def human_reached(self, l: int, t: float) -> None:
+        self.reached[l] = float(t)
+
+    def robot_prepared(self, l: int, t: float) -> None:
+        self.prepared[l] = float(t)
+
+    def joint_started(self, l: int, t: float) -> None:
+        if self.reached[l] is None or self.prepared[l] is None:
+            raise ValueError(f"joint action {l}: cannot start before the human reached it and the robot prepared")
+        self.started[l] = float(t)
+
+    def charge(self, a: float, b: float) -> tuple[float, float]:
+        """(robot idle, human idle) in seconds inside the window ``[a, b]``."""
+        robot = sum(_overlap(a, b, p, s) for p, s in zip(self.prepared, self.started))
+        human = sum(_overlap(a, b, h, s) for h, s in zip(self.reached, self.started))
+        return robot, human
+
+    def cost(self, a: float, b: float) -> float:
+        """``robot idle + lam * human idle`` inside ``[a, b]``."""
+        robot, human = self.charge(a, b)
+        return robot + self.lam * human
+
+    def waits(self, t: float) -> dict[str, dict[str, float]]:
+        """Running totals up to time ``t``: ``{"A1": {"human_wait": s, "robot_wait": s}, ...}``."""
+        return {name: {"human_wait": _overlap(0.0, t, h, s), "robot_wait": _overlap(0.0, t, p, s)}
+                for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started)}
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One decision's outcome: window ``[start, end]`` s, idle inside it, and whether the episode ended."""
+
+    start: float
+    end: float
+    robot_idle: float
+    human_idle: float
+    reward: float
+    terminated: bool
+
+
+class Collaboration:
+    """The POMDP's dynamics driven by explicit durations (METHODS.md section 3, worked timeline).
+
+    The state between decisions: time ``t`` of the current decision, the next joint action ``l``, the
+    number ``k`` of sorting moves started so far, and the time ``reach`` at which the human reaches joint
+    action ``l`` (known from the durations). :meth:`decide` applies 0 (one more sorting move) or 1
+    (prepare, joint action, homing) and returns the :class:`Transition`. Idle before the first decision
+    (a human reaching a joint action during the initial move) is charged to the first transition, so an
+    episode's return is exactly ``-(total robot wait + lam * total human wait)``.
+    """
+
+    def __init__(self, durations: EpisodeDurations, lam: float = 3.0, max_decisions: int | None = None):
+        self.durations = durations
+        self.ledger = WaitLedger(N_JOINT_ACTIONS, lam)
+        self.max_decisions = max_decisions
+        self.t = durations.first_decision
+        self.k = 1
+        self.l = 0
+        self.decision_count = 0
+        self.done = False
+        self.last_robot_action = durations.first_robot_action
+        self._segment_start = 0.0  # when the human started the actions leading to joint action l
+        self._charged_until = 0.0
+        self._joint_end = 0.0
+        self.reach = self._segment_start + durations.human_only_before(0)
+        self.ledger.human_reached(0, self.reach)
+
+    @property
+    def lam(self) -> float:
+        return self.ledger.lam
+
+    @property
+    def truncated(self) -> bool:
+        return (not self.done and self.max_decisions is not None
+                and self.decision_count >= self.max_decisions)
+
+    def human_state(self, t: float | None = None) -> tuple[int, float, float | None]:
+        """(current human action index, elapsed time in it (s), its true end time or None) at time ``t``.
+
+        Between joint actions the human runs the human-only actions back to back from the end of the
+        previous joint action; once it reaches joint action ``l`` it waits there (end unknown: None).
+        """
+        t = self.t if t is None else t
+        if self.done:
+            j = JOINT_HUMAN_INDEX[-1]
+            return j, 0.0, self._joint_end
+        start = self._segment_start
+        first = 0 if self.l == 0 else JOINT_HUMAN_INDEX[self.l - 1] + 1
+        for j in range(first, JOINT_HUMAN_INDEX[self.l]):
+            end = start + self.durations.human[j]
+            if t < end:
+                return j, t - start, end
+            start = end
+        return JOINT_HUMAN_INDEX[self.l], t - start, None
+
+    def decide(self, action: int) -> Transition:
+        """Apply decision ``action`` (0 continue, 1 assist) at the current decision point."""
+        if self.done:
+            raise ValueError("Collaboration.decide: the episode is over (the last joint action is done)")
+        if action not in (0, 1):
+            raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}")
+        d = self.durations
+        start = self.t
+        terminated = False
+        if action == 0:
+            if self.k >= len(d.robot_task):
+                raise ValueError(f"EpisodeDurations.robot_task: only {len(d.robot_task)} sorting moves sampled; "
+                                 "sample more (n_robot_moves) or cap the episode (max_decisions)")
+            end = start + d.robot_task[self.k]
+            self.last_robot_action = d.robot_action(self.k)
+            self.k += 1
+        else:
+            l = self.l
+            prepared = start + d.prepare[l]
+            joint_start = max(prepared, self.reach)
+            self.ledger.robot_prepared(l, prepared)
+            self.ledger.joint_started(l, joint_start)
+            joint_end = joint_start + d.human[JOINT_HUMAN_INDEX[l]]
+            self._joint_end = joint_end
+            if l == N_JOINT_ACTIONS - 1:
+                end = joint_end
+                terminated = True
+                self.done = True
+            else:
+                end = joint_end + d.homing[l]
+                self.l = l + 1
+                self._segment_start = joint_end
+                self.reach = joint_end + d.human_only_before(self.l)
+                self.ledger.human_reached(self.l, self.reach)
+        # charge the window since the last charge (the first transition also carries [0, first decision])
+        robot_idle, human_idle = self.ledger.charge(self._charged_until, end)
+        self._charged_until = end
+        self.t = end
+        self.decision_count += 1
+        reward = -(robot_idle + self.lam * human_idle)
+        return Transition(start, end, robot_idle, human_idle, reward, terminated)
+
+    def waits(self) -> dict[str, dict[str, float]]:
+        """Running totals per joint action up to the current time."""
+        return self.ledger.waits(self.t)
+
+
+def optimal_decisions(durations: EpisodeDurations, lam: float = 3.0) -> tuple[list[int], float]:
+    """The hindsight-optimal decision sequence of an episode and its cost (the oracle's lower bound).
+
+    Every decision sequence is "``n_l`` more sorting moves, then assist joint action ``l``" for l = 1..L,
+    with cost ``sum_l (start_l - prepared_l) + lam * (start_l - reached_l)``. Branch and bound over
+    ``n_l``: the partial cost is a lower bound of the total (costs are >= 0), and once the robot's
+    decision time passes the human's arrival each further move adds at least ``lam`` times its duration,
+    so the search stops exactly. Returns (decisions as 0/1 in order, cost); ties go to fewer moves.
+    """
+    d = durations
+    best_cost = math.inf
+    best_plan: list[int] = []
+    plan: list[int] = []
+
+    def search(l: int, t: float, k: int, reach: float, cost: float) -> None:
+        nonlocal best_cost, best_plan
+        n = 0
+        while True:
+            prepared = t + d.prepare[l]
+            start = max(prepared, reach)
+            here = cost + (start - prepared) + lam * (start - reach)
+            if t >= reach and here >= best_cost:
+                return  # from here on every option of joint action l costs more than the best so far
+            if here < best_cost:
+                joint_end = start + d.human[JOINT_HUMAN_INDEX[l]]
+                plan.extend([0] * n + [1])
+                if l == N_JOINT_ACTIONS - 1:
+                    best_cost, best_plan = here, list(plan)
+                else:
+                    search(l + 1, joint_end + d.homing[l], k, joint_end + d.human_only_before(l + 1), here)
+                del plan[len(plan) - n - 1:]
+            if k >= len(d.robot_task):
+                return
+            t += d.robot_task[k]
+            k += 1
+            n += 1
+
+    search(0, d.first_decision, 1, d.human_only_before(0), 0.0)
+    return best_plan, best_cost

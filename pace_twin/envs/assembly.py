@@ -1,0 +1,166 @@
+"""``pace_twin/PaceAssembly-v0``: the PACE collaboration POMDP (paper 2.4, METHODS.md section 3).
+
+The robot sorts cubes; at the end of each sorting move (and of each homing action) the policy decides
+0 (one more sorting move) or 1 (assist: prepare the next joint action, do it with the human, home). The
+human runs the six chair-assembly actions back to back and waits at each joint action until the robot
+is prepared. Reward per decision: ``-(robot idle + lam * human idle)`` during that transition; an
+episode ends when the last joint action is done, so its return is ``-cost``.
+
+Everything random is drawn at ``reset``: the durations (:class:`~pace_twin.envs._timeline.EpisodeDurations`),
+the demonstration replayed for each human-only action, and the initial state, from a generator seeded by
+the reset's seed (or, for a seedless reset, by a draw from the env's own generator): the same seed gives
+the same episode whatever came before, and every policy faces the same world on it. ``info`` at reset
+carries the whole sampled timeline (``info["timeline"]``), which is how the oracle gets its hindsight.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+
+from pace_twin.envs._phase import sample_count, shared_streams
+from pace_twin.envs._timeline import Collaboration, EpisodeDurations, sample_episode_durations
+from pace_twin.envs.spaces import action_space, encode_observation, observation_space
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
+from pace_twin.tasks.durations import DurationModel
+
+__all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
+
+DEFAULT_ESTIMATOR = "os-dtw-wp"
+_SPLITS = ("train", "validation", "training", "test")
+
+
+def default_durations(dataset, split: str) -> DurationModel:
+    """``DurationModel.load()`` with the human-only durations fitted from ``split`` of ``dataset``."""
+    from pace_twin.data import fit_human_durations
+
+    human = fit_human_durations(dataset, split=split)
+    return DurationModel.load().with_human(human, source=f"DurationModel.load() + human fitted on split {split!r}")
+
+
+class PaceAssemblyEnv(gym.Env):
+    """The abstract collaboration POMDP.
+
+    Args:
+        estimator: progress-estimator registry name (default ``"os-dtw-wp"``, tuned per action).
+        estimator_params: keyword parameters overriding the estimator's tuned defaults.
+        phase: False for PACE w/o phase (phase entry 0; no estimator runs).
+        lam: weight of human idle time in the cost (default 3).
+        split: which demonstrations the episodes replay: ``train`` (policy training), ``validation``,
+            ``training`` or ``test``.
+        dataset: a :class:`pace_twin.data.Dataset` (default: the built-in one).
+        durations: a :class:`DurationModel` (default: :func:`default_durations` of ``split``).
+        max_decisions: decisions after which an unfinished episode is truncated.
+
+    Observation (12,) float32 and ``Discrete(2)`` actions: see :mod:`pace_twin.envs.spaces`.
+    ``info``: ``waits`` (per joint action running human/robot wait, s), ``time`` (s since the human
+    started), ``human_action`` (index), ``human_action_end`` (true end of the current human action, s,
+    None while the human waits at a joint action), ``elapsed``, ``phase`` (estimate), ``phase_true``
+    (elapsed / true duration), ``decision_count``, ``joint_action`` (index of the next joint action),
+    ``cost`` (running total); after a step ``robot_idle`` and ``human_idle`` (that transition's, s); at
+    reset also ``timeline`` (the episode's durations as a dict),
+    ``demonstrations`` (index per human-only action) and ``episode_seed``.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, estimator: str = DEFAULT_ESTIMATOR, estimator_params: dict | None = None, phase: bool = True,
+                 lam: float = 3.0, split: str = "train", dataset=None, durations: DurationModel | None = None,
+                 max_decisions: int = 100):
+        super().__init__()
+        if split not in _SPLITS:
+            raise ValueError(f"split: expected one of {', '.join(_SPLITS)}, got {split!r}")
+        if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 0):
+            raise ValueError(f"lam: expected a finite weight > 0, got {lam!r}")
+        if not (isinstance(max_decisions, int) and max_decisions >= 1):
+            raise ValueError(f"max_decisions: expected an integer >= 1, got {max_decisions!r}")
+        if dataset is None:
+            from pace_twin.data import builtin_dataset
+
+            dataset = builtin_dataset()
+        self.dataset = dataset
+        self.split = split
+        self.estimator = estimator
+        self.estimator_params = dict(estimator_params or {})
+        self.use_phase = bool(phase)
+        self.lam = float(lam)
+        self.max_decisions = max_decisions
+        self.durations = durations if durations is not None else default_durations(dataset, split)
+        self.n_demos = {a: len(dataset.split(a, split)) for a in HUMAN_ONLY_ACTIONS}
+        for action, n in self.n_demos.items():
+            if n == 0:
+                raise ValueError(f"split {split!r}: no demonstrations of action {action!r}")
+        self.dt = {a: float(dataset.reference(a).dt) for a in HUMAN_ONLY_ACTIONS}
+        self.streams = shared_streams(dataset, split, estimator, self.estimator_params) if self.use_phase else None
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self.episode: EpisodeDurations | None = None
+        self.demonstrations: dict[str, int] = {}
+        self._sim: Collaboration | None = None
+        self._cost = 0.0
+
+    # -- gymnasium API -------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(0, 2**63 - 1))
+        rng = np.random.default_rng(episode_seed)
+        # a fixed number of draws first (the demonstrations), then the durations (their count last)
+        self.demonstrations = {a: int(rng.integers(self.n_demos[a])) for a in HUMAN_ONLY_ACTIONS}
+        self.episode = sample_episode_durations(self.durations, rng, n_robot_moves=self.max_decisions + 1)
+        self._sim = Collaboration(self.episode, lam=self.lam, max_decisions=self.max_decisions)
+        self._cost = 0.0
+        obs, info = self._observe()
+        info["timeline"] = self.episode.to_dict()
+        info["demonstrations"] = dict(self.demonstrations)
+        info["episode_seed"] = episode_seed
+        return obs, info
+
+    def step(self, action):
+        if self._sim is None:
+            raise RuntimeError("PaceAssemblyEnv.step: call reset() first")
+        if self._sim.done or self._sim.truncated:
+            raise RuntimeError("PaceAssemblyEnv.step: the episode is over; call reset()")
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}") from None
+        tr = self._sim.decide(a)
+        self._cost -= tr.reward
+        obs, info = self._observe()
+        info["robot_idle"], info["human_idle"] = tr.robot_idle, tr.human_idle
+        return obs, float(tr.reward), tr.terminated, self._sim.truncated, info
+
+    # -- helpers -------------------------------------------------------------------------------------
+    def _observe(self):
+        sim = self._sim
+        j, elapsed, end = sim.human_state()
+        action = HUMAN_ACTIONS[j]
+        if action.is_joint:
+            phase, phase_true = 1.0, 1.0
+        else:
+            duration = self.episode.human[j]
+            phase_true = min(1.0, elapsed / duration)
+            phase = self._phase(action.name, elapsed, duration) if self.use_phase else 0.0
+        obs = encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase)
+        info = {
+            "waits": sim.waits(),
+            "time": sim.t,
+            "human_action": j,
+            "human_action_end": end,
+            "elapsed": elapsed,
+            "phase": phase,
+            "phase_true": phase_true,
+            "decision_count": sim.decision_count,
+            "joint_action": min(sim.l, len(JOINT_ACTIONS) - 1),
+            "cost": self._cost,
+        }
+        return obs, info
+
+    def _phase(self, action: str, elapsed: float, duration: float) -> float:
+        dt = self.dt[action]
+        n = sample_count(duration, dt)
+        stream = self.streams.stream(action, self.demonstrations[action], n)
+        revealed = min(n, int(math.floor(elapsed / dt + 1e-9)) + 1)
+        return float(stream[revealed - 1])

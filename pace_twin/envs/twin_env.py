@@ -1,0 +1,97 @@
+"""``pace_twin/PaceTwin-v0``: the PACE decision problem inside the MuJoCo twin (issue 6, section 5).
+
+Same observation and action spaces as ``PaceAssembly-v0`` (:mod:`pace_twin.envs.spaces`); a decision at
+the end of each sorting move and of each homing action; the phase comes from the estimator reading the
+mocap hand's position from physics at 10 Hz; waits are measured in physics time. ``info`` has the keys of
+the abstract environment (``waits``, ``time``, ``human_action``, ``human_action_end``, ``elapsed``,
+``phase``, ``phase_true``, ``decision_count``, ``joint_action``, ``cost``), plus ``cubes_sorted`` and
+``robot_state``; at reset also ``timeline`` (the episode's durations, which the physics reproduces: what
+the oracle plans on), ``demonstrations`` and ``episode_seed``. The policies of the PACE issue run
+unchanged (``pace_twin.policies.evaluate(..., env_id="pace_twin/PaceTwin-v0")``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+
+from pace_twin.envs.spaces import action_space, observation_space
+
+__all__ = ["PaceTwinEnv"]
+
+_SPLITS = ("train", "validation", "training", "test")
+
+
+class PaceTwinEnv(gym.Env):
+    """The collaboration POMDP stepped in physics.
+
+    Args:
+        estimator: progress-estimator name (default ``"os-dtw-wp"``).
+        estimator_params: keyword parameters overriding its tuned defaults.
+        phase: False for PACE w/o phase (phase entry 0, no estimator runs).
+        lam: weight of human idle time in the cost (default 3).
+        split: the demonstrations the human replays.
+        dataset: a :class:`pace_twin.data.Dataset` (default: the built-in one).
+        durations: accepted for compatibility with ``PaceAssembly-v0`` and ignored: in the twin every
+            duration comes from the motion and the replayed demonstrations.
+        max_decisions: decisions after which an unfinished episode is truncated.
+        demonstrations: ``{action: Trajectory}`` replayed instead of drawn ones (e.g. short ones).
+        robot_xml: another Panda MJCF (Menagerie names).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, estimator: str | None = None, estimator_params: dict | None = None, phase: bool = True,
+                 lam: float = 3.0, split: str = "test", dataset=None, durations=None, max_decisions: int = 100,
+                 demonstrations: dict | None = None, robot_xml=None):
+        super().__init__()
+        if split not in _SPLITS:
+            raise ValueError(f"split: expected one of {', '.join(_SPLITS)}, got {split!r}")
+        if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 0):
+            raise ValueError(f"lam: expected a finite weight > 0, got {lam!r}")
+        from pace_twin.twin.runner import Twin
+
+        del durations  # the twin measures its own
+        self.twin = Twin(dataset=dataset, split=split, estimator=estimator, estimator_params=estimator_params,
+                         phase=phase, lam=lam, max_decisions=max_decisions, demonstrations=demonstrations,
+                         robot_xml=robot_xml)
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self._started = False
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        episode_seed = int(self.np_random.integers(0, 2**63 - 1)) if seed is None else int(seed)
+        twin = self.twin
+        twin.reset(episode_seed)
+        twin.run_to_decision()
+        robot_idle, human_idle, _ = twin.charge()
+        self._pending = (robot_idle, human_idle)  # idle before the first decision joins its transition
+        self._started = True
+        info = twin.info()
+        info["timeline"] = twin.timeline.to_dict()
+        info["demonstrations"] = {a: {"subject": t.subject, "trial": t.trial} for a, t in twin.trajectories.items()}
+        info["episode_seed"] = episode_seed
+        return twin.observation(), info
+
+    def step(self, action):
+        if not self._started:
+            raise RuntimeError("PaceTwinEnv.step: call reset() first")
+        twin = self.twin
+        if twin.done or twin.truncated:
+            raise RuntimeError("PaceTwinEnv.step: the episode is over; call reset()")
+        try:
+            a = int(action)
+        except (TypeError, ValueError):
+            raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}") from None
+        twin.decide(a)
+        twin.run_to_decision()
+        robot_idle, human_idle, _ = twin.charge()
+        robot_idle += self._pending[0]
+        human_idle += self._pending[1]
+        self._pending = (0.0, 0.0)
+        reward = -(robot_idle + twin.ledger.lam * human_idle)
+        info = twin.info()
+        info["robot_idle"], info["human_idle"] = robot_idle, human_idle
+        return twin.observation(), float(reward), bool(twin.done), bool(twin.truncated), info

@@ -1,0 +1,119 @@
+"""NumPy-level evaluation of estimators on a dataset: phase MSE (Fig. 9) and completion MAE (Table 1).
+
+Deterministic: the estimators are deterministic and the data are traversed in split order. The
+benchmark suites (``pace-twin bench phase|completion``) build their tables from these records.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from pace_twin.estimators.completion import HybridPredictor, completion_mae, t_bar
+from pace_twin.estimators.metrics import QUARTILES, nanmean, phase_mse
+from pace_twin.estimators.parameters import truth_params
+from pace_twin.estimators.truth import phase_truth
+
+__all__ = ["build_estimator", "estimate_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
+
+
+def build_estimator(estimator, action: str | None = None, params: dict | None = None):
+    """An estimator from a registry name (tuned for ``action``, ``params`` overriding), a factory
+    (called with ``**params``) or an instance (used as it is; ``params`` must then be empty)."""
+    params = dict(params or {})
+    if isinstance(estimator, str):
+        from pace_twin.estimators.registry import make
+
+        return make(estimator, action=action, **params)
+    if callable(getattr(estimator, "prepare", None)):
+        if params:
+            raise ValueError("params: an estimator instance was given; pass a name or a factory to set params")
+        return estimator
+    if callable(estimator):
+        return estimator(**params)
+    raise ValueError(f"estimator: expected a name, a factory or an estimator, got {type(estimator).__name__}")
+
+
+def _name_of(estimator, built) -> str:
+    return estimator if isinstance(estimator, str) else getattr(built, "name", type(built).__name__)
+
+
+def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)]."""
+    many = getattr(estimator, "update_many", None)
+    out = []
+    for s in streams:
+        estimator.start()
+        if callable(many):
+            out.append(np.asarray(many(s), dtype=np.float64))
+        else:
+            out.append(np.array([float(estimator.update(x)) for x in s]))
+    return out
+
+
+def _load(dataset):
+    if dataset is None:
+        from pace_twin.data import builtin_dataset
+
+        return builtin_dataset()
+    return dataset
+
+
+def _prepared(estimator, dataset, action, params, training_split: str):
+    est = build_estimator(estimator, action, params)
+    ref = dataset.reference(action)
+    training = dataset.split(action, training_split)
+    est.prepare(ref.positions, [t.positions for t in training], ref.dt)
+    return est, ref, training
+
+
+def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, truth: str = "exact",
+                   split: str = "test", params: dict | None = None, training_split: str = "training") -> list[dict]:
+    """Phase MSE of ``estimator`` on every trajectory of ``split``, one record per trajectory.
+
+    The estimator (name, factory or instance; see :func:`build_estimator`) is prepared with the
+    action's reference and ``training_split``. ``truth``: "exact", "soft-dtw" (settings from the
+    ``truth`` section of the parameter files) or "linear". Record keys: ``action``, ``estimator``,
+    ``trajectory``, ``subject``, ``trial``, ``n_samples``, ``duration`` (s), ``truth``, ``q1``..``q4``
+    and ``overall`` (MSE).
+    """
+    dataset = _load(dataset)
+    est, ref, _ = _prepared(estimator, dataset, action, params, training_split)
+    trajs = dataset.split(action, split)
+    phases = estimate_phases(est, [t.positions for t in trajs])
+    tp = truth_params(action) if truth == "soft-dtw" else {}
+    name = _name_of(estimator, est)
+    records = []
+    for traj, est_phase in zip(trajs, phases):
+        errors = phase_mse(est_phase, phase_truth(traj, ref, truth, **tp))
+        records.append({"action": action, "estimator": name, "trajectory": traj.name, "subject": traj.subject,
+                        "trial": traj.trial, "n_samples": len(traj), "duration": traj.duration, "truth": truth,
+                        **errors})
+    return records
+
+
+def mean_phase_mse(records: Sequence[dict]) -> dict[str, float]:
+    """Mean of the per-trajectory MSEs (q1..q4, overall) over ``records``."""
+    if not records:
+        raise ValueError("records: expected at least one phase record")
+    return {k: nanmean(r[k] for r in records) for k in (*QUARTILES, "overall")}
+
+
+def evaluate_completion(estimator, dataset=None, action: str = "rail_placing", *, split: str = "test",
+                        params: dict | None = None, training_split: str = "training") -> dict:
+    """Completion-time MAE (s) per quartile for time-only, nominal, linear and hybrid (Table 1 layout).
+
+    ``t_bar`` comes from the reference and ``training_split``; the hybrid's ``t*`` and ``tau*`` are fitted
+    on the estimator's phases over ``training_split``; errors are measured on ``split``. Returns
+    ``{"action", "estimator", "split", "t_bar", "t_star", "tau_star", "n_trajectories",
+    "rows": {method: {"q1".."q4", "overall"}}}``.
+    """
+    dataset = _load(dataset)
+    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
+    nominal = t_bar([ref.duration, *[t.duration for t in training]])
+    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training]), ref.dt, nominal)
+    trajs = dataset.split(action, split)
+    rows = completion_mae(estimate_phases(est, [t.positions for t in trajs]), ref.dt, nominal, hybrid)
+    return {"action": action, "estimator": _name_of(estimator, est), "split": split, "t_bar": nominal,
+            "t_star": hybrid.t_star, "tau_star": hybrid.tau_star, "n_trajectories": len(trajs), "rows": rows}

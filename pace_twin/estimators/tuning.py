@@ -1,0 +1,234 @@
+"""Bayesian tuning of estimator parameters (paper 2.2.2) with Optuna's Gaussian-process sampler.
+
+The objective is the mean phase MSE over an action's ``training`` trajectories (20: train +
+validation) against a ground truth ("exact" by default: the synthetic generator supplies it; the paper
+used an offline Soft-DTW alignment, ``truth="soft-dtw"``; or "linear"). Each trajectory is scored by
+an estimator prepared with the reference and the *other subjects'* training trajectories
+(leave-one-subject-out), so estimators that learn from the training set (``os-dtw-multi``, whose
+medoids come from it) are not scored on the trajectories they learnt from. For single-reference DTW
+estimators the training set plays no part and this equals scoring all trajectories at once.
+
+Search spaces (:data:`SEARCH_SPACES`): ``gamma`` on a log scale, ``window`` integer. The same seed gives
+the same trials. The trials are returned (and saved by the CLI) as a table.
+"""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import io
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from pace_twin.estimators.metrics import QUARTILES, phase_mse
+from pace_twin.estimators.parameters import truth_params
+from pace_twin.estimators.truth import TRUTHS, phase_truth
+
+__all__ = ["SEARCH_SPACES", "Space", "optimise", "TuneResult", "tune", "tuning_objective", "trials_csv"]
+
+
+@dataclass(frozen=True)
+class Space:
+    """One tuned parameter: ``kind`` "log" (float, log scale) or "int", in [low, high]."""
+
+    kind: str
+    low: float
+    high: float
+
+
+#: What ``tune`` searches for each built-in (an empty space: evaluated once, nothing to tune).
+SEARCH_SPACES: dict[str, dict[str, Space]] = {
+    "oe-dtw-eu": {},
+    "oe-dtw-wp": {"window": Space("int", 2, 50)},
+    "os-dtw-eu": {"gamma": Space("log", 1e-4, 1.0)},
+    "os-dtw-wp": {"gamma": Space("log", 1e-3, 10.0), "window": Space("int", 2, 50)},
+    "os-dtw-multi": {"gamma": Space("log", 1e-4, 1.0), "temperature": Space("log", 1e-4, 10.0)},
+}
+
+
+def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials: int, seed: int = 0, *,
+             progress: bool = False, description: str = "tune") -> tuple[dict, float, list[dict]]:
+    """Minimise ``objective(params) -> float`` over ``space`` with Optuna's GPSampler (seeded).
+
+    Returns ``(best_params, best_value, table)``; ``table`` has one dict per trial: ``trial``, the
+    parameters, ``value`` and ``seconds``. An empty space evaluates the objective once.
+    """
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
+    if not space:
+        t0 = time.perf_counter()
+        value = float(objective({}))
+        return {}, value, [{"trial": 0, "value": value, "seconds": time.perf_counter() - t0}]
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    sampler = optuna.samplers.GPSampler(seed=seed, n_startup_trials=min(10, max(2, trials // 3)))
+    study = optuna.create_study(direction="minimize", sampler=sampler)
+    table: list[dict] = []
+
+    def run(trial):
+        params = {}
+        for key, sp in space.items():
+            if sp.kind == "log":
+                params[key] = trial.suggest_float(key, sp.low, sp.high, log=True)
+            elif sp.kind == "int":
+                params[key] = trial.suggest_int(key, int(sp.low), int(sp.high))
+            else:
+                raise ValueError(f"space[{key!r}].kind: expected 'log' or 'int', got {sp.kind!r}")
+        t0 = time.perf_counter()
+        value = float(objective(params))
+        table.append({"trial": trial.number, **params, "value": value, "seconds": time.perf_counter() - t0})
+        return value if np.isfinite(value) else 1e9
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=trials, desc=description, unit="trial", file=sys.stderr)
+    callbacks = [lambda study, trial: (bar.update(1), bar.set_postfix(best=f"{study.best_value:.4g}"))] if bar else []
+    try:
+        study.optimize(run, n_trials=trials, callbacks=callbacks)
+    finally:
+        if bar is not None:
+            bar.close()
+    return dict(study.best_params), float(study.best_value), table
+
+
+def tuning_objective(estimator: str, dataset, action: str, truth: str = "exact", *,
+                     fixed: dict | None = None) -> Callable[[dict], tuple[float, dict]]:
+    """``f(params) -> (mean MSE, per-quartile means)`` over the action's training trajectories.
+
+    Each trajectory is scored with an estimator prepared on the reference and the other subjects'
+    training trajectories (leave-one-subject-out). ``fixed`` parameters are added to every call.
+    """
+    from pace_twin.estimators.evaluation import build_estimator, estimate_phases
+
+    if truth not in TRUTHS:
+        raise ValueError(f"truth: expected one of {', '.join(TRUTHS)}, got {truth!r}")
+    ref = dataset.reference(action)
+    training = dataset.split(action, "training")
+    tp = truth_params(action) if truth == "soft-dtw" else {}
+    truths = [phase_truth(t, ref, truth, **tp) for t in training]
+    subjects = sorted({t.subject for t in training})
+    folds = [[i for i, t in enumerate(training) if t.subject == s] for s in subjects]
+    fixed = dict(fixed or {})
+
+    def objective(params: dict) -> tuple[float, dict]:
+        per = [None] * len(training)
+        for fold in folds:
+            held = set(fold)
+            rest = [training[i].positions for i in range(len(training)) if i not in held]
+            est = build_estimator(estimator, action, {**fixed, **params})
+            est.prepare(ref.positions, rest, ref.dt)
+            phases = estimate_phases(est, [training[i].positions for i in fold])
+            for i, p in zip(fold, phases):
+                per[i] = phase_mse(p, truths[i])
+        means = {k: float(np.mean([r[k] for r in per])) for k in (*QUARTILES, "overall")}
+        return means["overall"], means
+
+    return objective
+
+
+@dataclass
+class TuneResult:
+    """The outcome of :func:`tune`: best parameters, the MSE they reach, every trial, and provenance."""
+
+    action: str
+    estimator: str
+    params: dict
+    mse: float
+    mse_quartiles: dict
+    trials: list[dict] = field(repr=False)
+    provenance: dict = field(repr=False)
+
+    def entry(self) -> dict:
+        """The parameter-file entry: ``params``, ``mse``, ``mse_quartiles``, ``provenance``."""
+        return {"params": self.params, "mse": self.mse, "mse_quartiles": self.mse_quartiles,
+                "provenance": self.provenance}
+
+
+def _versions() -> dict:
+    import numba
+    import optuna
+
+    from pace_twin import __version__
+
+    return {"pace_twin": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "numba": numba.__version__, "optuna": optuna.__version__}
+
+
+def _dataset_provenance(dataset) -> dict:
+    """The scalar facts of ``dataset.meta`` (source, generator name/version/seed; not the knobs)."""
+    meta = dict(getattr(dataset, "meta", {}) or {})
+    out = {k: v for k, v in meta.items() if isinstance(v, (str, int, float, bool))}
+    generator = meta.get("generator")
+    if isinstance(generator, dict):
+        out.update({f"generator_{k}": v for k, v in generator.items() if isinstance(v, (str, int, float, bool))})
+    return out
+
+
+def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: str = "exact", seed: int = 0,
+         progress: bool = True, command: str | None = None) -> TuneResult:
+    """Tune a built-in estimator for ``action`` on the training split (see the module docstring).
+
+    ``dataset`` defaults to the built-in one. Returns a :class:`TuneResult` whose ``params`` include the
+    estimator's fixed parameters as tuned (e.g. ``k`` and ``metric`` of ``os-dtw-multi``).
+    """
+    from pace_twin.estimators.evaluation import build_estimator
+    from pace_twin.tasks.chair_assembly import check_action
+
+    check_action(action, where="tune(action=...)")
+    if estimator not in SEARCH_SPACES:
+        raise ValueError(f"estimator: expected one of {', '.join(SEARCH_SPACES)} (the tunable built-ins), "
+                         f"got {estimator!r}")
+    if dataset is None:
+        from pace_twin.data import builtin_dataset
+
+        dataset = builtin_dataset()
+    space = SEARCH_SPACES[estimator]
+    # the untuned parameters stay as the estimator's own defaults (not the tuned file's: reproducible)
+    from pace_twin.estimators.registry import resolve
+
+    base = dict(resolve(estimator)().params)
+    fixed = {k: v for k, v in base.items() if k not in space}
+    objective = tuning_objective(estimator, dataset, action, truth, fixed=fixed)
+    quartiles: dict[tuple, dict] = {}
+
+    def scalar(params):
+        value, q = objective(params)
+        quartiles[tuple(sorted(params.items()))] = q
+        return value
+
+    t0 = time.perf_counter()
+    best, value, table = optimise(scalar, space, trials, seed, progress=progress,
+                                  description=f"tune {estimator} {action}")
+    params = {**fixed, **best}
+    params = dict(build_estimator(estimator, None, params).params) if params else {}
+    provenance = {
+        "command": command or f"pace_twin.estimators.tune({action!r}, {estimator!r}, trials={trials}, "
+                              f"truth={truth!r}, seed={seed})",
+        "seed": seed, "trials": len(table), "truth": truth, "split": "training",
+        "objective": "mean phase MSE, leave-one-subject-out", "sampler": "optuna.samplers.GPSampler",
+        "search_space": {k: [s.kind, s.low, s.high] for k, s in space.items()},
+        "dataset": _dataset_provenance(dataset),
+        "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+        "seconds": round(time.perf_counter() - t0, 1), "versions": _versions(),
+    }
+    return TuneResult(action=action, estimator=estimator, params=params, mse=value,
+                      mse_quartiles=quartiles[tuple(sorted(best.items()))], trials=table, provenance=provenance)
+
+
+def trials_csv(table: list[dict]) -> str:
+    """The trials table as CSV text (columns: trial, parameters, value, seconds)."""
+    columns = ["trial"] + sorted({k for row in table for k in row} - {"trial", "value", "seconds"}) + ["value", "seconds"]
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    writer.writeheader()
+    for row in table:
+        writer.writerow({k: row.get(k, "") for k in columns})
+    return buf.getvalue()

@@ -1,0 +1,191 @@
+"""MP4 writing through opencv-python-headless, and contact sheets (a PNG grid of frames).
+
+The codec is H.264 (``avc1``) when this OpenCV build can encode it, else MPEG-4 Part 2 (``mp4v``, in
+every FFmpeg-enabled build). Videos and sheets are written to a temporary file beside the target and
+renamed when complete, so a failed render leaves no half-written file behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Sequence
+from functools import lru_cache
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pace_twin.files import atomic_write_bytes
+
+__all__ = ["ContactSheet", "VideoWriter", "best_codec", "codec_available", "contact_sheet", "write_png"]
+
+#: Codecs tried by :func:`best_codec`, best first.
+CODECS: tuple[str, ...] = ("avc1", "mp4v")
+
+
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence FFmpeg's C-level messages while probing an encoder that may not exist."""
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
+@lru_cache(maxsize=None)
+def codec_available(fourcc: str) -> bool:
+    """Whether this OpenCV build can encode MP4 with ``fourcc`` (probed once by writing one tiny frame)."""
+    with tempfile.TemporaryDirectory(prefix="pace-twin-codec-") as tmp:
+        path = os.path.join(tmp, "probe.mp4")
+        with _quiet_stderr():
+            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*fourcc), 30.0, (32, 32))
+            ok = writer.isOpened()
+            if ok:
+                writer.write(np.zeros((32, 32, 3), np.uint8))
+            writer.release()
+        return ok and os.path.getsize(path) > 0
+
+
+def best_codec() -> str:
+    """The best MP4 codec this OpenCV build encodes: ``"avc1"`` (H.264) if available, else ``"mp4v"``."""
+    for fourcc in CODECS:
+        if codec_available(fourcc):
+            return fourcc
+    raise RuntimeError(
+        "this OpenCV build cannot write MP4 video (neither avc1 nor mp4v): install opencv-python-headless "
+        "from PyPI, whose wheels include FFmpeg"
+    )
+
+
+class VideoWriter:
+    """Write RGB frames ``(H, W, 3) uint8`` to an MP4 file, atomically.
+
+    ``with VideoWriter(path, fps, (width, height)) as video: video.write(frame)``. Frames go to a
+    temporary file in the target's folder, renamed to ``path`` when the ``with`` block ends without
+    error; on error the temporary file is removed and ``path`` is left untouched.
+    """
+
+    def __init__(self, path: str | os.PathLike, fps: float, size: tuple[int, int], codec: str | None = None):
+        self.path = Path(path)
+        if self.path.suffix.lower() != ".mp4":
+            raise ValueError(f"out={str(path)!r}: expected a file name ending in .mp4")
+        if not (fps > 0):
+            raise ValueError(f"fps={fps!r}: expected a positive number of frames per second")
+        width, height = size
+        if width < 1 or height < 1:
+            raise ValueError(f"size={size!r}: expected (width, height) in positive pixels")
+        self.fps = float(fps)
+        self.size = (int(width), int(height))
+        self.codec = codec or best_codec()
+        self.frames = 0
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=self.path.parent)
+        os.close(fd)
+        self._tmp = Path(tmp)
+        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*self.codec), self.fps, self.size)
+        if not self._writer.isOpened():
+            self._tmp.unlink(missing_ok=True)
+            raise RuntimeError(f"OpenCV could not open an MP4 writer with codec {self.codec!r} for {self.path}")
+
+    def write(self, frame: np.ndarray) -> None:
+        """Append one RGB frame of exactly ``size``."""
+        if frame.shape != (self.size[1], self.size[0], 3) or frame.dtype != np.uint8:
+            raise ValueError(
+                f"frame: expected shape {(self.size[1], self.size[0], 3)} uint8, got {frame.shape} {frame.dtype}"
+            )
+        self._writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        self.frames += 1
+
+    def close(self, keep: bool = True) -> None:
+        """Finish the file and rename it into place (``keep``), or discard it."""
+        if self._writer is None:
+            return
+        self._writer.release()
+        self._writer = None
+        if keep:
+            os.chmod(self._tmp, 0o644)  # mkstemp made it 0600
+            os.replace(self._tmp, self.path)
+        else:
+            self._tmp.unlink(missing_ok=True)
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(keep=exc_type is None)
+
+
+class ContactSheet:
+    """Collects evenly spaced thumbnails from a stream of frames whose length may be unknown.
+
+    Keeps every ``stride``-th frame (a copy scaled to ``thumb_width``); when more than twice ``count``
+    are kept, every other one is dropped and the stride doubles, so memory stays bounded.
+    """
+
+    def __init__(self, count: int = 12, thumb_width: int = 320) -> None:
+        if count < 1:
+            raise ValueError(f"count={count!r}: expected at least 1 frame on the contact sheet")
+        self.count = count
+        self.thumb_width = thumb_width
+        self._stride = 1
+        self._seen = 0
+        self._kept: list[tuple[float, np.ndarray]] = []
+
+    def add(self, frame: np.ndarray, time_s: float) -> None:
+        """Offer one RGB frame shown at simulated time ``time_s`` (s)."""
+        if self._seen % self._stride == 0:
+            height, width = frame.shape[:2]
+            tw = min(self.thumb_width, width)
+            thumb = cv2.resize(frame, (tw, max(1, round(height * tw / width))), interpolation=cv2.INTER_AREA)
+            self._kept.append((time_s, thumb))
+            if len(self._kept) > 2 * self.count:
+                self._kept = self._kept[::2]
+                self._stride *= 2
+        self._seen += 1
+
+    def image(self, columns: int = 4) -> np.ndarray:
+        """The grid ``(rows * h, columns * w, 3) uint8`` of up to ``count`` evenly spaced thumbnails."""
+        if not self._kept:
+            raise ValueError("contact sheet: no frames were added")
+        picks = np.unique(np.linspace(0, len(self._kept) - 1, min(self.count, len(self._kept))).round().astype(int))
+        return contact_sheet([self._kept[i][1] for i in picks], [self._kept[i][0] for i in picks], columns)
+
+
+def contact_sheet(frames: Sequence[np.ndarray], times: Sequence[float] | None = None, columns: int = 4) -> np.ndarray:
+    """A grid of equally sized RGB frames, each labelled with its time (s) when ``times`` is given."""
+    if not frames:
+        raise ValueError("frames: expected at least one frame for a contact sheet")
+    height, width = frames[0].shape[:2]
+    columns = max(1, min(columns, len(frames)))
+    rows = -(-len(frames) // columns)
+    sheet = np.full((rows * height, columns * width, 3), 32, np.uint8)
+    for k, frame in enumerate(frames):
+        r, c = divmod(k, columns)
+        tile = sheet[r * height : (r + 1) * height, c * width : (c + 1) * width]
+        tile[:] = frame
+        if times is not None:
+            scale = max(0.3, height / 400)
+            org = (4, height - round(6 * scale))
+            cv2.putText(tile, f"{times[k]:.1f} s", org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
+            cv2.putText(tile, f"{times[k]:.1f} s", org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return sheet
+
+
+def write_png(path: str | os.PathLike, image: np.ndarray) -> Path:
+    """Write an RGB image as PNG to ``path`` through a temporary file and a rename."""
+    path = Path(path)
+    ok, encoded = cv2.imencode(".png", cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise RuntimeError(f"OpenCV could not encode the PNG for {path}")
+    atomic_write_bytes(path, encoded.tobytes())
+    return path

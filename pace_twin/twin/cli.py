@@ -1,0 +1,123 @@
+"""``pace-twin twin run`` (one episode headless) and ``pace-twin twin fit-durations`` (measure the robot)."""
+
+from __future__ import annotations
+
+__all__ = ["add_commands", "fit_durations"]
+
+
+def add_commands(subparsers) -> None:
+    p = subparsers.add_parser("twin", help="the MuJoCo digital twin: run an episode, measure durations",
+                              description="The MuJoCo digital twin of the workcell.")
+    sub = p.add_subparsers(dest="twin_command", metavar="TWIN_COMMAND")
+    r = sub.add_parser("run", help="one episode of a policy headless; writes the JSON summary",
+                       description="Run one episode of a policy in the twin (physics, IK and planning "
+                                   "included) and write its summary: sim_time_s, wall_time_s, cubes_sorted, "
+                                   "joint_actions_done, waits, cost, actions, ik_residuals.")
+    r.add_argument("--policy", required=True, help="explicit, no-phase, pace-eu, pace or oracle")
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--split", default="test", help="demonstrations the human replays (default test)")
+    r.add_argument("--estimator", default=None, help="override the estimator the policy uses")
+    r.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")
+    r.add_argument("--max-decisions", type=int, default=100)
+    r.add_argument("--json", required=True, help="output JSON file")
+    r.set_defaults(func=_run)
+
+    f = sub.add_parser("fit-durations", help="measure the robot's durations in the twin; write the duration model",
+                       description="Run episodes in the twin and fit, from their physics-timed actions, the "
+                                   "Gaussians of the sorting moves (per colour), the preparatory, joint and "
+                                   "homing actions (per joint action); write the duration model that "
+                                   "PaceAssembly-v0 loads (human durations kept from the current model).")
+    f.add_argument("--seeds", type=int, default=5, help="episodes (seeds 0..N-1), default 5")
+    f.add_argument("--policy", default="explicit", help="policy driving the episodes (default explicit)")
+    f.add_argument("--split", default="test")
+    f.add_argument("--out", default=None, help="output JSON (default pace_twin/tasks/duration_model.json)")
+    f.add_argument("--no-progress", action="store_true")
+    f.set_defaults(func=_fit)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+def _run(args) -> int:
+    import json
+
+    from pace_twin.files import atomic_write_text
+    from pace_twin.twin.runner import run_episode
+
+    summary = run_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
+                          max_decisions=args.max_decisions)
+    atomic_write_text(args.json, json.dumps(summary, indent=1) + "\n")
+    print(f"{summary['policy']} seed {summary['seed']}: {summary['sim_time_s']:.1f} s simulated in "
+          f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor']:.0f}x real time), "
+          f"{summary['cubes_sorted']} cubes sorted, {summary['joint_actions_done']} joint actions, "
+          f"cost {summary['cost']:.1f} -> {args.json}")
+    return 0
+
+
+def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test", progress: bool = True, **kwargs):
+    """Run ``seeds`` episodes of ``policy`` (a name or a policy object) and fit the robot's Gaussians from
+    their actions (physics time).
+
+    Returns ``(DurationModel, samples)``: the current model (``DurationModel.load()``) with ``robot_task``
+    (per colour), ``prepare``, ``joint`` and ``homing`` (per joint action) replaced by the measured mean
+    and standard deviation, and the raw durations per key. The homing after the last joint action never
+    runs (the episode ends with that joint action): its duration is the planned skill's.
+    """
+    import numpy as np
+    from tqdm.auto import tqdm
+
+    from pace_twin.tasks.chair_assembly import JOINT_ACTIONS
+    from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
+    from pace_twin.tasks.durations import DurationModel
+    from pace_twin.twin.motion import DEFAULT_ACCELERATION_SCALING, DEFAULT_VELOCITY_SCALING
+    from pace_twin.twin.runner import run_episode
+
+    if seeds < 1:
+        raise ValueError(f"--seeds: expected at least 1 episode, got {seeds}")
+    samples: dict[str, list[float]] = {}
+    planned: dict[str, float] = {}
+    for seed in tqdm(range(seeds), desc="twin episodes", unit="ep", disable=not progress):
+        summary = run_episode(policy, seed, split=split, **kwargs)
+        for j, h in zip(JOINT_ACTIONS, summary["timeline"]["homing"]):
+            planned[f"homing_{j.id}"] = h
+        for a in summary["actions"]:
+            if a["actor"] == "robot":  # sort_<colour>, prepare_A<l>, homing_A<l>
+                samples.setdefault(a["action"], []).append(a["duration"])
+            elif a["actor"] == "joint":
+                samples.setdefault(f"joint_{a['id']}", []).append(a["duration"])
+
+    def gaussian(key: str) -> tuple[float, float]:
+        x = samples.get(key)
+        if not x and key in planned:  # the episode ends with the last joint action: its homing is planned only
+            x = samples[key] = [planned[key]]
+        if not x:
+            raise ValueError(f"fit-durations: no {key} action in {seeds} episode(s); run more seeds")
+        std = float(np.std(x, ddof=1)) if len(x) > 1 else 0.0
+        return round(float(np.mean(x)), 4), round(std, 4)  # physics time comes in 2 ms steps
+
+    base = DurationModel.load()
+    model = DurationModel(
+        human=dict(base.human),
+        joint=[gaussian(f"joint_{j.id}") for j in JOINT_ACTIONS],
+        prepare=[gaussian(f"prepare_{j.id}") for j in JOINT_ACTIONS],
+        homing=[gaussian(f"homing_{j.id}") for j in JOINT_ACTIONS],
+        robot_task=[gaussian(r.name) for r in ROBOT_TASK_ACTIONS],
+        source=f"pace-twin twin fit-durations --seeds {seeds} --policy {getattr(policy, 'name', policy)} "
+               f"--split {split}",
+        extra={"samples": {k: len(v) for k, v in sorted(samples.items())},
+               "human_source": base.source,
+               "velocity_scaling": DEFAULT_VELOCITY_SCALING, "acceleration_scaling": DEFAULT_ACCELERATION_SCALING},
+    )
+    return model, samples
+
+
+def _fit(args) -> int:
+    from pace_twin.tasks.durations import DEFAULT_DURATION_FILE
+
+    model, _ = fit_durations(args.seeds, args.policy, args.split, progress=not args.no_progress)
+    out = args.out or DEFAULT_DURATION_FILE
+    model.save(out)
+    names = ("red", "green", "blue", "yellow")
+    print("sorting moves: " + ", ".join(f"{n} {m:.2f} ± {s:.2f} s" for n, (m, s) in zip(names, model.robot_task)))
+    for key in ("prepare", "joint", "homing"):
+        print(f"{key}: " + ", ".join(f"A{i + 1} {m:.2f} ± {s:.2f} s" for i, (m, s) in enumerate(getattr(model, key))))
+    print(f"-> {out}")
+    return 0

@@ -1,0 +1,206 @@
+"""PaceTwin-v0 and the twin's episodes (issue 6, sections 3, 5)."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import pace_twin.envs  # noqa: F401  (registers the environments)
+from pace_twin.data import Trajectory, builtin_dataset
+from pace_twin.envs._timeline import Collaboration, EpisodeDurations
+from pace_twin.envs.spaces import observation_space
+from pace_twin.policies import evaluate, make
+from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
+from pace_twin.tasks.durations import DurationModel
+from pace_twin.twin import TwinRunner
+
+TWIN = "pace_twin/PaceTwin-v0"
+
+
+@pytest.fixture(scope="module")
+def short():
+    """Shortened test demonstrations (their first 8 s), to keep episodes quick."""
+    ds = builtin_dataset()
+    out = {}
+    for action in HUMAN_ONLY_ACTIONS:
+        t = ds.split(action, "test")[0]
+        out[action] = Trajectory(action, t.subject, t.trial, t.dt, t.positions[:81], None, source="test:first 8 s")
+    return out
+
+
+@pytest.fixture(scope="module")
+def env(short):
+    e = gym.make(TWIN, disable_env_checker=True, phase=False, demonstrations=short)
+    yield e
+    e.close()
+
+
+def _episode(env, policy, seed):
+    obs, info = env.reset(seed=seed)
+    policy.reset(seed)
+    timeline, decisions, total, steps = info["timeline"], [], 0.0, 0
+    assert observation_space().contains(obs)
+    terminated = truncated = False
+    while not (terminated or truncated):
+        a = policy.act(obs, info)
+        decisions.append(a)
+        obs, reward, terminated, truncated, info = env.step(a)
+        assert observation_space().contains(obs)
+        total -= reward
+        steps += 1
+    return timeline, decisions, total, info
+
+
+def test_waits_in_physics_match_the_event_semantics_of_the_abstract_pomdp(env):
+    for name in ("explicit", "oracle"):
+        timeline, decisions, cost, info = _episode(env, make(name), seed=4)
+        sim = Collaboration(EpisodeDurations.from_dict(timeline))
+        expected = -sum(sim.decide(a).reward for a in decisions)
+        assert sim.done
+        assert cost == pytest.approx(expected, abs=1e-6)
+        assert cost == pytest.approx(info["cost"], abs=1e-6)
+        for jid, w in sim.waits().items():
+            for key in ("human_wait", "robot_wait"):
+                assert info["waits"][jid][key] == pytest.approx(w[key], abs=1e-6)
+        if name == "explicit":
+            assert all(w["robot_wait"] == 0.0 for w in info["waits"].values())
+            explicit_cost = cost
+        else:
+            assert cost <= explicit_cost + 1e-9  # the oracle is optimal on the same world
+    assert {"waits", "time", "human_action", "human_action_end", "decision_count", "phase"} <= set(info)
+
+
+def test_same_seed_same_episode(short):
+    first = TwinRunner("explicit", seed=7, demonstrations=short)
+    other = TwinRunner("explicit", seed=8, demonstrations=short)  # a reset in between must not matter
+    a = first.run()
+    b = TwinRunner("explicit", seed=7, demonstrations=short).run()
+    for key in ("actions", "waits", "cost", "cubes_sorted", "timeline", "events", "grasps"):
+        assert a[key] == b[key], key
+    assert other.twin.timeline.to_dict() != a["timeline"]
+
+
+def test_runner_status_and_summary(short):
+    runner = TwinRunner(make("explicit"), seed=2, demonstrations=short)
+    assert runner.camera_names == ("overview", "shoulder", "assembly")
+    runner.advance(3.0)
+    status = runner.status()
+    assert status["time"] == pytest.approx(3.0, abs=1e-9)
+    assert status["human_action"] == "rail_placing"
+    assert status["phase_estimate"] is None  # explicit has no phase in its observation: no estimator runs
+    assert 0.0 < status["phase_true"] < 1.0
+    assert set(status) == {"time", "policy", "human_action", "phase_estimate", "phase_true",
+                           "predicted_completion_s", "robot_state", "last_decision", "waits", "cubes_sorted"}
+    summary = runner.run()
+    assert runner.done and summary["joint_actions_done"] == 3
+    assert summary["cubes_sorted"] >= 1 and summary["cubes_missed"] == 0
+    assert all(g["held"] for g in summary["grasps"])
+    assert summary["ik_residuals"]["max_position_m"] < 2e-3
+    kinds = {(a["actor"], a["action"].split("_")[0]) for a in summary["actions"]}
+    assert {("robot", "sort"), ("robot", "prepare"), ("robot", "homing"), ("joint", "co"),
+            ("human", "rail")} <= kinds
+    for a in summary["actions"]:
+        assert a["end"] - a["start"] == pytest.approx(a["duration"])
+    json.dumps(summary)  # the CLI writes it as JSON
+
+
+def test_the_pace_policies_run_unchanged_in_the_twin(short):
+    names = ["explicit", "oracle"] + [n for n in ("no-phase", "pace-eu", "pace") if _trained(n)]
+    result = evaluate(names, seeds=[0], split="test", env_id=TWIN, env_kwargs={"demonstrations": short},
+                      progress=False)
+    assert {r["policy"] for r in result.records} == set(names)
+    for r in result.records:
+        assert not r["truncated"] and r["cost"] >= 0
+
+
+def _trained(name):
+    from pace_twin.policies.ppo import TRAINED_DIR
+
+    return (TRAINED_DIR / name / "model.zip").exists()
+
+
+def test_phase_is_estimated_from_the_hand_in_physics(short):
+    env = gym.make(TWIN, disable_env_checker=True, phase=True, estimator="os-dtw-eu", demonstrations=short)
+    obs, info = env.reset(seed=1)
+    assert 0.0 <= info["phase"] <= 1.0
+    phases = [info["phase"]]
+    while True:
+        obs, _, terminated, truncated, info = env.step(0 if info["human_action"] in (0, 2, 4) else 1)
+        phases.append(info["phase"])
+        if terminated or truncated:
+            break
+    assert any(0.0 < p < 1.0 for p in phases)
+    env.close()
+
+
+def test_bad_input_is_refused(env):
+    with pytest.raises(ValueError, match="split"):
+        gym.make(TWIN, disable_env_checker=True, split="nope")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(2)
+
+
+def test_fit_durations_writes_a_model_the_abstract_env_loads(short, tmp_path):
+    from pace_twin.twin.cli import fit_durations
+
+    class SortALot:  # sorts 8 moves, then assists when asked: every colour gets measured
+        name, env_kwargs = "sort-a-lot", {"phase": False}
+
+        def reset(self, seed=None):
+            pass
+
+        def act(self, observation, info):
+            return int(info["decision_count"] >= 8 and info["human_action"] in (1, 3, 5))
+
+    model, samples = fit_durations(seeds=1, policy=SortALot(), progress=False, demonstrations=short)
+    assert sum(len(samples[f"sort_{c}"]) for c in ("red", "green", "blue", "yellow")) >= 9
+    out = tmp_path / "duration_model.json"
+    model.save(out)
+    loaded = DurationModel.load(out)
+    runner = TwinRunner("explicit", seed=0, demonstrations=short)
+    assert loaded.prepare[0][0] == pytest.approx(runner.twin.timeline.prepare[0], abs=1e-3)
+    assert loaded.homing[1][0] == pytest.approx(runner.twin.timeline.homing[1], abs=1e-3)
+    assert all(5.0 < m < 12.0 for m, _ in loaded.robot_task)
+    env = gym.make("pace_twin/PaceAssembly-v0", disable_env_checker=True, durations=loaded, phase=False)
+    obs, info = env.reset(seed=0)
+    assert np.isfinite(obs).all()
+
+
+@pytest.mark.slow
+def test_a_full_episode_headless_from_the_command_line(tmp_path):
+    from pace_twin.cli import main
+
+    out = tmp_path / "run.json"
+    assert main(["twin", "run", "--policy", "explicit", "--seed", "0", "--json", str(out)]) == 0
+    s = json.loads(out.read_text())
+    for key in ("sim_time_s", "wall_time_s", "cubes_sorted", "joint_actions_done", "waits", "cost", "actions",
+                "ik_residuals"):
+        assert key in s
+    assert s["done"] and s["joint_actions_done"] == 3
+    assert s["cubes_sorted"] >= 5 and s["cubes_missed"] == 0
+    humans = [a for a in s["actions"] if a["actor"] == "human"]
+    assert [a["action"] for a in humans] == list(HUMAN_ONLY_ACTIONS)
+    assert not any("seated at the action's end" in e["event"] for e in s["events"])  # the hand placed them
+
+
+def test_the_command_line_and_the_twin_package_import_without_mujoco():
+    """``pace-twin --help`` stays fast and ``pace-twin render`` can still pick MUJOCO_GL: building the
+    parser (twin sub-commands included) and importing ``pace_twin.twin`` leave mujoco unimported, and a
+    re-exported name still loads on first use."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import pace_twin.cli, pace_twin.twin, pace_twin.twin.cli\n"
+        "parser = pace_twin.cli.build_parser()\n"
+        "parser.parse_args(['twin', 'run', '--policy', 'explicit', '--json', 'x.json'])\n"
+        "before = 'mujoco' in sys.modules\n"
+        "from pace_twin.twin import CAMERAS\n"
+        "print(before, 'mujoco' in sys.modules, sorted(CAMERAS) == sorted(pace_twin.twin.scene.CAMERAS))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["False", "True", "True"]
