@@ -9,6 +9,19 @@ import numpy as np
 
 #: The paper's estimators (Fig. 9, Table 1), in its order; ``nominal`` is the time-only baseline.
 PAPER_ESTIMATORS = ("nominal", "oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp")
+#: Columns of the per-quartile tables (the paper's Fig. 9 and Table 1).
+QUARTILE_COLUMNS = ("q1", "q2", "q3", "q4", "overall")
+
+
+def task_estimator_cells(config, part: str) -> list:
+    """One cell per (task, estimator) of the suite ``config``, run by ``pace_twin.bench.<part>:run_cell``."""
+    from pace_twin.bench.cells import Cell
+
+    return [Cell(config.name, part, f"pace_twin.bench.{part}:run_cell",
+                 {"action": action, "estimator": est, "test_limit": config.test_limit, "data": config.data,
+                  "data_key": config.data_key},
+                 None, f"{action}-{est}")
+            for action in config.actions for est in config.estimators]
 
 
 @functools.lru_cache(maxsize=4)

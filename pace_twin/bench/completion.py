@@ -13,24 +13,26 @@ from pathlib import Path
 
 import numpy as np
 
-from pace_twin.bench._common import limited, load_data, prepared_estimator, rounded
+from pace_twin.bench._common import (
+    QUARTILE_COLUMNS,
+    limited,
+    load_data,
+    prepared_estimator,
+    rounded,
+    task_estimator_cells,
+)
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.estimators.metrics import nanmean
 
 __all__ = ["plan", "run_cell", "aggregate"]
 
-QUARTILE_COLUMNS = ("q1", "q2", "q3", "q4", "overall")
 #: Fractions of a trajectory's duration at which Fig. 10's right-hand curves are sampled.
 PERCENT_GRID = np.linspace(0.0, 1.0, 51)
 
 
 def plan(config) -> list[Cell]:
-    return [Cell(config.name, "completion", "pace_twin.bench.completion:run_cell",
-                 {"action": action, "estimator": est, "test_limit": config.test_limit, "data": config.data,
-                  "data_key": config.data_key},
-                 None, f"{action}-{est}")
-            for action in config.actions for est in config.estimators]
+    return task_estimator_cells(config, "completion")
 
 
 def _errors_by_percent(phases, dt, t_bar, hybrid) -> dict[str, list[float]]:

@@ -14,7 +14,14 @@ from pathlib import Path
 
 import numpy as np
 
-from pace_twin.bench._common import limited, load_data, prepared_estimator, rounded
+from pace_twin.bench._common import (
+    QUARTILE_COLUMNS,
+    limited,
+    load_data,
+    prepared_estimator,
+    rounded,
+    task_estimator_cells,
+)
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.estimators.metrics import nanmean
@@ -23,15 +30,10 @@ __all__ = ["plan", "run_cell", "aggregate", "TRUTHS"]
 
 #: Ground truths the phase is scored against: the generator's exact phase and offline Soft-DTW.
 TRUTHS = ("exact", "soft-dtw")
-QUARTILE_COLUMNS = ("q1", "q2", "q3", "q4", "overall")
 
 
 def plan(config) -> list[Cell]:
-    return [Cell(config.name, "phase", "pace_twin.bench.phase:run_cell",
-                 {"action": action, "estimator": est, "test_limit": config.test_limit, "data": config.data,
-                  "data_key": config.data_key},
-                 None, f"{action}-{est}")
-            for action in config.actions for est in config.estimators]
+    return task_estimator_cells(config, "phase")
 
 
 def run_cell(cell: Cell, scratch: Path) -> dict:
