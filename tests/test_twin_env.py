@@ -168,6 +168,41 @@ def test_fit_durations_writes_a_model_the_abstract_env_loads(short, tmp_path):
     assert np.isfinite(obs).all()
 
 
+def test_a_rail_that_falls_in_the_demonstration_falls_in_the_twin_and_is_placed_again():
+    from pace_twin.data import generate_trajectory
+    from pace_twin.tasks import workcell as wc
+
+    traj = generate_trajectory("rail_placing", subject=8, trial=1, blunder=True)
+    events = [tuple(e) for e in traj.meta["events"]]
+    fall_t, _, rail = next(e for e in events if e[1] == "fall")
+    regrasp_t = next(t for t, kind, part in events if kind == "grasp" and part == rail and t > fall_t)
+    runner = TwinRunner("explicit", seed=0, demonstrations={"rail_placing": traj})
+    scene, data = runner.twin.scene, runner.data
+    slot = wc.RAIL_SLOTS[int(rail[-1])] + [0.0, 0.0, wc.RAIL_LENGTH / 2]  # where it stood, seated
+    runner.advance(fall_t - 0.1)
+    assert scene.holder(data, rail) == "seat"
+    np.testing.assert_allclose(data.xpos[scene.body[rail]], slot, atol=3e-3)
+    check = fall_t + 0.45  # it has fallen; the hand has not reached it yet
+    assert check < regrasp_t - 0.2
+    runner.advance(check - runner.time)
+    assert scene.holder(data, rail) == "rest" and not data.eq_active[scene.eq[f"{rail}_seat"]]
+    position = data.xpos[scene.body[rail]]
+    assert np.linalg.norm(position - slot) > 0.1
+    np.testing.assert_allclose(position, traj.meta["fallen_position"], atol=5e-3)  # lying where the data says
+    long_axis = data.xmat[scene.body[rail]].reshape(3, 3)[:, 2]
+    assert abs(long_axis[2]) < 0.05  # flat on the side frame
+    runner.advance(traj.duration - runner.time + 0.05)  # rail placing is over
+    assert runner.status()["human_action"] != "rail_placing"
+    for k in range(4):
+        assert scene.holder(data, f"rail_{k}") == "seat"
+    tops = sorted(tuple(np.round(data.xpos[scene.body[f"rail_{k}"]][:2], 2)) for k in range(4))
+    assert tops == sorted(tuple(np.round(s[:2], 2)) for s in wc.RAIL_SLOTS)
+    logged = [e for _, e in runner.twin.events]
+    assert [e for e in logged if e.startswith(rail)] == [
+        f"{rail} falls out of its seat", f"{rail} picked up again", f"{rail} seated again in slot {rail[-1]}"]
+    assert not any("seated at the action's end" in e for e in logged)  # the hand placed it again itself
+
+
 @pytest.mark.slow
 def test_a_full_episode_headless_from_the_command_line(tmp_path):
     from pace_twin.cli import main

@@ -120,6 +120,16 @@ def test_hand_follows_its_trajectory_within_1mm_and_places_the_rails(scene):
     assert tops == sorted(tuple(np.round(s[:2], 2)) for s in wc.RAIL_SLOTS)
 
 
+def test_only_a_demonstration_with_a_fall_schedules_one():
+    logic = rail_placing_logic()
+    assert logic.schedule_falls({}, 0.0) == 0  # recorded data: no events
+    assert logic.schedule_falls({"events": [[1.0, "grasp", "rail_0"]]}, 0.0) == 0
+    with pytest.raises(ValueError, match="fallen_position"):
+        logic.schedule_falls({"events": [[1.0, "fall", "rail_0"]]}, 0.0)
+    assert logic.schedule_falls({"events": [[1.0, "fall", "rail_0"]], "fallen_position": [0, 0, 1]}, 2.0) == 1
+    assert [(t, part) for t, part, _ in logic.falls] == [(3.0, "rail_0")]
+
+
 def _run_skill(scene, data, skill):
     ex = SkillExecutor(scene)
     ex.start(skill, data)

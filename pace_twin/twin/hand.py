@@ -14,7 +14,12 @@ is picked up when the hand comes within ``radius`` of its grasp point (a weld to
 turns from how the part lay into the carry pose within ``turn_s``), and snaps
 into the nearest free magnet seat (a weld to the seat) when the hand brings it within ``radius`` of that
 seat's hand point; whatever is still unplaced when the action ends snaps into the free seats then (the
-action is done: its parts are in place).
+action is done: its parts are in place). A demonstration's blunder is replayed too
+(:meth:`PlacingLogic.schedule_falls`): at the time of its ``fall`` event a seated rail leaves its seat and
+tips over about its foot, within ``fall_s``, onto the side frame, lying flat at the demonstration's
+``fallen_position`` (a kinematic fall: the part's ``rest`` weld, to the world, is moved along the tipping
+path, since chair parts touch only the fingers); it is then a waiting part again, grasped where it lies
+and seated like the others.
 """
 
 from __future__ import annotations
@@ -137,6 +142,10 @@ class PlacingLogic:
         carry_relpose: (7,) the part's pose in the hand's frame while carried.
         radius: pick-up / seating distance, m.
         turn_s: after a pick-up the part turns from how it lay into its carry pose in this time, s.
+        fall_s: a part that falls (:meth:`schedule_falls`) tips over from its seat onto where it lies in
+            this time, s.
+        foot: (3,) the point of a part, in its own frame, that it tips over about when it falls, m (None:
+            its origin).
     """
 
     parts: tuple[str, ...]
@@ -146,17 +155,96 @@ class PlacingLogic:
     carry_relpose: np.ndarray
     radius: float = 0.08
     turn_s: float = 0.6
+    fall_s: float = 0.35
+    foot: np.ndarray | None = None  # (3,) the point a part tips over about, in its frame, m
     carried: str | None = None
     placed: dict[str, int] = field(default_factory=dict)  # part -> seat index
     events: list[tuple[str, str, int]] = field(default_factory=list)  # (kind, part, seat or -1)
+    falls: list[tuple[float, str, np.ndarray]] = field(default_factory=list)  # (time s, part, lying at (3,) m)
+    fallen: set[str] = field(default_factory=set)  # parts that fell at least once
+    _falling: dict | None = None  # the fall in progress
 
     def free_seats(self) -> list[int]:
         return [s for s in range(len(self.seat_points)) if s not in self.placed.values()]
 
+    def schedule_falls(self, meta, start: float) -> int:
+        """Replay the blunders of a demonstration whose replay starts at physics time ``start`` s.
+
+        ``meta`` is the trajectory's ``meta``: each ``[t_s, "fall", part]`` of ``meta["events"]`` (``t_s``
+        from the demonstration's start) makes ``part`` fall at ``start + t_s``, to lie at
+        ``meta["fallen_position"]`` (3,) m. A trajectory without events (recorded data) schedules
+        nothing. Returns the number of falls scheduled.
+        """
+        falls = [(float(t), str(part)) for t, kind, part in meta.get("events", ()) if kind == "fall"]
+        falls = [(t, part) for t, part in falls if part in self.parts]
+        if not falls:
+            return 0
+        position = np.asarray(meta.get("fallen_position", ()), dtype=float)
+        if position.shape != (3,) or not np.isfinite(position).all():
+            raise ValueError(f"trajectory meta: field 'fallen_position' must be 3 finite numbers (m) when "
+                             f"'events' has a fall, got {meta.get('fallen_position')!r}")
+        self.falls = sorted(self.falls + [(float(start) + t, part, position) for t, part in falls],
+                            key=lambda f: f[0])
+        return len(falls)
+
+    def _start_fall(self, scene, data: mujoco.MjData, part: str, position: np.ndarray) -> None:
+        """``part`` leaves its seat (or the hand) and starts tipping over towards ``position``."""
+        if part in self.placed:
+            del self.placed[part]
+        elif self.carried == part:
+            self.carried = None
+        else:  # still lying at its start: nothing to fall from
+            return
+        self._end_fall(scene)
+        pose = scene.pose(data, part)
+        foot = np.zeros(3) if self.foot is None else np.asarray(self.foot, dtype=float)
+        pivot = pose[:3] + _rotate(pose[3:], foot)
+        scene.attach(data, part, "rest", relpose=pose)  # held by the world where it stands, then moved
+        # a weld to the world does not wake a sleeping part: it stays awake while it falls
+        tree = int(scene.model.body_treeid[scene.body[part]])
+        policy = int(scene.model.tree_sleep_policy[tree])
+        scene.model.tree_sleep_policy[tree] = int(mujoco.mjtSleepPolicy.mjSLEEP_NEVER)
+        # it tips about the horizontal axis across the direction it falls in, rolling onto its flat side
+        q0, q1 = pose[3:].copy(), _lying_quat(position - pivot)
+        long0, long1 = _rotate(q0, [0.0, 0.0, 1.0]), _rotate(q1, [0.0, 0.0, 1.0])
+        axis = np.cross(long0, long1)
+        tip = float(np.arctan2(np.linalg.norm(axis), np.dot(long0, long1)))
+        axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 1e-9 else np.array([1.0, 0.0, 0.0])
+        roll = _mul(_conj(_mul(_axis_angle(axis, tip), q0)), q1)  # what remains: about its long axis
+        self._falling = {"part": part, "start": float(data.time), "pivot": pivot, "foot": foot, "from": q0,
+                         "axis": axis, "tip": tip, "roll": roll, "to": q1,
+                         "at": np.asarray(position, dtype=float), "tree": tree, "policy": policy}
+        self.grasp_points[self.parts.index(part)] = position + np.array([0.0, 0.0, HAND_UP])  # grasped there
+        self.fallen.add(part)
+        self.events.append(("fall", part, -1))
+
+    def _fall_step(self, scene, data: mujoco.MjData) -> None:
+        f = self._falling
+        u = min(1.0, (float(data.time) - f["start"]) / self.fall_s)
+        w = u * u  # it accelerates as it tips, until it lies
+        q = _mul(_mul(_axis_angle(f["axis"], w * f["tip"]), f["from"]), _slerp([1.0, 0.0, 0.0, 0.0], f["roll"], w))
+        # about the foot, plus the slide that takes it from the seat to where it comes to lie
+        lying = f["pivot"] - _rotate(f["to"], f["foot"])
+        pos = f["pivot"] - _rotate(q, f["foot"]) + w * (f["at"] - lying)
+        scene.model.eq_data[scene.eq[f"{f['part']}_rest"], 3:10] = np.concatenate([pos, q])
+        if u >= 1.0:
+            self._end_fall(scene)
+
+    def _end_fall(self, scene) -> None:
+        if self._falling is not None:
+            scene.model.tree_sleep_policy[self._falling["tree"]] = self._falling["policy"]
+            self._falling = None
+
     def update(self, scene, data: mujoco.MjData, hand: np.ndarray) -> None:
-        """Pick up or seat a part given the hand position (3,) m (call every few physics steps)."""
+        """Pick up, seat or drop a part given the hand position (3,) m (call every few physics steps)."""
+        if self._falling is not None:
+            self._fall_step(scene, data)
+        while self.falls and float(data.time) >= self.falls[0][0] - 1e-9:
+            _, part, position = self.falls.pop(0)
+            self._start_fall(scene, data, part, position)
         if self.carried is None:
-            waiting = [k for k, p in enumerate(self.parts) if p not in self.placed]
+            falling = self._falling["part"] if self._falling is not None else None
+            waiting = [k for k, p in enumerate(self.parts) if p not in self.placed and p != falling]
             if not waiting:
                 return
             diff = self.grasp_points[waiting] - hand
@@ -196,12 +284,58 @@ class PlacingLogic:
     def finish(self, scene, data: mujoco.MjData) -> int:
         """Seat every part not yet in place (the action is over); returns how many had to be."""
         forced = 0
+        self._end_fall(scene)
         for part in self.parts:
             if part not in self.placed:
                 self.seat(scene, data, part, self.free_seats()[0])
                 forced += 1
         self.carried = None
         return forced
+
+
+def _rotate(quat, vec) -> np.ndarray:
+    out = np.zeros(3)
+    mujoco.mju_rotVecQuat(out, np.asarray(vec, dtype=float), np.asarray(quat, dtype=float))
+    return out
+
+
+def _mul(q1, q2) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.asarray(q1, dtype=float), np.asarray(q2, dtype=float))
+    return out
+
+
+def _conj(q) -> np.ndarray:
+    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def _axis_angle(axis, angle: float) -> np.ndarray:
+    return np.concatenate([[np.cos(angle / 2)], np.sin(angle / 2) * np.asarray(axis, dtype=float)])
+
+
+def _slerp(q0, q1, w: float) -> np.ndarray:
+    """Unit quaternion (4,) a fraction ``w`` in [0, 1] of the shorter way from ``q0`` to ``q1``."""
+    q0, q1 = np.asarray(q0, dtype=float), np.asarray(q1, dtype=float)
+    dot = float(np.dot(q0, q1))
+    if dot < 0.0:
+        q1, dot = -q1, -dot
+    if dot > 0.9995:
+        q = q0 + w * (q1 - q0)
+    else:
+        theta = np.arccos(dot)
+        q = (np.sin((1.0 - w) * theta) * q0 + np.sin(w * theta) * q1) / np.sin(theta)
+    return q / np.linalg.norm(q)
+
+
+def _lying_quat(direction) -> np.ndarray:
+    """Orientation (4,) of a part lying flat with its long axis (local z) along the horizontal part of
+    ``direction`` (3,) and its thin side (local y) up."""
+    z = np.array([direction[0], direction[1], 0.0], dtype=float)
+    z = z / np.linalg.norm(z) if np.linalg.norm(z) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    y = np.array([0.0, 0.0, 1.0])
+    quat = np.zeros(4)
+    mujoco.mju_mat2Quat(quat, np.column_stack([np.cross(y, z), y, z]).flatten())
+    return quat
 
 
 def _relpose(pos, quat=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
@@ -216,7 +350,8 @@ def rail_placing_logic() -> PlacingLogic:
     seat_points = wc.RAIL_SLOTS + np.array([0.0, 0.0, wc.RAIL_LENGTH - grip + HAND_UP])
     seats = np.array([_relpose(s - wc.RIGHT_SIDE_ORIGIN + [0.0, 0.0, wc.RAIL_LENGTH / 2]) for s in wc.RAIL_SLOTS])
     carry = _relpose([0.0, 0.0, -(HAND_UP + wc.RAIL_LENGTH / 2 - grip)])
-    return PlacingLogic(tuple(f"rail_{k}" for k in range(4)), grasp, seat_points, seats, carry)
+    foot = np.array([0.0, 0.0, -wc.RAIL_LENGTH / 2])  # a seated rail tips over about its foot
+    return PlacingLogic(tuple(f"rail_{k}" for k in range(4)), grasp, seat_points, seats, carry, foot=foot)
 
 
 def screw_placing_logic() -> PlacingLogic:

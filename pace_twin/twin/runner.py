@@ -7,7 +7,10 @@ colour, starting and ending at the home pose, after which the policy decides (ME
 table), the joint action with the human as soon as both are ready (co-transport of the side into its seat,
 or the key hand-over at ``HANDOVER_POINT``), then homing, which ends at a decision point too. The human
 replays one demonstration per human-only action (:mod:`pace_twin.twin.hand`), waits at a joint action
-until the robot is prepared, then follows the joint action's scripted motion. The estimator reads the
+until the robot is prepared, then follows the joint action's scripted motion. A demonstration's blunder
+(a rail that falls after it was placed, ``meta["events"]``) happens in physics too: the rail leaves its
+seat at the recorded time, lies at ``meta["fallen_position"]``, and the replayed hand picks it up there
+and seats it again (the episode's ``events`` say when). The estimator reads the
 hand's position from physics every 0.1 s. Waits are measured in physics time by
 :class:`pace_twin.envs._timeline.WaitLedger`.
 
@@ -142,6 +145,7 @@ class Twin:
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
         self.skills = SkillLibrary(self.scene.robot, robot_xml=robot_xml)
+        self._sleep_policy = self.model.tree_sleep_policy.copy()  # a falling part changes its own for a while
         self._hand_body = self.scene.body["human_hand"]
         self._handle_site = self.model.site("left_side_handle").id
         self._key_sites = [self.model.site(f"allen_key_{k}_grasp").id for k in range(2)]
@@ -167,6 +171,7 @@ class Twin:
         rng_tray, rng_demo, rng_offset = (np.random.default_rng(s)
                                           for s in np.random.SeedSequence(self.seed).spawn(3))
         m, d = self.model, self.data
+        m.tree_sleep_policy[:] = self._sleep_policy
         self.scene.reset(d)
         robot = self.scene.robot
         robot.set_q(d, self.skills.goal("home"))
@@ -298,6 +303,8 @@ class Twin:
         self._replay_end = self._n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE
         self._placing = {"rail_placing": rail_placing_logic, "screw_placing": screw_placing_logic}.get(
             action.name, lambda: None)()
+        if self._placing is not None:  # a blunder of the demonstration: a part falls and is placed again
+            self._placing.schedule_falls(traj.meta, float(self.data.time))
         self._phase = 0.0
         self._samples = 0
         if self.use_phase:
@@ -452,7 +459,11 @@ class Twin:
                 if n >= self._replay_end:  # the last sample: the action is over, the next starts now
                     self._end_human_action()
                 elif self._placing is not None and n % 5 == 0:  # every 10 ms
-                    self._placing.update(scene, d, hand)
+                    placing = self._placing
+                    seen = len(placing.events)
+                    placing.update(scene, d, hand)
+                    if placing.fallen and len(placing.events) > seen:
+                        self._log_blunder(placing.events[seen:])
             if self._human_state == "joint":
                 d.mocap_pos[mocap] = self._joint_hand_position()
             elif self._human_state == "waiting" and len(self._wait_paths) > 1:
@@ -465,6 +476,13 @@ class Twin:
             self._n = n + 1
             if ended:
                 self._robot_skill_ended()
+
+    def _log_blunder(self, events) -> None:
+        """Episode events for a part that fell: its fall, its pick-up where it lies, its seating again."""
+        words = {"fall": "falls out of its seat", "pick": "picked up again", "seat": "seated again in slot"}
+        for kind, part, seat in events:
+            if part in self._placing.fallen:
+                self.events.append((self.time, f"{part} {words[kind]}" + (f" {seat}" if kind == "seat" else "")))
 
     def _sample_hand(self) -> None:
         """The estimator's 10 Hz reading of the hand position from physics (the mocap body's position)."""
