@@ -1,14 +1,17 @@
 """numba kernels of the alignment core (private: validate at the NumPy-facing functions, not here).
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
-(cached on disk with ``cache=True``). No ``fastmath``: the DTW boundaries are ``+inf`` and the kernels rely
+(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows`` only
+allows fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
 on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 
 Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``log1p_unit`` are
 branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
 row (``_soft_row``) is rewritten as a prefix soft-minimum, so only additions stay on the sequential path;
-the offline kernels (``_block_rows``) sweep BLOCK query rows at once along anti-diagonals.
+the offline kernels (``_skewed_rows``) sweep BLOCK query rows at once along anti-diagonals, with the
+distances and the stored predecessor probabilities in the same skewed layout (one contiguous BLOCK vector
+per step), and the alignment's backward recursion sweeps the same skewed blocks in reverse.
 
 Layouts
 -------
@@ -46,6 +49,8 @@ INF = np.inf
 # --------------------------------------------------------------------------------------------------
 jit = functools.partial(njit, cache=True, error_model="numpy")
 _inline = functools.partial(njit, cache=True, error_model="numpy", inline="always")
+# offline sweeps: fused multiply-adds and reciprocals (no flag that assumes away inf / nan)
+_jit_fma = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
 
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
@@ -224,115 +229,198 @@ def dtw_row(dist, row, first, gamma, rebase, center, work):
     return best
 
 
-BLOCK = 32  # query rows per anti-diagonal sweep of the offline kernels (one SIMD lane per row)
+BLOCK = 64  # query rows per anti-diagonal sweep of the offline kernels (one SIMD lane per row)
 
 
 @jit
-def _block_rows(dblk, kb, above, below, gamma, prob, i0, store):
+def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, xblk, ypad, dsk):
+    """Distances of query rows i0 .. i0+kb-1 in the skewed layout ``dsk[t, q] = delta(a_{i0+q}, b_{t-q})``
+    (T, BLOCK), T = n + BLOCK - 1; out-of-range cells hold finite filler (never read into a valid cell).
+
+    Euclidean metrics: computed directly along anti-diagonals from ``ypad`` (d, n + 2 BLOCK), the reference
+    reversed (``ypad[k, BLOCK + n - 1 - j] = b_{j,k}``), so a step's BLOCK cells are one contiguous
+    vector; same operations, in the same order, as ``distance_step``. Windowed Pearson: the streaming rows
+    (``dblk`` (BLOCK, n)), then skewed (``dsk`` is zero outside the valid cells).
+    """
+    d = pack.shape[1]
+    n = pack.shape[2]
+    T = dsk.shape[0]
+    if metric != WINDOWED_PEARSON:
+        for k in range(d):
+            for q in range(kb):
+                xblk[k, q] = query[i0 + q, k]
+            for q in range(kb, BLOCK):
+                xblk[k, q] = 0.0
+        for t in range(T):
+            row = dsk[t]
+            off = BLOCK + n - 1 - t
+            for q in range(BLOCK):
+                row[q] = 0.0
+            for k in range(d):
+                xk = xblk[k]
+                yk = ypad[k, off:off + BLOCK]
+                for q in range(BLOCK):
+                    s = xk[q] - yk[q]
+                    row[q] += s * s
+            if metric == EUCLIDEAN:
+                for q in range(BLOCK):
+                    row[q] = math.sqrt(row[q])
+        return
+    for q in range(kb):
+        distance_step(query[i0 + q], i0 + q, pack, metric, w, hist, qstat, comom, dblk[q])
+    for q in range(BLOCK):
+        dq = dblk[q]
+        for j in range(n):
+            dsk[q + j, q] = dq[j]
+
+
+@_jit_fma
+def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     """Rows i0 .. i0+kb-1 of R (kb <= BLOCK) in one skewed sweep: lane q handles cell (i0+q, t-q) at step
     t, so the BLOCK cells of a step are independent and their soft minima vectorise.
 
-    ``dblk`` (BLOCK, n): the block's distances. ``above`` (n+1,): R[i0-1, j-1] at index j (index 0 is the
-    virtual column R[i0-1, -1]: 0 for i0 == 0, else +inf). ``below`` (n+1,): receives row i0+kb-1 in the
-    same convention. ``store``: also write into ``prob`` (3, m, n) the probability of each predecessor
-    (diag, up, left) of every cell under the soft minimum (gamma = 0: the hard choice; ties: diag, up,
-    left); a missing predecessor has probability 0.
+    Lane values live at index q + 1 of three rotating (BLOCK + 1,) buffers (steps t, t-1, t-2); index 0 is
+    the row above (R[i0-1, s+1] at step s), so up / left / diag are plain shifted loads.
+    ``above`` (n+1,): R[i0-1, j-1] at index j (index 0 is the virtual column R[i0-1, -1]: 0 for i0 == 0,
+    else +inf). ``below`` (n+1,): receives row i0+kb-1 in the same convention. ``store``: also write into
+    ``psk`` (T, 2, BLOCK) what gives the probability of each predecessor (diag, up, left) of every cell
+    under the soft minimum (gamma = 0: the hard choice; ties: diag, up, left; a missing predecessor has
+    probability 0): the two non-minimal terms, encoded as ``_decode_probs`` reads them.
     """
-    n = dblk.shape[1]
+    T = dsk.shape[0]
+    n = above.shape[0] - 1
     inv = 1.0 / gamma if gamma > 0.0 else 0.0
-    cur = np.full(BLOCK, INF)  # each lane's last value (its left neighbour)
-    old = np.full(BLOCK, INF)  # the one before (the next lane's diagonal)
-    up = np.empty(BLOCK)
-    diag = np.empty(BLOCK)
-    dv = np.empty(BLOCK)
-    val = np.empty(BLOCK)
-    pd = np.zeros(BLOCK)
-    pu = np.zeros(BLOCK)
-    pl = np.zeros(BLOCK)
+    new = np.full(BLOCK + 1, INF)
+    old1 = np.full(BLOCK + 1, INF)  # step t-1
+    old2 = np.full(BLOCK + 1, INF)  # step t-2
+    old2[0] = above[0]
+    old1[0] = above[1]
     below[0] = INF
-    for t in range(n + kb - 1):
-        up[0] = above[t + 1] if t < n else INF
-        diag[0] = above[t] if t <= n else INF
-        for q in range(1, BLOCK):
-            up[q] = cur[q - 1]
-            diag[q] = old[q - 1]
-        for q in range(BLOCK):
-            j = min(max(t - q, 0), n - 1)
-            dv[q] = dblk[q, j]
+    pd = np.zeros(BLOCK)  # the two stored values of a step (written to psk in a separate loop, which
+    pu = np.zeros(BLOCK)  # keeps the soft-minimum loop vectorised)
+    for t in range(T):
+        dv = dsk[t]
         if gamma > 0.0 and store:
             for q in range(BLOCK):
-                a = diag[q]
-                b = up[q]
-                c = cur[q]
-                lo = min(min(a, b), c)
+                a = old2[q]
+                b = old1[q]
+                c = old1[q + 1]
+                lo_ab = min(a, b)
+                hi_ab = max(a, b)
+                lo = min(lo_ab, c)
                 fin = lo < INF
                 base = lo if fin else 0.0
-                ea = exp_neg((a - base) * inv) if a < INF else 0.0
-                eb = exp_neg((b - base) * inv) if b < INF else 0.0
-                ec = exp_neg((c - base) * inv) if c < INF else 0.0
+                # two exponentials: the minimum's own term is exp_neg(0) = 1 exactly; exp_neg is evaluated
+                # unconditionally (clamped: finite) and masked afterwards, so the loop has no branches
+                e1 = exp_neg((hi_ab - base) * inv)
+                e2 = exp_neg((max(lo_ab, c) - base) * inv)
+                c_low = c < lo_ab
+                e_lo_ab = e2 if c_low else 1.0
+                ec = 1.0 if c_low else e2
+                a_low = a <= b
+                ea = e_lo_ab if a_low else e1
+                eb = e1 if a_low else e_lo_ab
+                ea = ea if a < INF else 0.0
+                eb = eb if b < INF else 0.0
+                ec = ec if c < INF else 0.0
                 tot = ea + eb + ec  # in [1, 3]: the minimum's own term is exp(0) = 1
-                inv_tot = 1.0 / tot
-                pd[q] = ea * inv_tot
-                pu[q] = eb * inv_tot
-                pl[q] = ec * inv_tot
                 soft = dv[q] + (lo - gamma * log_small(tot))
-                val[q] = soft if fin else INF
+                new[q + 1] = soft if fin else INF
+                # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
+                e1m = e1 if hi_ab < INF else 0.0
+                e2m = e2 if max(lo_ab, c) < INF else 0.0
+                pd[q] = -e1m if a_low else e1m
+                pu[q] = -e2m if c_low else e2m
+            pt = psk[t]
+            for q in range(BLOCK):
+                pt[0, q] = pd[q]
+                pt[1, q] = pu[q]
         elif gamma > 0.0:
             for q in range(BLOCK):
-                lo_ab = min(diag[q], up[q])
-                hi_ab = max(diag[q], up[q])
-                lo = min(lo_ab, cur[q])
-                hi = max(lo_ab, cur[q])
+                a = old2[q]
+                b = old1[q]
+                c = old1[q + 1]
+                lo_ab = min(a, b)
+                hi_ab = max(a, b)
+                lo = min(lo_ab, c)
+                hi = max(lo_ab, c)
                 fin = lo < INF
                 base = lo if fin else 0.0
                 e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
                 soft = dv[q] + (lo - gamma * log_small(1.0 + e))
-                val[q] = soft if fin else INF
+                new[q + 1] = soft if fin else INF
         else:
             for q in range(BLOCK):
-                a = diag[q]
-                b = up[q]
-                c = cur[q]
+                a = old2[q]
+                b = old1[q]
+                c = old1[q + 1]
                 lo = min(min(a, b), c)
-                val[q] = dv[q] + lo
-                if store:
-                    da = a <= b and a <= c
-                    db = (not da) and b <= c
-                    pd[q] = 1.0 if da else 0.0
-                    pu[q] = 1.0 if db else 0.0
-                    pl[q] = 0.0 if (da or db) else 1.0
-        for q in range(min(kb, t + 1)):
-            j = t - q
-            if j < n:
-                old[q] = cur[q]
-                cur[q] = val[q]
-                if store:
-                    prob[0, i0 + q, j] = pd[q]
-                    prob[1, i0 + q, j] = pu[q]
-                    prob[2, i0 + q, j] = pl[q]
+                new[q + 1] = dv[q] + lo
+            if store:
+                pt = psk[t]
+                for q in range(BLOCK):
+                    # both terms 0: the order bits alone give the hard choice (ties: diag, up, left)
+                    pt[0, q] = -0.0 if old2[q] <= old1[q] else 0.0
+                    pt[1, q] = -0.0 if old1[q + 1] < min(old2[q], old1[q]) else 0.0
+        new[0] = above[t + 2] if t + 2 <= n else INF
         j = t - (kb - 1)
         if 0 <= j < n:
-            below[j + 1] = val[kb - 1]
+            below[j + 1] = new[kb]
+        old2, old1, new = old1, new, old2
 
 
 @jit
-def _block_sweep(query, pack, metric, w, gamma, prob, store):
+def _skewed_sweep(query, pack, metric, w, gamma, psk, store):
     """All rows of R, BLOCK rows at a time; returns the last row (n+1,) (index 0 is the virtual column).
-    ``store``: also write the predecessor probabilities into ``prob`` (3, m, n)."""
+    ``store``: also write the predecessor probabilities into ``psk`` (blocks, T, 3, BLOCK)."""
     m, d = query.shape
     n = pack.shape[2]
+    T = n + BLOCK - 1
     hist, qstat, comom = _new_state(d, n, metric, w)
-    dblk = np.zeros((BLOCK, n))
+    dsk = np.zeros((T, BLOCK))
+    dblk = np.zeros((BLOCK, n if metric == WINDOWED_PEARSON else 0))
+    xblk = np.zeros((d, BLOCK))
+    ypad = np.zeros((d, n + 2 * BLOCK))
+    if metric != WINDOWED_PEARSON:
+        for k in range(d):
+            for j in range(n):
+                ypad[k, BLOCK + n - 1 - j] = pack[0, k, j]
     above = np.full(n + 1, INF)
     above[0] = 0.0
     below = np.empty(n + 1)
-    for i0 in range(0, m, BLOCK):
+    for b in range((m + BLOCK - 1) // BLOCK):
+        i0 = b * BLOCK
         kb = min(BLOCK, m - i0)
-        for q in range(kb):
-            distance_step(query[i0 + q], i0 + q, pack, metric, w, hist, qstat, comom, dblk[q])
-        _block_rows(dblk, kb, above, below, gamma, prob, i0, store)
+        _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, xblk, ypad, dsk)
+        _skewed_rows(dsk, kb, above, below, gamma, psk[b] if store else psk[0], store)
         above, below = below, above
     return above
+
+
+def alignment_scratch(m, n):
+    """Scratch for ``soft_dtw_alignment``: (blocks, n + BLOCK - 1, 2, BLOCK)."""
+    return np.empty(((m + BLOCK - 1) // BLOCK, n + BLOCK - 1, 2, BLOCK))
+
+
+@_inline
+def _decode_probs(s1, s2):
+    """(P_diag, P_up, P_left) of a cell from its two stored values.
+
+    The soft minimum's terms are exp(-(x - min) / gamma) for x = diag, up, left: the minimum's is 1, the
+    other two are e1 (the larger of diag and up) and e2 (the larger of min(diag, up) and left), 0 for an
+    infinite predecessor. Stored: s1 = e1 with the sign bit set when diag <= up, s2 = e2 with the sign bit
+    set when left < min(diag, up) (e1 = e2 = 0 with the same bits: gamma = 0's hard choice).
+    """
+    a_low = math.copysign(1.0, s1) < 0.0
+    c_low = math.copysign(1.0, s2) < 0.0
+    e1 = abs(s1)
+    e2 = abs(s2)
+    e_lo_ab = e2 if c_low else 1.0
+    ec = 1.0 if c_low else e2
+    ea = e_lo_ab if a_low else e1
+    eb = e1 if a_low else e_lo_ab
+    inv_tot = 1.0 / (ea + eb + ec)
+    return ea * inv_tot, eb * inv_tot, ec * inv_tot
 
 
 # --------------------------------------------------------------------------------------------------
@@ -573,44 +661,76 @@ def batch_open_end(queries, offsets, pack, metric, w, gamma):
 @jit
 def soft_dtw_value(query, pack, metric, w, gamma):
     """R[m-1, n-1] with O(n) memory (skewed BLOCK-row sweeps)."""
-    last = _block_sweep(query, pack, metric, w, gamma, np.empty((3, 0, 0)), False)
+    last = _skewed_sweep(query, pack, metric, w, gamma, np.empty((1, 0, 3, BLOCK)), False)
     return last[pack.shape[2]]
 
 
 @jit
 def soft_dtw_alignment(query, pack, metric, w, gamma, prob, e):
-    """Expected alignment into ``e`` (m, n); returns the value R[m-1, n-1]. ``prob``: scratch (3, m, n)
-    (buffers come from the caller: NumPy reuses large blocks, where NRT would fault in fresh pages).
+    """Expected alignment into ``e`` (m, n); returns the value R[m-1, n-1]. ``prob``: scratch from
+    ``alignment_scratch(m, n)`` (buffers come from the caller: NumPy reuses large blocks, where NRT would
+    fault in fresh pages).
 
-    The forward sweep stores the probability P_x(i, j) of each predecessor x of every cell under the
-    soft minimum; Cuturi & Blondel's backward recursion is then
+    The forward sweep stores what gives the probability P_x(i, j) of each predecessor x of every cell
+    under the soft minimum (``_decode_probs``; skewed layout: ``prob[b, t, :, q]`` is cell
+    (b BLOCK + q, t - q)); Cuturi & Blondel's
+    backward recursion is then
     E[i, j] = E[i+1, j] P_up(i+1, j) + E[i+1, j+1] P_diag(i+1, j+1) + E[i, j+1] P_left(i, j+1),
-    E[m-1, n-1] = 1. For gamma = 0 the probabilities are the hard choices, so E is the 0/1 indicator of
-    the backtracked classic DTW path.
+    E[m-1, n-1] = 1, swept backwards over the same skewed blocks (bottom block first, lane q = row
+    b BLOCK + q, steps t descending), so a step's BLOCK cells are independent. ``wu / wd / wl`` hold each
+    cell's outgoing weights E P_x (index q: lane q; index BLOCK: row 0 of the block below). For gamma = 0
+    the probabilities are the hard choices, so E is the 0/1 indicator of the backtracked classic DTW path.
     """
     m = query.shape[0]
     n = pack.shape[2]
-    last = _block_sweep(query, pack, metric, w, gamma, prob, True)
-    p_diag = prob[0]
-    p_up = prob[1]
-    p_left = prob[2]
-    from_below = np.empty(n)
-    for i in range(m - 1, -1, -1):
-        ei = e[i]
-        if i == m - 1:
+    T = n + BLOCK - 1
+    last = _skewed_sweep(query, pack, metric, w, gamma, prob, True)
+    nb = (m + BLOCK - 1) // BLOCK
+    bu = np.zeros(T + BLOCK + 2)  # row below's E P_up at index BLOCK + j (zero outside 0 <= j < n)
+    bd = np.zeros(T + BLOCK + 2)
+    nu = np.zeros(T + BLOCK + 2)
+    nd = np.zeros(T + BLOCK + 2)
+    esk = np.empty((T, BLOCK))  # the block's E, skewed like prob[b]
+    for b in range(nb - 1, -1, -1):
+        i0 = b * BLOCK
+        kb = min(BLOCK, m - i0)
+        pb = prob[b]
+        wu0 = np.zeros(BLOCK + 1)
+        wd0 = np.zeros(BLOCK + 1)
+        wl0 = np.zeros(BLOCK + 1)
+        wu1 = np.zeros(BLOCK + 1)  # step t+1
+        wd1 = np.zeros(BLOCK + 1)
+        wl1 = np.zeros(BLOCK + 1)
+        wd2 = np.zeros(BLOCK + 1)  # step t+2
+        wu1[BLOCK] = bu[T]
+        wd1[BLOCK] = bd[T]
+        wd2[BLOCK] = bd[T + 1]
+        seed = T - 1 - (BLOCK - kb) if b == nb - 1 else -1  # step of cell (m-1, n-1)
+        for t in range(T - 1, -1, -1):
+            pt = pb[t]
+            esk_t = esk[t]
+            sq = kb - 1 if t == seed else -1
+            for q in range(BLOCK):
+                v = (wu1[q + 1] + wd2[q + 1]) + wl1[q]
+                # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
+                v = v if v > E_FLUSH else 0.0
+                v = 1.0 if q == sq else v
+                esk_t[q] = v
+                p_diag, p_up, p_left = _decode_probs(pt[0, q], pt[1, q])
+                wu0[q] = v * p_up
+                wd0[q] = v * p_diag
+                wl0[q] = v * p_left
+            wu0[BLOCK] = bu[t]
+            wd0[BLOCK] = bd[t]
+            nu[BLOCK + t] = wu0[0]
+            nd[BLOCK + t] = wd0[0]
+            wd2, wd1, wd0 = wd1, wd0, wd2
+            wu1, wu0 = wu0, wu1
+            wl1, wl0 = wl0, wl1
+        for q in range(kb):  # unskew the block into rows of e (contiguous writes)
+            eq = e[i0 + q]
             for j in range(n):
-                from_below[j] = 0.0
-        else:
-            eb = e[i + 1]
-            ub = p_up[i + 1]
-            db = p_diag[i + 1]
-            for j in range(n - 1):
-                from_below[j] = eb[j] * ub[j] + eb[j + 1] * db[j + 1]
-            from_below[n - 1] = eb[n - 1] * ub[n - 1]
-        li = p_left[i]
-        ei[n - 1] = 1.0 if i == m - 1 else from_below[n - 1]
-        # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
-        for j in range(n - 2, -1, -1):
-            v = from_below[j] + ei[j + 1] * li[j + 1]
-            ei[j] = v if v > E_FLUSH else 0.0
+                eq[j] = esk[q + j, q]
+        bu, nu = nu, bu
+        bd, nd = nd, bd
     return last[n]

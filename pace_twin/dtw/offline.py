@@ -35,7 +35,7 @@ def soft_dtw_alignment(x, y, gamma: float, metric: Metric = "sqeuclidean") -> tu
     pack, code, w = reference_pack(yr, metric)
     m, n = xq.shape[0], yr.shape[0]
     e = np.empty((m, n))
-    value = _kernels.soft_dtw_alignment(xq, pack, code, w, g, np.empty((3, m, n)), e)
+    value = _kernels.soft_dtw_alignment(xq, pack, code, w, g, _kernels.alignment_scratch(m, n), e)
     return e, float(value)
 
 
