@@ -7,6 +7,8 @@ from numbers import Real
 
 import numpy as np
 
+from ._kernels import MAX_ABS
+
 
 def as_series(x, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:
     """A finite float64 C-contiguous (m, d) array; 1-D input is a univariate series (m,) -> (m, 1)."""
@@ -26,7 +28,19 @@ def as_series(x, name: str, *, min_length: int = 1, dim: int | None = None) -> n
         raise ValueError(f"{name}: expected dimension d = {dim} (as the reference), got {a.shape[1]}")
     if not np.isfinite(a).all():
         raise ValueError(f"{name}: expected finite values, found NaN or inf")
+    if a.size and np.abs(a).max() > MAX_ABS:
+        i = int(np.argmax(np.abs(a).max(axis=1) > MAX_ABS))
+        raise ValueError(f"{name}: expected |values| <= {MAX_ABS:g} (larger ones would overflow the distances), "
+                         f"row {i} is {a[i].tolist()}")
     return np.ascontiguousarray(a)
+
+
+def magnitude_error(name: str, x: np.ndarray) -> ValueError:
+    """The error for a sample that is NaN, infinite or beyond ``MAX_ABS``."""
+    if not np.isfinite(x).all():
+        return ValueError(f"{name}: expected finite values, got {x.tolist()}")
+    return ValueError(f"{name}: expected |values| <= {MAX_ABS:g} (larger ones would overflow the distances), "
+                      f"got {x.tolist()}")
 
 
 def check_gamma(gamma) -> float:

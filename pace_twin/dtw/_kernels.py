@@ -42,6 +42,12 @@ WINDOWED_PEARSON = 2
 
 VAR_EPS = 1e-12
 INF = np.inf
+#: Largest accepted |value| of a sample or reference coordinate. With |a|, |b| <= 1e100 a squared distance
+#: is at most 4e200 d and a windowed-Pearson co-moment at most 4e200 w, so distances, rebased
+#: accumulated-cost rows (each entry grows by at most one distance per step) and soft minima stay finite
+#: for any stream shorter than ~1e100 steps; larger values would overflow (|x| = 1.35e154 already
+#: squares to inf in three dimensions).
+MAX_ABS = 1e100
 
 
 # --------------------------------------------------------------------------------------------------
@@ -617,9 +623,10 @@ def _new_state(d, n, metric, w):
 @jit
 def online_step(x, i, center, pack, metric, w, gamma, hist, qstat, comom, dist, row, work):
     """One step of Algorithm 2 (query step ``i``; ``center``: the previous argmin); returns the argmin of
-    the new (rebased) row, or -1 (state untouched) when ``x`` holds a non-finite value."""
+    the new (rebased) row, or -1 (state untouched) when ``x`` holds a value that is NaN or of magnitude
+    above ``MAX_ABS`` (inf included)."""
     for k in range(x.shape[0]):
-        if not math.isfinite(x[k]):
+        if not abs(x[k]) <= MAX_ABS:
             return -1
     distance_step(x, i, pack, metric, w, hist, qstat, comom, dist)
     return dtw_row(dist, row, i == 0, gamma, True, center, work)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from . import _kernels
-from ._checks import as_series, check_gamma
+from ._checks import as_series, check_gamma, magnitude_error
 from .distances import Metric, reference_pack
 
 
@@ -59,13 +59,14 @@ class OnlineOSDTW:
 
     def update(self, sample) -> float:
         """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf)
-        raises ValueError and leaves the state unchanged."""
+        or a magnitude above ``MAX_ABS`` = 1e100, beyond which the distances would overflow) raises ValueError and
+        leaves the state unchanged."""
         x = self._check_sample(sample)
         j = _kernels.online_step(x, self._steps, self._argmin, self._pack, self._code, self._window,
                                  self._gamma, self._hist, self._qstat, self._comom, self._dist, self._row,
                                  self._work)
         if j < 0:
-            raise ValueError(f"sample: expected finite values, got {x.tolist()}")
+            raise magnitude_error("sample", x)
         self._steps += 1
         self._argmin = j
         return j / (self._n - 1)
