@@ -104,8 +104,10 @@ def test_vectorisable_exp_and_log_are_accurate():
     assert _kernels.exp_neg(1e9) == pytest.approx(np.exp(-60.0), rel=1e-15)  # clamped, never 0/NaN
     y = 1 + 3 * np.linspace(0, 0.9999, 3001) ** 2
     np.testing.assert_allclose([_kernels.log_small(v) for v in y], np.log(y), rtol=0, atol=4e-16)
-    s = np.linspace(0, 1, 3001) ** 4
-    np.testing.assert_allclose([_kernels.log1p_unit(v) for v in s], np.log1p(s), rtol=0, atol=3e-16)
+    r = np.linspace(1 / np.sqrt(2), np.sqrt(2), 3001)
+    for k in (0.0, 1.0, 13.0):  # the online row's log(acc), acc = 2**k r in [1, 2 n]
+        np.testing.assert_allclose([_kernels._log_reduced(v, k) for v in r], np.log(r) + k * np.log(2),
+                                   rtol=4e-16, atol=4e-16)
 
 
 def test_boundaries_give_finite_values():

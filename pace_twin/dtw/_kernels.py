@@ -6,7 +6,7 @@ allows fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and
 on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 
-Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``log1p_unit`` are
+Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``_log_reduced`` are
 branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
 row (``_soft_row``) is rewritten as a prefix soft-minimum, so only additions stay on the sequential path;
 the offline kernels (``_skewed_rows``) sweep BLOCK query rows at once along anti-diagonals, with the
@@ -34,7 +34,9 @@ import functools
 import math
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.extending import intrinsic
 
 SQEUCLIDEAN = 0
 EUCLIDEAN = 1
@@ -68,12 +70,22 @@ E_FLUSH = 1e-250
 EXP_CLAMP = 60.0  # exp(-60) = 8.8e-27: below it, terms are negligible next to the 1 every sum holds
 
 
+@intrinsic
+def pow2_neg(typingctx, k):
+    """2.0 ** -k for an int64 k in [0, 1022], from its IEEE bits (a shift and a bit cast: vectorisable)."""
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        bits = builder.shl(builder.sub(ir.Constant(i64, 1023), args[0]), ir.Constant(i64, 52))
+        return builder.bitcast(bits, ir.DoubleType())
+    return types.float64(types.int64), codegen
+
+
 @_inline
 def exp_neg(z):
     """exp(-z) for z in [0, 60] (z is clamped to that range), relative error < 1e-15.
 
     z = k ln2 / 2 + r with |r| <= ln2 / 4 (Cody-Waite), exp(-r) by a degree-10 Taylor polynomial,
-    then an exact scaling by 2**-(k // 2) bit by bit and by 1/sqrt2 when k is odd.
+    then an exact scaling by 2**-(k // 2) (built from its IEEE bits) and by 1/sqrt2 when k is odd.
     """
     z = min(max(z, 0.0), EXP_CLAMP)
     k = math.floor(z * (2.0 * _INV_LN2) + 0.5)
@@ -90,15 +102,7 @@ def exp_neg(z):
     p = p * x + 1.0
     p = p * x + 1.0
     ki = int(k)  # 0..174
-    sc = 0.7071067811865476 if ki & 1 else 1.0
-    sc = sc * 0.5 if ki & 2 else sc
-    sc = sc * 0.25 if ki & 4 else sc
-    sc = sc * 0.0625 if ki & 8 else sc
-    sc = sc * 0.00390625 if ki & 16 else sc
-    sc = sc * 1.52587890625e-05 if ki & 32 else sc
-    sc = sc * 2.3283064365386963e-10 if ki & 64 else sc
-    sc = sc * 5.421010862427522e-20 if ki & 128 else sc
-    return p * sc
+    return p * (pow2_neg(ki >> 1) * (0.7071067811865476 if ki & 1 else 1.0))
 
 
 @_inline
@@ -121,14 +125,6 @@ def _log_reduced(y, k):
 
 
 @_inline
-def log1p_unit(s):
-    """log(1 + s) for s in [0, 1]."""
-    y = 1.0 + s
-    c = 1.0 * (y > _SQRT2)
-    return _log_reduced(y * (1.0 - 0.5 * c), c)
-
-
-@_inline
 def log_small(y):
     """log(y) for y in [1, 4)."""
     c = 1.0 * (y >= 2.0)
@@ -147,36 +143,40 @@ def log_small(y):
 def _soft_row(dist, row, gamma, center, work):
     """Next row of R for gamma > 0, in place, as a prefix soft-minimum (vectorisable passes).
 
-    r[j] = d[j] + min_g(p[j-1], p[j], r[j-1]) unrolls to r[j] = C[j] + min_g_{k<=j}(v[k]) with
-    t[k] = min_g(p[k-1], p[k]) (t[0] = p[0]), C the cumulative distance and v[k] = t[k] - C[k-1];
-    the prefix soft-minimum is a running minimum M and a running sum acc of exp(-(v - M) / gamma)
-    (one exponential per cell), so only additions remain on the sequential path. C is offset so that
+    r[j] = d[j] + min_g(p[j-1], p[j], r[j-1]) unrolls to r[j] = C[j] - gamma log sum_{k<=j} exp(-v[k] / gamma)
+    with C the cumulative distance, v[k] = t[k] - C[k-1] and t[k] = min_g(p[k-1], p[k]) (t[0] = p[0]).
+    Writing exp(-t[k] / gamma) = exp(-lo[k] / gamma) f[k], lo[k] = min(p[k-1], p[k]) and
+    f[k] = 1 + exp(-|p[k] - p[k-1]| / gamma) in [1, 2], the prefix sum runs on u[k] = lo[k] - C[k-1]
+    shifted by its running minimum M: acc = sum_k exp(-(u[k] - M) / gamma) f[k] in [1, 2 n], one
+    exponential per cell for f and one for the running sum, one logarithm per cell at the end; only
+    additions, minima and one multiply-add per cell stay on the sequential path. C is offset so that
     C[center] ~ 0 (the previous argmin), where the row matters most for rounding.
     """
     n = dist.shape[0]
     inv = 1.0 / gamma
-    v = work[0]
-    cum = work[1]
-    mins = work[2]
+    mins = work[0]
+    fac = work[1]
+    cum = work[2]
     dz = work[3]
     acc = work[4]
-    v[0] = row[0]
+    mins[0] = row[0]
+    fac[0] = 1.0
     for j in range(1, n):
         a = row[j - 1]
         b = row[j]
-        lo = min(a, b)
-        v[j] = lo - gamma * log1p_unit(exp_neg((max(a, b) - lo) * inv))
+        mins[j] = min(a, b)
+        fac[j] = 1.0 + exp_neg(abs(b - a) * inv)
     base = 0.0
     for j in range(center):
         base += dist[j]
     c = -base
     m = INF
     for j in range(n):
-        vj = v[j] - c
+        uj = mins[j] - c
         c += dist[j]
         cum[j] = c
-        dz[j] = (vj - m) * inv
-        m = min(m, vj)
+        dz[j] = (uj - m) * inv
+        m = min(m, uj)
         mins[j] = m
     for j in range(1, n):
         acc[j] = exp_neg(abs(dz[j]))
@@ -184,19 +184,21 @@ def _soft_row(dist, row, gamma, center, work):
     acc[0] = 1.0
     for j in range(1, n):
         e = acc[j]
-        a = a * e + 1.0 if dz[j] < 0.0 else a + e
+        f = fac[j]
+        a = a * e + f if dz[j] < 0.0 else a + e * f
         acc[j] = a
-    # log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits (two vectorised passes)
+    # log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits, in a pass of their own
+    # (one fused loop measured 3x slower: LLVM then schedules the division badly)
     bits = acc.view(np.int64)
     mant_bits = dz.view(np.int64)
     for j in range(n):
         b = bits[j]
-        v[j] = float((b >> 52) - 1023)
+        fac[j] = float((b >> 52) - 1023)
         mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
     for j in range(n):
         y = dz[j]  # in [1, 2)
         c = 1.0 * (y > _SQRT2)
-        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y * (1.0 - 0.5 * c), v[j] + c)
+        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y * (1.0 - 0.5 * c), fac[j] + c)
 
 
 @jit

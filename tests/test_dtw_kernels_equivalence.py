@@ -1,0 +1,70 @@
+"""The online row kernels equal the frozen pre-issue-18 copy (tests/dtw_legacy.py) to 1e-12, on the three
+stream shapes the speed benchmark uses: a random walk, a warped copy of the reference, a stationary hand."""
+
+import numpy as np
+import pytest
+from numba import njit
+
+import dtw_legacy
+from pace_twin.dtw import OnlineOSDTW, WindowedPearson, batch_open_end_phases, open_end_phases
+from pace_twin.dtw import _kernels
+from pace_twin.dtw.distances import reference_pack
+
+
+def _walk(rng, m, d=3, scale=0.05):
+    return np.cumsum(rng.normal(scale=scale, size=(m, d)), axis=0)
+
+
+def stream_shapes(seed, n, m):
+    """(name, reference (n, 3), query (m, 3)) for the three shapes."""
+    rng = np.random.default_rng(seed)
+    ref = _walk(rng, n)
+    t = np.linspace(0.0, 1.0, m) ** 1.4 * min(1.0, 2.0 * m / n)  # twice the reference's speed, warped
+    warped = np.stack([np.interp(t * (n - 1), np.arange(n), ref[:, k]) for k in range(3)], axis=1)
+    warped += 0.003 * rng.normal(size=warped.shape)
+    still = ref[n // 3] + 0.002 * rng.normal(size=(m, 3))
+    return [("random-walk", ref, _walk(rng, m)), ("warped-copy", ref, warped), ("stationary", ref, still)]
+
+
+SHAPES = ["random-walk", "warped-copy", "stationary"]
+METRICS = ["euclidean", "sqeuclidean", WindowedPearson(3), WindowedPearson(20)]
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("gamma", [0.0, 0.01, 0.1, 1.0])
+@pytest.mark.parametrize("metric", METRICS, ids=str)
+def test_rows_and_phases_equal_the_previous_kernels(shape, gamma, metric):
+    for n, m in [(37, 80), (400, 300)]:
+        _, ref, query = next(s for s in stream_shapes(n + m, n, m) if s[0] == shape)
+        pack, code, w = reference_pack(ref, metric)
+        rows = np.empty((m, n))
+        legacy = dtw_legacy.legacy_stream(query, pack, code, w, gamma, rows)
+        est = OnlineOSDTW(ref, gamma, metric)
+        for i, x in enumerate(query):
+            phase = est.update(x)
+            scale = max(1.0, float(np.abs(rows[i]).max()))
+            np.testing.assert_allclose(est.cost_row, rows[i], rtol=1e-12, atol=1e-12 * scale, err_msg=f"step {i}")
+            assert phase == legacy[i] / (n - 1), f"step {i}"
+        expected = legacy / (n - 1)
+        np.testing.assert_array_equal(open_end_phases(query, ref, gamma, metric), expected)
+        est.reset()
+        np.testing.assert_array_equal(est.update_many(query), expected)
+        for got in batch_open_end_phases([query, query[: m // 2]], ref, gamma, metric):
+            np.testing.assert_array_equal(got, expected[: got.shape[0]])
+
+
+@njit
+def _both_exps(z):
+    a = np.empty(z.shape[0])
+    b = np.empty(z.shape[0])
+    for i in range(z.shape[0]):
+        a[i] = _kernels.exp_neg(z[i])
+        b[i] = dtw_legacy.exp_neg(z[i])
+    return a, b
+
+
+def test_exp_scaling_is_bit_identical():
+    z = np.concatenate([np.linspace(0.0, 61.0, 200_001), [0.0, 1e-300, 59.999999, 60.0, 1e300]])
+    a, b = _both_exps(z)
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(a[:200_001], np.exp(-np.minimum(z[:200_001], 60.0)), rtol=1e-15)
