@@ -201,6 +201,26 @@ def _soft_row(dist, row, gamma, center, work):
         row[j] = cum[j] + mins[j] - gamma * _log_reduced(y * (1.0 - 0.5 * c), fac[j] + c)
 
 
+@_inline
+def _row_min(row):
+    """min(row) in eight independent lanes (a vectorised reduction; the row is never NaN)."""
+    n = row.shape[0]
+    lanes = np.empty(8)
+    for q in range(8):
+        lanes[q] = row[0]
+    n8 = n - n % 8
+    for j in range(0, n8, 8):
+        for q in range(8):
+            v = row[j + q]
+            lanes[q] = v if v < lanes[q] else lanes[q]
+    m = lanes[0]
+    for q in range(1, 8):
+        m = lanes[q] if lanes[q] < m else m
+    for j in range(n8, n):
+        m = row[j] if row[j] < m else m
+    return m
+
+
 @jit
 def dtw_row(dist, row, first, gamma, rebase, center, work):
     """Overwrite ``row`` (the previous accumulated-cost row) with the next one; return its argmin.
@@ -225,12 +245,10 @@ def dtw_row(dist, row, first, gamma, rebase, center, work):
             diag = up
     else:
         _soft_row(dist, row, gamma, center, work)
+    best_v = _row_min(row)
     best = 0
-    best_v = row[0]
-    for j in range(1, n):
-        if row[j] < best_v:
-            best_v = row[j]
-            best = j
+    while best < n - 1 and row[best] != best_v:  # the first index of the minimum
+        best += 1
     if rebase and best_v != 0.0:
         for j in range(n):
             row[j] -= best_v
@@ -622,16 +640,66 @@ def _new_state(d, n, metric, w):
 # --------------------------------------------------------------------------------------------------
 # streams: open-end alignment
 # --------------------------------------------------------------------------------------------------
+def state_size(d, n, metric, w):
+    """Length of the flat float64 state of one online stream (see ``_state_views``)."""
+    return 7 * n + (w * d + 2 * d + 2 * d * n if metric == WINDOWED_PEARSON else 0)
+
+
 @jit
-def online_step(x, i, center, pack, metric, w, gamma, hist, qstat, comom, dist, row, work):
-    """One step of Algorithm 2 (query step ``i``; ``center``: the previous argmin); returns the argmin of
-    the new (rebased) row, or -1 (state untouched) when ``x`` holds a value that is NaN or of magnitude
-    above ``MAX_ABS`` (inf included)."""
-    for k in range(x.shape[0]):
+def _state_views(state, d, n, metric, w):
+    """(dist (n,), row (n,), work (5, n), hist, qstat, comom) as views of one flat state array: one argument
+    to unbox per call instead of six."""
+    dist = state[0:n]
+    row = state[n:2 * n]
+    work = state[2 * n:7 * n].reshape((5, n))
+    if metric == WINDOWED_PEARSON:
+        o = 7 * n
+        hist = state[o:o + w * d].reshape((w, d))
+        o += w * d
+        qstat = state[o:o + 2 * d].reshape((2, d))
+        o += 2 * d
+        comom = state[o:o + 2 * d * n].reshape((2, d, n))
+    else:
+        hist = state[0:0].reshape((0, d))
+        qstat = state[0:0].reshape((2, 0))
+        comom = state[0:0].reshape((2, 0, 0))
+    return dist, row, work, hist, qstat, comom
+
+
+@jit
+def online_update(x, pack, state, ints, gamma):
+    """One step of Algorithm 2 on the flat ``state`` with ``ints`` = [metric, window, step, argmin];
+    returns the argmin of the new (rebased) row, -1 when ``x`` holds a NaN or a magnitude above
+    ``MAX_ABS``, -2 when ``x`` is not of shape (d,) (state untouched on both)."""
+    d = pack.shape[1]
+    n = pack.shape[2]
+    if x.shape[0] != d:
+        return -2
+    for k in range(d):
         if not abs(x[k]) <= MAX_ABS:
             return -1
+    metric = ints[0]
+    w = ints[1]
+    i = ints[2]
+    dist, row, work, hist, qstat, comom = _state_views(state, d, n, metric, w)
     distance_step(x, i, pack, metric, w, hist, qstat, comom, dist)
-    return dtw_row(dist, row, i == 0, gamma, True, center, work)
+    j = dtw_row(dist, row, i == 0, gamma, True, ints[3], work)
+    ints[2] = i + 1
+    ints[3] = j
+    return j
+
+
+@jit
+def online_stream(query, pack, state, ints, gamma, out):
+    """``online_update`` for every row of ``query`` (k, d) (validated by the caller); argmins into ``out``."""
+    d = pack.shape[1]
+    n = pack.shape[2]
+    metric = ints[0]
+    w = ints[1]
+    dist, row, work, hist, qstat, comom = _state_views(state, d, n, metric, w)
+    stream(query, ints[2], ints[3], pack, metric, w, gamma, hist, qstat, comom, dist, row, work, out)
+    ints[2] += query.shape[0]
+    ints[3] = out[query.shape[0] - 1]
 
 
 @jit

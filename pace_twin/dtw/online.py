@@ -10,6 +10,8 @@ from . import _kernels
 from ._checks import as_series, check_gamma, magnitude_error
 from .distances import Metric, reference_pack
 
+_F64 = np.dtype(np.float64)
+
 
 class OnlineOSDTW:
     """Streaming phase estimator against a fixed reference (n, d), n >= 2.
@@ -41,12 +43,14 @@ class OnlineOSDTW:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget the stream (the next sample is query step 0)."""
-        self._hist, self._qstat, self._comom = _kernels._new_state(self._d, self._n, self._code, self._window)
-        self._dist = np.full(self._n, np.inf)
-        self._row = np.full(self._n, np.inf)
-        self._work = np.empty((5, self._n))
-        self._steps = 0
-        self._argmin = 0
+        n = self._n
+        # one flat buffer (dist, row, work, window state: see _kernels._state_views) and [metric, window,
+        # step, argmin]: the kernel unboxes two arrays per call, not eight
+        self._state = np.zeros(_kernels.state_size(self._d, n, self._code, self._window))
+        self._state[: 2 * n] = np.inf
+        self._dist = self._state[:n]
+        self._row = self._state[n : 2 * n]
+        self._ints = np.array([self._code, self._window, 0, 0], dtype=np.int64)
 
     def _check_sample(self, sample) -> np.ndarray:
         try:
@@ -58,17 +62,17 @@ class OnlineOSDTW:
         return x if x.flags.c_contiguous else np.ascontiguousarray(x)
 
     def update(self, sample) -> float:
-        """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf)
-        or a magnitude above ``MAX_ABS`` = 1e100, beyond which the distances would overflow) raises ValueError and
-        leaves the state unchanged."""
-        x = self._check_sample(sample)
-        j = _kernels.online_step(x, self._steps, self._argmin, self._pack, self._code, self._window,
-                                 self._gamma, self._hist, self._qstat, self._comom, self._dist, self._row,
-                                 self._work)
+        """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf,
+        or a magnitude above ``MAX_ABS`` = 1e100, beyond which the distances would overflow) raises
+        ValueError and leaves the state unchanged."""
+        # a float64 vector goes straight to the kernel (it checks the shape and the values itself)
+        x = sample if type(sample) is np.ndarray and sample.dtype is _F64 and sample.ndim == 1 else \
+            self._check_sample(sample)
+        j = _kernels.online_update(x, self._pack, self._state, self._ints, self._gamma)
+        if j == -2:
+            self._check_sample(x)  # raises: not of shape (d,)
         if j < 0:
             raise magnitude_error("sample", x)
-        self._steps += 1
-        self._argmin = j
         return j / (self._n - 1)
 
     def update_many(self, samples) -> np.ndarray:
@@ -78,10 +82,7 @@ class OnlineOSDTW:
         out = np.empty(q.shape[0], dtype=np.int64)
         if q.shape[0] == 0:
             return out / (self._n - 1)
-        _kernels.stream(q, self._steps, self._argmin, self._pack, self._code, self._window, self._gamma,
-                        self._hist, self._qstat, self._comom, self._dist, self._row, self._work, out)
-        self._steps += q.shape[0]
-        self._argmin = int(out[-1])
+        _kernels.online_stream(q, self._pack, self._state, self._ints, self._gamma, out)
         return out / (self._n - 1)
 
     # ------------------------------------------------------------------ read-outs
@@ -101,12 +102,12 @@ class OnlineOSDTW:
     @property
     def n_steps(self) -> int:
         """Samples consumed since the last reset."""
-        return self._steps
+        return int(self._ints[2])
 
     @property
     def phase(self) -> float:
         """argmin_j r[j] / (n - 1) of the current row; 0 before the first sample."""
-        return self._argmin / (self._n - 1)
+        return int(self._ints[3]) / (self._n - 1)
 
     @property
     def cost_row(self) -> np.ndarray:
@@ -123,7 +124,7 @@ class OnlineOSDTW:
         """1 - H(p) / log(n) in [0, 1], with p = softmax(-r / T) the soft-argmin distribution over the
         reference (T: see the class docstring). 1: all mass on one reference index; 0: uniform (and
         before the first sample)."""
-        if self._steps == 0:
+        if self._ints[2] == 0:
             return 0.0
         t = self._temperature
         if t is None:
