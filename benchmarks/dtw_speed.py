@@ -1,7 +1,12 @@
 """Speed of the alignment core `pace_twin.dtw`, side by side with tslearn and dtaidistance (issue 2 s.4).
 
-    .venv/bin/python benchmarks/dtw_speed.py            # full: 400x400x3 and 2000x2000x3, n = 400, 4000
+    .venv/bin/python benchmarks/dtw_speed.py            # full: 400x400x3 and 1000x1000x3, n = 400, 4000
     .venv/bin/python benchmarks/dtw_speed.py --quick    # 400 only, shorter streams (a smoke run)
+    .venv/bin/python benchmarks/dtw_speed.py --parts online    # one part (offline, online, batch)
+
+Offline: random walks with steps of 0.05 and 1 (two data scales), gamma 0.01, 0.1, 1. Online: the three
+stream shapes of ``stream_shape`` (random walk, warped copy of the reference, stationary hand), gamma 0
+and ``--gamma``, side by side with ``plain_update``, a plain numba kernel (the yardstick).
 
 Every comparison runs in the same process on the same data, alternating the contenders and keeping the
 best of ``--repeat`` runs (the shared machines are noisy; best-of is the least noisy statistic). Prints a
@@ -13,11 +18,13 @@ from __future__ import annotations
 import argparse
 import datetime as dt
 import json
+import math
 import os
 import platform
 import time
 
 import numpy as np
+from numba import njit
 from tqdm import tqdm
 
 import pace_twin
@@ -60,15 +67,15 @@ def _best(fns, repeat):
     return best
 
 
-def offline(sizes, gammas, repeat, progress):
+def offline(sizes, scales, gammas, repeat, progress):
     from dtaidistance import dtw_ndim
     from tslearn.metrics import soft_dtw as ts_soft_dtw
     from tslearn.metrics import soft_dtw_alignment as ts_soft_dtw_alignment
 
     rows = []
     rng = np.random.default_rng(0)
-    for size in sizes:
-        x, y = _walk(rng, size), _walk(rng, size)
+    for size, scale in [(size, scale) for size in sizes for scale in scales]:
+        x, y = _walk(rng, size, scale=scale), _walk(rng, size, scale=scale)
         cells = size * size
         rep = repeat if size <= 500 else max(2, repeat // 3)
         for gamma in gammas:
@@ -79,14 +86,14 @@ def offline(sizes, gammas, repeat, progress):
             assert np.isclose(soft_dtw(x, y, gamma), ts_soft_dtw(x, y, gamma=gamma), rtol=1e-9)
             for what, ours, ref, other in (("value", ours_v, ts_v, "tslearn soft_dtw"),
                                            ("alignment", ours_a, ts_a, "tslearn soft_dtw_alignment")):
-                rows.append({"task": f"soft-DTW {what}", "size": f"{size}x{size}x3", "gamma": gamma,
+                rows.append({"task": f"soft-DTW {what}", "size": f"{size}x{size}x3", "step": scale, "gamma": gamma,
                              "ours_ns_per_cell": ours * 1e9 / cells, "other": other,
                              "other_ns_per_cell": ref * 1e9 / cells, "speedup": ref / ours})
             progress.update()
         ours_h, dtai_h = _best([lambda: soft_dtw(x, y, 0.0), lambda: dtw_ndim.distance_fast(x, y)], rep)
         # dtaidistance returns the square root of the summed squared Euclidean costs
         assert np.isclose(soft_dtw(x, y, 0.0), dtw_ndim.distance_fast(x, y) ** 2, rtol=1e-9)
-        rows.append({"task": "hard DTW value", "size": f"{size}x{size}x3", "gamma": 0.0,
+        rows.append({"task": "hard DTW value", "size": f"{size}x{size}x3", "step": scale, "gamma": 0.0,
                      "ours_ns_per_cell": ours_h * 1e9 / cells, "other": "dtaidistance dtw_ndim.distance_fast (C)",
                      "other_ns_per_cell": dtai_h * 1e9 / cells, "speedup": dtai_h / ours_h})
         progress.update()
@@ -97,65 +104,149 @@ def _metric_name(metric):
     return metric if isinstance(metric, str) else f"WP w={metric.window}"
 
 
-def online(ns, metrics, gamma, steps, prefix_samples, rounds, progress):
-    """Per-step latency of OnlineOSDTW.update (Python call included): every metric streams ``steps``
-    samples, metrics alternating, ``rounds`` times; the round with the lowest median is kept (its median
-    and p99). Baseline: Algorithm 1 recomputed on the whole prefix, at ``prefix_samples`` spread steps."""
+SHAPES = ("random-walk", "warped-copy", "stationary")
+
+
+def stream_shape(shape, rng, ref, steps):
+    """A stream (steps, 3) against ``ref`` (n, 3): "random-walk" (unrelated to the reference),
+    "warped-copy" (the reference followed at twice its speed on a warped time axis, over and over, with
+    3 mm noise) or "stationary" (a hand held still near a third of the reference, 2 mm noise)."""
+    n = ref.shape[0]
+    if shape == "random-walk":
+        return _walk(rng, steps)
+    if shape == "warped-copy":
+        cycle = max(2, n // 2)
+        u = (np.arange(steps) % cycle) / (cycle - 1)
+        idx = (u ** 1.4) * (n - 1)
+        out = np.stack([np.interp(idx, np.arange(n), ref[:, k]) for k in range(ref.shape[1])], axis=1)
+        return out + 0.003 * rng.normal(size=out.shape)
+    if shape == "stationary":
+        return ref[n // 3] + 0.002 * rng.normal(size=(steps, ref.shape[1]))
+    raise ValueError(f"shape: expected one of {SHAPES}, got {shape!r}")
+
+
+@njit(cache=True, error_model="numpy")
+def plain_update(x, ref, dist, row, gamma, first):
+    """The yardstick: a plain numba Euclidean open-end (Soft-)DTW step, written as the recursion reads:
+    distances, then r[j] = d[j] + softmin(diag, up, left) with three exp and one log per cell (hard
+    minimum for gamma = 0), argmin, rebase."""
+    n, d = ref.shape
+    for j in range(n):
+        s = 0.0
+        for k in range(d):
+            t = x[k] - ref[j, k]
+            s += t * t
+        dist[j] = math.sqrt(s)
+    if first:
+        acc = 0.0
+        for j in range(n):
+            acc += dist[j]
+            row[j] = acc
+    else:
+        diag = row[0]
+        row[0] = dist[0] + diag
+        left = row[0]
+        for j in range(1, n):
+            up = row[j]
+            m = min(min(diag, up), left)
+            if gamma > 0.0:
+                m -= gamma * math.log(math.exp(-(diag - m) / gamma) + math.exp(-(up - m) / gamma)
+                                      + math.exp(-(left - m) / gamma))
+            left = dist[j] + m
+            row[j] = left
+            diag = up
+    best = 0
+    for j in range(1, n):
+        if row[j] < row[best]:
+            best = j
+    bv = row[best]
+    for j in range(n):
+        row[j] -= bv
+    return best
+
+
+def _latencies(update, stream):
+    lat = np.empty(stream.shape[0])
+    rows = list(stream)
+    for i, s in enumerate(rows):
+        t0 = time.perf_counter()
+        update(i, s)
+        lat[i] = time.perf_counter() - t0
+    return lat
+
+
+def online(ns, metrics, gammas, steps, rounds, progress):
+    """Per-step latency of OnlineOSDTW.update (Python call included) on the three stream shapes, side by
+    side with the plain numba yardstick (Euclidean, same gamma, also called from Python per sample);
+    every contender streams ``steps`` samples, alternating, ``rounds`` times; the round with the lowest
+    median is kept (its median and p99). Also ``update_many`` over the whole stream (ns per cell)."""
     rows = []
     rng = np.random.default_rng(1)
     for n in ns:
         ref = _walk(rng, n)
-        stream = _walk(rng, steps)
-        ests = [OnlineOSDTW(ref, gamma, metric) for metric in metrics]
-        for est in ests:
-            est.update_many(stream[:50])  # warm-up (and compile)
-        best = [None] * len(metrics)
-        for _ in range(rounds):
-            for k, est in enumerate(ests):
-                est.reset()
-                lat = np.empty(steps)
-                for i, s in enumerate(stream):
-                    t0 = time.perf_counter()
-                    est.update(s)
-                    lat[i] = time.perf_counter() - t0
-                if best[k] is None or np.median(lat) < np.median(best[k]):
-                    best[k] = lat
-        for metric, lat in zip(metrics, best):
-            idx = np.unique(np.linspace(1, steps, prefix_samples).astype(int))
-            base = []
-            for i in idx:
-                t0 = time.perf_counter()
-                open_end_phases(stream[:i], ref, gamma, metric)
-                base.append(time.perf_counter() - t0)
-            rows.append({"n": n, "d": 3, "metric": _metric_name(metric), "gamma": gamma, "steps": steps,
-                         "median_us": float(np.median(lat) * 1e6), "p99_us": float(np.percentile(lat, 99) * 1e6),
-                         "prefix_median_us": float(np.median(base) * 1e6),
-                         "prefix_p99_us": float(np.percentile(base, 99) * 1e6)})
-            progress.update()
+        for shape in SHAPES:
+            stream = stream_shape(shape, rng, ref, steps)
+            for gamma in gammas:
+                ests = [OnlineOSDTW(ref, gamma, metric) for metric in metrics]
+                dist, row = np.empty(n), np.empty(n)
+                for est in ests:
+                    est.update_many(stream[:50])  # warm-up (and compile)
+                plain_update(stream[0], ref, dist, row, gamma, True)
+                contenders = [(lambda i, s, e=e: e.update(s)) for e in ests]
+                contenders.append(lambda i, s: plain_update(s, ref, dist, row, gamma, i == 0))
+                best = [None] * len(contenders)
+                for _ in range(rounds):
+                    for est in ests:
+                        est.reset()
+                    for k, f in enumerate(contenders):
+                        lat = _latencies(f, stream)
+                        if best[k] is None or np.median(lat) < np.median(best[k]):
+                            best[k] = lat
+                many = []
+                for est in ests:
+                    t = np.inf
+                    for _ in range(rounds):
+                        est.reset()
+                        t0 = time.perf_counter()
+                        est.update_many(stream)
+                        t = min(t, time.perf_counter() - t0)
+                    many.append(t)
+                plain_med = float(np.median(best[-1]) * 1e6)
+                for metric, lat, t_many in zip(metrics, best, many):
+                    med = float(np.median(lat) * 1e6)
+                    rows.append({"shape": shape, "n": n, "d": 3, "metric": _metric_name(metric), "gamma": gamma,
+                                 "steps": steps, "median_us": med, "ns_per_cell": med * 1e3 / n,
+                                 "p99_us": float(np.percentile(lat, 99) * 1e6), "plain_median_us": plain_med,
+                                 "ratio_to_plain": med / plain_med,
+                                 "update_many_ns_per_cell": t_many * 1e9 / (steps * n)})
+                progress.update()
     return rows
 
 
-def batch(n, m, n_streams, metrics, gamma, repeat, progress):
+def batch(n, m, n_streams, metrics, gammas, repeat, progress):
     import numba
 
     rows = []
     rng = np.random.default_rng(2)
     ref = _walk(rng, n)
     queries = [_walk(rng, m) for _ in range(n_streams)]
-    for metric in metrics:
-        def single():
-            return [open_end_phases(q, ref, gamma, metric) for q in queries]
+    threads = numba.get_num_threads()
+    for gamma in gammas:
+        for metric in metrics:
+            def single():
+                return [open_end_phases(q, ref, gamma, metric) for q in queries]
 
-        def many():
-            return batch_open_end_phases(queries, ref, gamma, metric)
+            def many():
+                return batch_open_end_phases(queries, ref, gamma, metric)
 
-        t_single, t_batch = _best([single, many], repeat)
-        assert all(np.array_equal(a, b) for a, b in zip(single(), many()))
-        total = n_streams * m
-        rows.append({"metric": _metric_name(metric), "n": n, "m": m, "streams": n_streams, "gamma": gamma,
-                     "threads": numba.get_num_threads(), "single_steps_per_s": total / t_single,
-                     "batch_steps_per_s": total / t_batch, "ratio": t_single / t_batch})
-        progress.update()
+            t_single, t_batch = _best([single, many], repeat)
+            assert all(np.array_equal(a, b) for a, b in zip(single(), many()))
+            total = n_streams * m
+            rows.append({"metric": _metric_name(metric), "n": n, "m": m, "streams": n_streams, "gamma": gamma,
+                         "threads": threads, "single_steps_per_s": total / t_single,
+                         "batch_steps_per_s": total / t_batch, "ratio": t_single / t_batch,
+                         "batch_ns_per_cell_per_core": t_batch * threads * 1e9 / (total * n)})
+            progress.update()
     return rows
 
 
@@ -165,20 +256,23 @@ def report(res) -> str:
            f"- versions: pace-twin {res['versions']['pace_twin']}, numpy {res['versions']['numpy']}, numba "
            f"{res['versions']['numba']}, tslearn {res['versions']['tslearn']}, dtaidistance "
            f"{res['versions']['dtaidistance']}", "",
-           "| task | size | gamma | ours ns/cell | other | other ns/cell | speed-up |", "|---|---|---|---|---|---|---|"]
+           "| task | size | walk step | gamma | ours ns/cell | other | other ns/cell | speed-up |",
+           "|---|---|---|---|---|---|---|---|"]
     for r in res["offline"]:
-        out.append(f"| {r['task']} | {r['size']} | {r['gamma']} | {r['ours_ns_per_cell']:.1f} | {r['other']} | "
+        out.append(f"| {r['task']} | {r['size']} | {r['step']} | {r['gamma']} | {r['ours_ns_per_cell']:.1f} | {r['other']} | "
                    f"{r['other_ns_per_cell']:.1f} | {r['speedup']:.1f}x |")
-    out += ["", "| n | d | metric | gamma | update median us | p99 us | prefix-recompute median us | p99 us |",
-            "|---|---|---|---|---|---|---|---|"]
+    out += ["", "| stream | n | metric | gamma | update median us | ns/cell | p99 us | plain numba EU us | "
+            "ratio to plain | update_many ns/cell |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["online"]:
-        out.append(f"| {r['n']} | {r['d']} | {r['metric']} | {r['gamma']} | {r['median_us']:.2f} | "
-                   f"{r['p99_us']:.2f} | {r['prefix_median_us']:.0f} | {r['prefix_p99_us']:.0f} |")
-    out += ["", "| metric | n | m | streams | threads | single-stream steps/s | batch steps/s | ratio |",
-            "|---|---|---|---|---|---|---|---|"]
+        out.append(f"| {r['shape']} | {r['n']} | {r['metric']} | {r['gamma']} | {r['median_us']:.2f} | "
+                   f"{r['ns_per_cell']:.1f} | {r['p99_us']:.2f} | {r['plain_median_us']:.2f} | "
+                   f"{r['ratio_to_plain']:.2f} | {r['update_many_ns_per_cell']:.2f} |")
+    out += ["", "| metric | gamma | n | m | streams | threads | single-stream steps/s | batch steps/s | ratio | "
+            "batch ns/cell/core |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["batch"]:
-        out.append(f"| {r['metric']} | {r['n']} | {r['m']} | {r['streams']} | {r['threads']} | "
-                   f"{r['single_steps_per_s']:.3g} | {r['batch_steps_per_s']:.3g} | {r['ratio']:.2f}x |")
+        out.append(f"| {r['metric']} | {r['gamma']} | {r['n']} | {r['m']} | {r['streams']} | {r['threads']} | "
+                   f"{r['single_steps_per_s']:.3g} | {r['batch_steps_per_s']:.3g} | {r['ratio']:.2f}x | "
+                   f"{r['batch_ns_per_cell_per_core']:.2f} |")
     return "\n".join(out)
 
 
@@ -186,33 +280,45 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="400 only, short streams")
     ap.add_argument("--repeat", type=int, default=7, help="best-of repeats for the offline and batch timings")
-    ap.add_argument("--gamma", type=float, default=0.1, help="gamma of the online and batch runs")
+    ap.add_argument("--gamma", type=float, default=0.1, help="gamma (> 0) of the online and batch runs, "
+                    "each also run with gamma = 0")
+    ap.add_argument("--parts", default="offline,online,batch", help="comma-separated: offline, online, batch")
+    ap.add_argument("--offline-gammas", default=None, help="comma-separated gammas of the offline part "
+                    "(default 0.01,0.1,1; --quick: 1)")
     ap.add_argument("--out", help="also write the results as JSON here")
     args = ap.parse_args(argv)
     import dtaidistance
     import numba
     import tslearn
 
-    sizes = [400] if args.quick else [400, 2000]
+    parts = set(args.parts.split(","))
+    sizes = [400] if args.quick else [400, 1000]
+    scales = [0.05, 1.0]
     ns = [400] if args.quick else [400, 4000]
-    gammas = [1.0] if args.quick else [0.1, 1.0]
+    gammas = [float(g) for g in (args.offline_gammas or ("1" if args.quick else "0.01,0.1,1")).split(",")]
     metrics = ["euclidean", WindowedPearson(5), WindowedPearson(20), WindowedPearson(50)]
+    online_gammas = [0.0, args.gamma]
     steps = 500 if args.quick else 3000
     repeat = 3 if args.quick else args.repeat
-    total = len(sizes) * (len(gammas) + 1) + len(ns) * len(metrics) + 2
-    res = {"command": "python benchmarks/dtw_speed.py" + (" --quick" if args.quick else ""),
+    total = (len(sizes) * len(scales) * (len(gammas) + 1) * ("offline" in parts)
+             + len(ns) * len(SHAPES) * len(online_gammas) * ("online" in parts) + 4 * ("batch" in parts))
+    argv_text = " ".join(argv if argv is not None else __import__("sys").argv[1:])
+    res = {"command": f"python benchmarks/dtw_speed.py {argv_text}".strip(),
            "cpu": _cpu_model(), "nproc": os.cpu_count(), "loadavg": " ".join(f"{v:.1f}" for v in os.getloadavg()),
            "date": dt.datetime.now(dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
            "versions": {"pace_twin": pace_twin.__version__, "numpy": np.__version__, "numba": numba.__version__,
                         "tslearn": tslearn.__version__, "dtaidistance": dtaidistance.__version__},
-           "parameters": {"sizes": sizes, "gammas": gammas, "online_n": ns, "online_steps": steps,
-                          "online_gamma": args.gamma, "repeat": repeat}}
+           "parameters": {"sizes": sizes, "walk_steps": scales, "gammas": gammas, "online_n": ns,
+                          "online_steps": steps, "online_gammas": online_gammas, "repeat": repeat},
+           "offline": [], "online": [], "batch": []}
     with tqdm(total=total, desc="dtw_speed", leave=False) as progress:
-        res["offline"] = offline(sizes, gammas, repeat, progress)
-        res["online"] = online(ns, metrics, args.gamma, steps, 20 if args.quick else 40, 2 if args.quick else 3,
-                               progress)
-        res["batch"] = batch(400, 400, 64, ["euclidean", WindowedPearson(20)], args.gamma,
-                             max(2, repeat // 2), progress)
+        if "offline" in parts:
+            res["offline"] = offline(sizes, scales, gammas, repeat, progress)
+        if "online" in parts:
+            res["online"] = online(ns, metrics, online_gammas, steps, 2 if args.quick else 3, progress)
+        if "batch" in parts:
+            res["batch"] = batch(400, 400, 64, ["euclidean", WindowedPearson(20)], online_gammas,
+                                 max(2, repeat // 2), progress)
     text = report(res)
     print(text)
     if args.out:

@@ -95,8 +95,10 @@ class BaseEstimator:
     # -- the public interface -----------------------------------------------------------------------
     def prepare(self, reference, training, dt) -> None:
         """Learn from the reference (n, d), the training trajectories [(m_k, d)] and the sample time dt."""
-        ref = check_reference(reference)
-        train = check_training(training, ref.shape[1])
+        # own copies: what the estimator learnt from cannot change under it (the phase-stream cache
+        # fingerprints these arrays)
+        ref = np.array(check_reference(reference))
+        train = [np.array(t) for t in check_training(training, ref.shape[1])]
         step = check_dt(dt)
         self._prepare(ref, train, step)
         self.reference, self.training, self.dt, self._dim = ref, train, step, ref.shape[1]

@@ -40,15 +40,31 @@ def _name_of(estimator, built) -> str:
 
 
 def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)]."""
+    """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)].
+
+    Built-in DTW estimators read and fill the on-disk phase-stream cache (:mod:`~pace_twin.estimators.
+    phase_cache`, keyed by estimator, parameters, data, code and stream): a stream found there is not run
+    through the estimator."""
+    from pace_twin.estimators.phase_cache import cached_phases, estimator_fingerprint, store_phases
+
     many = getattr(estimator, "update_many", None)
+    fingerprint = estimator_fingerprint(estimator)
     out = []
     for s in streams:
+        if fingerprint is not None:
+            s = np.ascontiguousarray(s, dtype=np.float64)
+            hit = cached_phases(fingerprint, s)
+            if hit is not None:
+                out.append(hit)
+                continue
         estimator.start()
         if callable(many):
-            out.append(np.asarray(many(s), dtype=np.float64))
+            phases = np.asarray(many(s), dtype=np.float64)
         else:
-            out.append(np.array([float(estimator.update(x)) for x in s]))
+            phases = np.array([float(estimator.update(x)) for x in s])
+        if fingerprint is not None:
+            store_phases(fingerprint, s, phases)
+        out.append(phases)
     return out
 
 

@@ -1,0 +1,160 @@
+"""On-disk cache of phase streams, shared by training, the benchmark suites and tuning.
+
+A phase stream is what :func:`pace_twin.estimators.estimate_phases` returns for one stream of samples:
+the estimator's phases from ``start()``. For the built-in DTW estimators it is a pure function of
+
+- the estimator: its class, registry name and parameters;
+- what it was prepared with: the reference, the training trajectories and ``dt`` (the data);
+- the code: the pace-twin version, a digest of the modules that compute phases (``pace_twin/dtw``,
+  the estimator base and built-ins) and the numpy and numba versions;
+- the stream itself (its float64 samples and shape),
+
+and the cache keys it by exactly these (:func:`estimator_fingerprint`, then a digest of the stream), so
+any change of estimator, parameters, data or code is a miss. Plug-in estimators are never cached (their
+code cannot be fingerprinted). Each entry is one file of raw float64 phases, written atomically, so
+concurrent workers can share the folder; an unreadable or mis-sized entry counts as a miss and is
+rewritten.
+
+Folder: ``$PACE_TWIN_CACHE`` if set (``off``, ``0`` or an empty value disable the cache), else the user
+cache folder (``$XDG_CACHE_HOME/pace-twin``, ``~/.cache/pace-twin``; ``~/Library/Caches/pace-twin`` on
+macOS, ``%LOCALAPPDATA%\\pace-twin`` on Windows), never inside the installed package. Deleting the
+folder is always safe.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["cache_dir", "estimator_fingerprint", "cached_phases", "store_phases"]
+
+#: Environment variable naming the cache folder (``off`` / ``0`` / empty: no cache).
+CACHE_ENV = "PACE_TWIN_CACHE"
+_DISABLED = ("", "0", "off", "none", "false")
+
+
+def cache_dir() -> Path | None:
+    """The phase-stream cache folder, or None when disabled by ``$PACE_TWIN_CACHE``."""
+    value = os.environ.get(CACHE_ENV)
+    if value is not None:
+        return None if value.strip().lower() in _DISABLED else Path(value).expanduser() / "phases"
+    if sys.platform == "win32":
+        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
+    elif sys.platform == "darwin":
+        base = Path.home() / "Library" / "Caches"
+    else:
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return base / "pace-twin" / "phases"
+
+
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """Digest of what computes phases: pace-twin's version, the phase-computing modules' sources, and the
+    numpy and numba versions (a development edit invalidates the cache without a version bump)."""
+    import numba
+
+    import pace_twin
+
+    root = Path(pace_twin.__file__).parent
+    h = hashlib.sha256(f"{pace_twin.__version__}|numpy {np.__version__}|numba {numba.__version__}".encode())
+    for path in [*sorted((root / "dtw").glob("*.py")), root / "estimators" / "base.py",
+                 root / "estimators" / "builtin.py"]:
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _cacheable(estimator) -> bool:
+    from pace_twin.estimators.builtin import MultiReferenceEstimator, OnlineDTWEstimator
+
+    return type(estimator).__module__ == "pace_twin.estimators.builtin" and isinstance(
+        estimator, (OnlineDTWEstimator, MultiReferenceEstimator)) and getattr(estimator, "reference", None) is not None
+
+
+def _update_array(h, a: np.ndarray) -> None:
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    h.update(repr(a.shape).encode())
+    h.update(a.tobytes())
+
+
+def estimator_fingerprint(estimator) -> str | None:
+    """32 hex digits naming a prepared built-in DTW estimator's phases (class, name, parameters, reference,
+    training trajectories, dt, :func:`code_version`); None for an estimator that is not cached."""
+    if not _cacheable(estimator):
+        return None
+    # memoised on the estimator: the token holds the very objects it was prepared with (compared by
+    # identity, so a new prepare() is always a new token) and the parameters as they are now
+    params = json.dumps(estimator.params, sort_keys=True, default=repr)
+    memo = estimator.__dict__.get("_phase_fingerprint")
+    if memo is not None and memo[0] is estimator.reference and memo[1] is estimator.training and \
+            memo[2] == (estimator.dt, params, code_version()):
+        return memo[3]
+    fingerprint = _fingerprint(estimator, params)
+    estimator.__dict__["_phase_fingerprint"] = (estimator.reference, estimator.training,
+                                                (estimator.dt, params, code_version()), fingerprint)
+    return fingerprint
+
+
+def _fingerprint(estimator, params: str) -> str:
+    h = hashlib.sha256()
+    cls = type(estimator)
+    h.update(f"{cls.__module__}.{cls.__qualname__}|{estimator.name}|{code_version()}|dt {estimator.dt!r}|".encode())
+    h.update(params.encode())
+    _update_array(h, estimator.reference)
+    h.update(f"|{len(estimator.training)}|".encode())
+    for t in estimator.training:
+        _update_array(h, t)
+    return h.hexdigest()[:32]
+
+
+def _entry(fingerprint: str, stream: np.ndarray) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    h = hashlib.blake2b(digest_size=16)
+    _update_array(h, stream)
+    return folder / fingerprint / f"{h.hexdigest()}.f64"
+
+
+def cached_phases(fingerprint: str, stream: np.ndarray) -> np.ndarray | None:
+    """The stored phases (m,) of ``stream`` (m, d) under ``fingerprint``, or None (miss or unusable entry)."""
+    path = _entry(fingerprint, stream)
+    if path is None:
+        return None
+    try:
+        phases = np.fromfile(path, dtype=np.float64)
+    except (OSError, ValueError):
+        return None
+    m = stream.shape[0]
+    if phases.shape != (m,) or not (np.isfinite(phases).all() and (phases >= 0).all() and (phases <= 1).all()):
+        return None
+    return phases
+
+
+def store_phases(fingerprint: str, stream: np.ndarray, phases: np.ndarray) -> None:
+    """Store the phases (m,) of ``stream`` (m, d). A folder that cannot be written is reported once per
+    process (a warning naming it and ``$PACE_TWIN_CACHE``) and otherwise skipped: the phases are still
+    returned, only not kept."""
+    global _WARNED
+    from pace_twin.files import atomic_write_bytes
+
+    path = _entry(fingerprint, stream)
+    if path is None:
+        return
+    try:
+        atomic_write_bytes(path, np.ascontiguousarray(phases, dtype=np.float64).tobytes())
+    except OSError as exc:
+        if not _WARNED:
+            _WARNED = True
+            warnings.warn(f"phase-stream cache {path.parent.parent}: not writable ({exc.strerror or exc}); "
+                          f"phases are recomputed (set {CACHE_ENV} to another folder, or to 'off')", stacklevel=2)
+
+
+_WARNED = False

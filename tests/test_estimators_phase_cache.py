@@ -1,0 +1,152 @@
+"""The on-disk phase-stream cache: hits equal fresh computation; any change of estimator, parameters,
+data, code or stream is a miss; broken entries are recomputed; plug-ins and PACE_TWIN_CACHE=off bypass it."""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import pace_twin
+from pace_twin.estimators import estimate_phases, make
+from pace_twin.estimators import phase_cache
+from pace_twin.estimators.base import BaseEstimator
+
+
+def _data(seed=0, n=40, d=3):
+    rng = np.random.default_rng(seed)
+    t = np.linspace(0, 1, n)
+    ref = np.stack([np.sin(2 * np.pi * (k + 1) * t) for k in range(d)], axis=1)
+    training = [ref[np.minimum(np.arange(n + 5 * k) * n // (n + 5 * k), n - 1)] + 0.02 * rng.normal(size=(n + 5 * k, d))
+                for k in range(4)]
+    streams = [ref + 0.03 * rng.normal(size=ref.shape), training[1][::-1].copy()]
+    return ref, training, streams
+
+
+def _prepared(name, ref, training, dt=0.1, **params):
+    est = make(name, action="rail_placing", **params)
+    est.prepare(ref, training, dt)
+    return est
+
+
+def _entries(tmp_path):
+    return sorted((tmp_path / "pace-twin-cache" / "phases").rglob("*.f64"))
+
+
+class Counting(BaseEstimator):
+    """A plug-in that counts its updates (it must never be served from the cache)."""
+
+    name = "counting"
+
+    def _prepare(self, reference, training, dt):
+        self.calls = 0
+
+    def _start(self):
+        pass
+
+    def _update(self, sample):
+        self.calls += 1
+        return 0.5
+
+
+@pytest.mark.parametrize("name", ["oe-dtw-eu", "os-dtw-wp", "os-dtw-multi"])
+def test_hits_equal_fresh_computation_and_skip_the_estimator(name, tmp_path, monkeypatch):
+    ref, training, streams = _data()
+    first = estimate_phases(_prepared(name, ref, training), streams)
+    assert len(_entries(tmp_path)) == 2
+    est = _prepared(name, ref, training)
+    monkeypatch.setattr(type(est), "update_many", lambda self, s: pytest.fail("computed despite a cache hit"))
+    again = estimate_phases(est, streams)
+    for a, b in zip(first, again):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_any_change_is_a_miss(tmp_path, monkeypatch):
+    ref, training, streams = _data()
+    base = estimate_phases(_prepared("os-dtw-wp", ref, training, gamma=0.5, window=10), streams)
+    fp = phase_cache.estimator_fingerprint(_prepared("os-dtw-wp", ref, training, gamma=0.5, window=10))
+    other_ref = ref.copy()
+    other_ref[3, 1] += 1e-9
+    changed = {
+        "gamma": _prepared("os-dtw-wp", ref, training, gamma=0.5000001, window=10),
+        "window": _prepared("os-dtw-wp", ref, training, gamma=0.5, window=11),
+        "estimator": _prepared("oe-dtw-wp", ref, training, window=10),
+        "reference": _prepared("os-dtw-wp", other_ref, training, gamma=0.5, window=10),
+        "training": _prepared("os-dtw-wp", ref, training[:3], gamma=0.5, window=10),
+        "dt": _prepared("os-dtw-wp", ref, training, dt=0.05, gamma=0.5, window=10),
+    }
+    fps = {k: phase_cache.estimator_fingerprint(e) for k, e in changed.items()}
+    assert fp not in fps.values() and len(set(fps.values())) == len(fps)
+    # a different stream (one sample moved) is its own entry
+    moved = streams[0].copy()
+    moved[-1, 0] += 1e-12
+    n_before = len(_entries(tmp_path))
+    estimate_phases(_prepared("os-dtw-wp", ref, training, gamma=0.5, window=10), [moved])
+    assert len(_entries(tmp_path)) == n_before + 1
+    # the code: a new code version is a new fingerprint
+    monkeypatch.setattr(phase_cache, "code_version", lambda: "another-version")
+    assert phase_cache.estimator_fingerprint(_prepared("os-dtw-wp", ref, training, gamma=0.5, window=10)) != fp
+    np.testing.assert_array_equal(base[0], estimate_phases(_prepared("os-dtw-wp", ref, training, gamma=0.5,
+                                                                      window=10), streams)[0])
+
+
+def test_broken_entries_are_recomputed(tmp_path):
+    ref, training, streams = _data(1)
+    good = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
+    entries = _entries(tmp_path)
+    entries[0].write_bytes(b"\x00" * 7)  # truncated
+    entries[1].write_bytes(np.full(streams[1].shape[0], np.nan).tobytes())  # wrong values
+    again = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
+    for a, b in zip(good, again):
+        np.testing.assert_array_equal(a, b)
+    assert sorted(e.stat().st_size for e in _entries(tmp_path)) == sorted(8 * s.shape[0] for s in streams)
+
+
+def test_plug_ins_and_a_disabled_cache_bypass_it(tmp_path, monkeypatch):
+    ref, training, streams = _data(2)
+    plug = Counting()
+    plug.prepare(ref, training, 0.1)
+    assert phase_cache.estimator_fingerprint(plug) is None
+    estimate_phases(plug, streams)
+    estimate_phases(plug, streams)
+    assert plug.calls == 2 * sum(len(s) for s in streams) and _entries(tmp_path) == []
+    for value in ("off", "0", ""):
+        monkeypatch.setenv("PACE_TWIN_CACHE", value)
+        assert phase_cache.cache_dir() is None
+        estimate_phases(_prepared("oe-dtw-eu", ref, training), streams)
+    assert _entries(tmp_path) == []
+
+
+def test_default_folder_is_the_user_cache_not_the_package(monkeypatch, tmp_path):
+    monkeypatch.delenv("PACE_TWIN_CACHE")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    folder = phase_cache.cache_dir()
+    package = Path(pace_twin.__file__).resolve().parent
+    assert package not in folder.resolve().parents
+    if sys.platform not in ("win32", "darwin"):
+        assert folder == tmp_path / "xdg" / "pace-twin" / "phases"
+
+
+def test_unwritable_folder_warns_once_and_still_returns_phases(tmp_path, monkeypatch):
+    ref, training, streams = _data(3)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("PACE_TWIN_CACHE", str(blocker))
+    monkeypatch.setattr(phase_cache, "_WARNED", False)
+    with pytest.warns(UserWarning, match="phase-stream cache .*not writable"):
+        got = estimate_phases(_prepared("oe-dtw-eu", ref, training), streams)
+    monkeypatch.setenv("PACE_TWIN_CACHE", "off")
+    want = estimate_phases(_prepared("oe-dtw-eu", ref, training), streams)
+    for a, b in zip(got, want):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_fingerprint_follows_prepare_not_the_callers_arrays():
+    ref, training, streams = _data(4)
+    est = _prepared("os-dtw-eu", ref, training)
+    fp = phase_cache.estimator_fingerprint(est)
+    ref[:] += 1.0  # the caller's arrays change after prepare: the estimator kept its own copies
+    training[0][:] = 0.0
+    assert phase_cache.estimator_fingerprint(est) == fp
+    est.prepare(ref, training, 0.1)  # prepared again on the changed data: a new fingerprint
+    assert phase_cache.estimator_fingerprint(est) != fp
