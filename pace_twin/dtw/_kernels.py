@@ -139,6 +139,17 @@ def log_small(y):
 # --------------------------------------------------------------------------------------------------
 # one accumulated-cost row
 # --------------------------------------------------------------------------------------------------
+@_jit_fma
+def _linear_scan(alpha, beta):
+    """alpha[j] <- alpha[j] a[j-1] + beta[j] in place, a[0] = 1 (the prefix sum of ``_soft_row``; fused
+    multiply-adds, within 1 ulp of the separate multiply and add per cell)."""
+    a = 1.0
+    alpha[0] = 1.0
+    for j in range(1, alpha.shape[0]):
+        a = a * alpha[j] + beta[j]
+        alpha[j] = a
+
+
 @jit
 def _soft_row(dist, row, gamma, center, work):
     """Next row of R for gamma > 0, in place, as a prefix soft-minimum (vectorisable passes).
@@ -178,15 +189,16 @@ def _soft_row(dist, row, gamma, center, work):
         dz[j] = (uj - m) * inv
         m = min(m, uj)
         mins[j] = m
+    # acc[j] = acc[j-1] e + f[j] at a new minimum (dz < 0: the old terms shrink by e), else
+    # acc[j-1] + e f[j], e = exp(-|dz|): as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha in acc,
+    # beta in fac), so the sequential pass is one fused multiply-add per cell
     for j in range(1, n):
-        acc[j] = exp_neg(abs(dz[j]))
-    a = 1.0
-    acc[0] = 1.0
-    for j in range(1, n):
-        e = acc[j]
+        e = exp_neg(abs(dz[j]))
         f = fac[j]
-        a = a * e + f if dz[j] < 0.0 else a + e * f
-        acc[j] = a
+        neg = dz[j] < 0.0
+        acc[j] = e if neg else 1.0
+        fac[j] = f if neg else e * f
+    _linear_scan(acc, fac)
     # log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits, in a pass of their own
     # (one fused loop measured 3x slower: LLVM then schedules the division badly)
     bits = acc.view(np.int64)
