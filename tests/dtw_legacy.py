@@ -1,8 +1,7 @@
 """A frozen copy of the online row kernels as they were before issue 18's speed work (commit e92d5b5).
 
 The oracle for "results identical to the previous kernels (to 1e-12)": :func:`legacy_stream` feeds a
-query through the current distance kernel and this row recursion (two exponentials and two logarithms
-per cell). Do not edit: it is the yardstick, not the implementation.
+query through these distance and row kernels (two exponentials and two logarithms per cell). Do not edit: it is the yardstick, not the implementation.
 """
 
 import functools
@@ -11,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pace_twin.dtw._kernels import INF, _new_state, distance_step
+from pace_twin.dtw._kernels import INF, VAR_EPS, WINDOWED_PEARSON, EUCLIDEAN, _new_state
 
 jit = functools.partial(njit, cache=True, error_model="numpy")
 _inline = functools.partial(njit, cache=True, error_model="numpy", inline="always")
@@ -175,6 +174,113 @@ def dtw_row(dist, row, first, gamma, rebase, center, work):
             row[j] -= best_v
     return best
 
+
+
+@jit
+def _exact_query_stats(hist, qstat, w):
+    d = hist.shape[1]
+    for k in range(d):
+        m = 0.0
+        for t in range(w):
+            m += hist[t, k]
+        m /= w
+        v = 0.0
+        for t in range(w):
+            e = hist[t, k] - m
+            v += e * e
+        qstat[0, k] = m
+        qstat[1, k] = v
+
+
+@jit
+def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
+    """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
+
+    Windowed Pearson: O(n d) by sliding co-moments along the diagonals of the (query, reference) window
+    grid; the co-moments of the columns j = i (mod w) are recomputed exactly at every step, so each
+    diagonal restarts from an exact value at least every w steps (bounded drift, cost O(n d) per step).
+    """
+    d = pack.shape[1]
+    n = pack.shape[2]
+    if metric != WINDOWED_PEARSON:
+        for j in range(n):
+            dist[j] = 0.0
+        for k in range(d):
+            xk = x[k]
+            bk = pack[0, k]
+            for j in range(n):
+                t = xk - bk[j]
+                dist[j] += t * t
+        if metric == EUCLIDEAN:
+            for j in range(n):
+                dist[j] = math.sqrt(dist[j])
+        return
+    cur = comom[i % 2]
+    old = comom[(i + 1) % 2]
+    slot = i % w
+    if i == 0:
+        for k in range(d):
+            for t in range(w):
+                hist[t, k] = x[k]
+            qstat[0, k] = x[k]
+            qstat[1, k] = 0.0
+            for j in range(n):
+                cur[k, j] = 0.0
+    else:
+        inv_w = 1.0 / w
+        for k in range(d):
+            x_in = x[k]
+            x_out = hist[slot, k]
+            ma = qstat[0, k]
+            dx = x_in - x_out
+            ai = x_in - ma
+            ao = x_out - ma
+            c_new = cur[k]
+            c_old = old[k]
+            p3 = pack[3, k]
+            p4 = pack[4, k]
+            p5 = pack[5, k]
+            c_new[0] = 0.0
+            for j in range(1, n):
+                c_new[j] = c_old[j - 1] + ai * p3[j] - ao * p4[j] - dx * p5[j]
+            qstat[1, k] += ai * ai - ao * ao - dx * dx * inv_w
+            qstat[0, k] = ma + dx * inv_w
+            hist[slot, k] = x_in
+        if slot == 0:
+            _exact_query_stats(hist, qstat, w)
+        # exact co-moments for the columns whose diagonal is due (win: the centred window, newest first)
+        win = np.empty(w)
+        for k in range(d):
+            ma = qstat[0, k]
+            for t in range(slot + 1):
+                win[t] = hist[slot - t, k] - ma
+            for t in range(slot + 1, w):
+                win[t] = hist[slot - t + w, k] - ma
+            c_new = cur[k]
+            bk = pack[0, k]
+            mbk = pack[1, k]
+            for j in range(slot, n, w):
+                mb = mbk[j]
+                s = 0.0
+                if j >= w - 1:
+                    for t in range(w):
+                        s += win[t] * (bk[j - t] - mb)
+                else:
+                    for t in range(w):
+                        s += win[t] * (bk[max(j - t, 0)] - mb)
+                c_new[j] = s
+    for j in range(n):
+        dist[j] = float(d)
+    for k in range(d):
+        ca = qstat[1, k]
+        if ca < 0.0:
+            ca = 0.0
+        sa = 1.0 / math.sqrt(ca / (w - 1) + VAR_EPS)
+        c_new = cur[k]
+        sb = pack[2, k]
+        for j in range(n):
+            dist[j] -= c_new[j] * sb[j] * sa
+    return
 
 
 @jit

@@ -68,3 +68,17 @@ def test_exp_scaling_is_bit_identical():
     a, b = _both_exps(z)
     np.testing.assert_array_equal(a, b)
     np.testing.assert_allclose(a[:200_001], np.exp(-np.minimum(z[:200_001], 60.0)), rtol=1e-15)
+
+
+@pytest.mark.parametrize("w", [2, 3, 5, 20, 50])
+def test_windowed_pearson_distances_are_bit_identical(w):
+    for n, m in [(7, 40), (60, 130), (401, 90)]:
+        for _, ref, query in stream_shapes(w + n, n, m):
+            pack, code, _ = reference_pack(ref, WindowedPearson(w))
+            old_state = _kernels._new_state(3, n, code, w)
+            new_state = _kernels._new_state(3, n, code, w)
+            old, new = np.empty(n), np.empty(n)
+            for i in range(m):
+                dtw_legacy.distance_step(query[i], i, pack, code, w, *old_state, old)
+                _kernels.distance_step(query[i], i, pack, code, w, *new_state, new)
+                np.testing.assert_array_equal(new, old)
