@@ -1,14 +1,17 @@
 """numba kernels of the alignment core (private: validate at the NumPy-facing functions, not here).
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
-(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows`` only
-allows fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
+(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows`` and
+``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
 on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
+Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_update``), so every distance,
+accumulated cost and soft minimum stays finite.
 
 Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``_log_reduced`` are
 branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
-row (``_soft_row``) is rewritten as a prefix soft-minimum, so only additions stay on the sequential path;
+row (``_soft_row``) is rewritten as a prefix soft-minimum (two exponentials and one logarithm per cell),
+so only additions, minima and one multiply-add per cell stay on the sequential path;
 the offline kernels (``_skewed_rows``) sweep BLOCK query rows at once along anti-diagonals, with the
 distances and the stored predecessor probabilities in the same skewed layout (one contiguous BLOCK vector
 per step), and the alignment's backward recursion sweeps the same skewed blocks in reverse.
