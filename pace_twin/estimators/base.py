@@ -15,6 +15,8 @@ checking and a default ``update_many``.
 
 from __future__ import annotations
 
+import math
+
 from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -162,8 +164,9 @@ class BaseEstimator:
                              f"got {type(sample).__name__}") from None
         if x.shape != (self._dim,):
             raise ValueError(f"{self.name}.update: sample: expected shape ({self._dim},), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ValueError(f"{self.name}.update: sample: expected finite values, got {x.tolist()}")
+        values = x.tolist()
+        if not all(map(math.isfinite, values)):  # (a tenth of np.isfinite's cost on a (3,) vector)
+            raise ValueError(f"{self.name}.update: sample: expected finite values, got {values}")
         return x
 
     def _check_samples(self, samples) -> np.ndarray:

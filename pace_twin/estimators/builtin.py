@@ -112,12 +112,19 @@ class OnlineDTWEstimator(BaseEstimator):
         self._tracker = None
 
     def _prepare(self, reference, training, dt):
-        from pace_twin.dtw import OnlineOSDTW
+        from pace_twin.dtw._checks import as_series
 
-        self._tracker = OnlineOSDTW(reference, self.gamma, self._metric)
+        as_series(reference, "reference", min_length=2)  # the tracker's own check, without running a kernel
+        self._tracker = None  # built at the first start(): a process whose phase streams all come from
+        # the cache never loads the numba kernels
 
     def _start(self):
-        self._tracker.reset()
+        if self._tracker is None:
+            from pace_twin.dtw import OnlineOSDTW
+
+            self._tracker = OnlineOSDTW(self.reference, self.gamma, self._metric)
+        else:
+            self._tracker.reset()
 
     def _update(self, sample):
         return float(self._tracker.update(sample))
