@@ -7,8 +7,7 @@ and made every DTW estimator's cost row NaN for good.
 import numpy as np
 import pytest
 
-from pace_twin.dtw import OnlineOSDTW, WindowedPearson, open_end_phases, soft_dtw, soft_dtw_alignment
-from pace_twin.dtw._kernels import MAX_ABS
+from pace_twin.dtw import MAX_ABS, OnlineOSDTW, WindowedPearson, open_end_phases, soft_dtw, soft_dtw_alignment
 from pace_twin.estimators import make
 
 F64, F32 = np.finfo(np.float64), np.finfo(np.float32)

@@ -2,15 +2,18 @@
 
 Offline Soft-DTW (value and expected alignment), open-end DTW / Soft-DTW phases over whole queries and
 batches of queries, and the online estimator :class:`OnlineOSDTW`, for the Euclidean, squared Euclidean
-and windowed-Pearson distances. Arrays are (time, dim), float64; hot loops are numba kernels.
+and windowed-Pearson distances. Arrays are (time, dim), float64; hot loops are numba kernels. Values
+beyond ``MAX_ABS`` (1e100) are refused with a ValueError: larger ones would overflow the distances.
 """
 
+from ._kernels import MAX_ABS
 from .distances import METRICS, Metric, WindowedPearson, distance_matrix, distance_row, pair_distance
 from .offline import alignment_phase, soft_dtw, soft_dtw_alignment
 from .online import OnlineOSDTW
 from .open_end import batch_open_end_phases, open_end_phases
 
 __all__ = [
+    "MAX_ABS",
     "METRICS",
     "Metric",
     "OnlineOSDTW",
