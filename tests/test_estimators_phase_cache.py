@@ -150,3 +150,20 @@ def test_the_fingerprint_follows_prepare_not_the_callers_arrays():
     assert phase_cache.estimator_fingerprint(est) == fp
     est.prepare(ref, training, 0.1)  # prepared again on the changed data: a new fingerprint
     assert phase_cache.estimator_fingerprint(est) != fp
+
+
+@pytest.mark.parametrize("name", ["oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp"])
+def test_a_batch_of_streams_equals_one_update_many_each(name, monkeypatch):
+    monkeypatch.setenv("PACE_TWIN_CACHE", "off")
+    ref, training, streams = _data(5)
+    streams = [*streams, streams[0][:7], streams[1][::2].copy()]
+    est = _prepared(name, ref, training)
+    batch = estimate_phases(est, streams)
+    for s, got in zip(streams, batch):
+        est.start()
+        np.testing.assert_array_equal(got, est.update_many(s))
+    # a bad stream in the batch: the estimator's own error, as without the batch
+    with pytest.raises(ValueError, match=rf"{name}.update_many: samples: expected finite values, row 2"):
+        estimate_phases(est, [streams[0], np.vstack([streams[1][:2], [[np.nan, 0.0, 0.0]]])])
+    with pytest.raises(ValueError, match=rf"{name}.update_many: samples: expected shape"):
+        estimate_phases(est, [streams[0], streams[1][:, :2]])

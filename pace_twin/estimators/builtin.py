@@ -132,6 +132,15 @@ class OnlineDTWEstimator(BaseEstimator):
     def _update_many(self, samples):
         return np.asarray(self._tracker.update_many(samples), dtype=np.float64)
 
+    def _batch_phases(self, streams):
+        """Phases of whole streams [(m_k, d)] at once, in parallel across streams: equal to ``start()`` then
+        ``update_many`` for each (used by :func:`~pace_twin.estimators.estimate_phases`)."""
+        from pace_twin.dtw import batch_open_end_phases
+
+        if self.reference is None:
+            raise RuntimeError(f"{self.name}: call prepare(reference, training, dt) first")
+        return batch_open_end_phases(streams, self.reference, self.gamma, self._metric)
+
     @property
     def confidence(self) -> float | None:
         if self._tracker is None or not self._started or self._tracker.n_steps == 0:

@@ -44,27 +44,43 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray
 
     Built-in DTW estimators read and fill the on-disk phase-stream cache (:mod:`~pace_twin.estimators.
     phase_cache`, keyed by estimator, parameters, data, code and stream): a stream found there is not run
-    through the estimator."""
+    through the estimator. Single-reference DTW estimators compute several missing streams at once, in
+    parallel across streams (numba ``prange``), with the same results as one ``update_many`` each.
+    """
     from pace_twin.estimators.phase_cache import cached_phases, estimator_fingerprint, store_phases
 
-    many = getattr(estimator, "update_many", None)
     fingerprint = estimator_fingerprint(estimator)
-    out = []
-    for s in streams:
-        if fingerprint is not None:
-            s = np.ascontiguousarray(s, dtype=np.float64)
-            hit = cached_phases(fingerprint, s)
-            if hit is not None:
-                out.append(hit)
-                continue
+    streams = list(streams)
+    out: list = [None] * len(streams)
+    if fingerprint is not None:
+        for k, s in enumerate(streams):
+            try:
+                streams[k] = s = np.ascontiguousarray(s, dtype=np.float64)
+            except (TypeError, ValueError):
+                continue  # not numeric: update_many below gives the estimator's own error
+            out[k] = cached_phases(fingerprint, s)
+    todo = [k for k, phases in enumerate(out) if phases is None]
+    batch = getattr(estimator, "_batch_phases", None) if fingerprint is not None else None  # built-ins only
+    if callable(batch) and len(todo) >= 2:
+        try:
+            computed = batch([streams[k] for k in todo])
+        except ValueError:
+            computed = None  # a bad stream: the loop below raises the estimator's own message
+        if computed is not None:
+            for k, phases in zip(todo, computed):
+                out[k] = phases
+                store_phases(fingerprint, streams[k], phases)
+            todo = []
+    many = getattr(estimator, "update_many", None)
+    for k in todo:
         estimator.start()
         if callable(many):
-            phases = np.asarray(many(s), dtype=np.float64)
+            phases = np.asarray(many(streams[k]), dtype=np.float64)
         else:
-            phases = np.array([float(estimator.update(x)) for x in s])
+            phases = np.array([float(estimator.update(x)) for x in streams[k]])
         if fingerprint is not None:
-            store_phases(fingerprint, s, phases)
-        out.append(phases)
+            store_phases(fingerprint, streams[k], phases)
+        out[k] = phases
     return out
 
 
