@@ -82,3 +82,17 @@ def test_windowed_pearson_distances_are_bit_identical(w):
                 dtw_legacy.distance_step(query[i], i, pack, code, w, *old_state, old)
                 _kernels.distance_step(query[i], i, pack, code, w, *new_state, new)
                 np.testing.assert_array_equal(new, old)
+
+
+@pytest.mark.parametrize("metric", [_kernels.EUCLIDEAN, _kernels.SQEUCLIDEAN])
+@pytest.mark.parametrize("d", [1, 2, 3, 4])
+def test_euclidean_distances_are_bit_identical(metric, d):
+    rng = np.random.default_rng(d)
+    ref = rng.normal(size=(50, d)) * 10.0 ** rng.integers(-3, 4, size=(50, 1))
+    pack = np.ascontiguousarray(ref.T)[None]
+    empty = _kernels._new_state(d, 50, metric, 0)
+    old, new = np.empty(50), np.empty(50)
+    for i, x in enumerate(rng.normal(size=(30, d)) * 100.0):
+        dtw_legacy.distance_step(x, i, pack, metric, 0, *empty, old)
+        _kernels.distance_step(x, i, pack, metric, 0, *empty, new)
+        np.testing.assert_array_equal(new, old)

@@ -523,6 +523,22 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     d = pack.shape[1]
     n = pack.shape[2]
     if metric != WINDOWED_PEARSON:
+        if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
+            b0 = pack[0, 0]
+            b1 = pack[0, 1]
+            b2 = pack[0, 2]
+            x0 = x[0]
+            x1 = x[1]
+            x2 = x[2]
+            for j in range(n):
+                t0 = x0 - b0[j]
+                t1 = x1 - b1[j]
+                t2 = x2 - b2[j]
+                sq = 0.0 + t0 * t0
+                sq += t1 * t1
+                sq += t2 * t2
+                dist[j] = math.sqrt(sq) if metric == EUCLIDEAN else sq
+            return
         for j in range(n):
             dist[j] = 0.0
         for k in range(d):
