@@ -108,3 +108,17 @@ def test_estimators_refuse_the_huge_sample_and_carry_on(name):
     for value in ACCEPTED:
         assert 0.0 <= est.update([value, -value, value]) <= 1.0
         assert 0.0 <= est.confidence <= 1.0
+
+
+def test_any_vector_layout_gives_the_same_phases():
+    query, ref = _series(7, 30, 20)
+    est = OnlineOSDTW(ref, 0.1, "euclidean")
+    want = open_end_phases(query, ref, 0.1, "euclidean")
+    fortran = np.asfortranarray(query)
+    got = []
+    for i, x in enumerate(query):
+        ro = x.copy()
+        ro.setflags(write=False)
+        sample = [x.tolist(), ro, fortran[i], x.astype(np.float32), np.repeat(x, 2)[::2]][i % 5]
+        got.append(est.update(sample))
+    np.testing.assert_array_equal(got, want)

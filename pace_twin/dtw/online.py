@@ -59,15 +59,16 @@ class OnlineOSDTW:
             raise ValueError(f"sample: expected a numeric array of shape ({self._d},), got {sample!r}") from exc
         if x.shape != (self._d,):
             raise ValueError(f"sample: expected shape ({self._d},) (the reference's dimension), got {x.shape}")
-        return x if x.flags.c_contiguous else np.ascontiguousarray(x)
+        return x if x.flags.carray else np.array(x)  # C-contiguous, aligned, writeable: one kernel type
 
     def update(self, sample) -> float:
         """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf,
         or a magnitude above ``MAX_ABS`` = 1e100, beyond which the distances would overflow) raises
         ValueError and leaves the state unchanged."""
-        # a float64 vector goes straight to the kernel (it checks the shape and the values itself)
-        x = sample if type(sample) is np.ndarray and sample.dtype is _F64 and sample.ndim == 1 else \
-            self._check_sample(sample)
+        # a plain float64 vector goes straight to the kernel (it checks the shape and the values itself);
+        # anything else is converted first (so the kernel is never compiled for another array type)
+        x = sample if type(sample) is np.ndarray and sample.dtype is _F64 and sample.ndim == 1 and \
+            sample.flags.carray else self._check_sample(sample)
         j = _kernels.online_update(x, self._pack, self._state, self._ints, self._gamma)
         if j == -2:
             self._check_sample(x)  # raises: not of shape (d,)
