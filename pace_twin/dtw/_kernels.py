@@ -605,6 +605,22 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
                     for t in range(w):
                         s += win[t] * (bk[max(j - t, 0)] - mb)
                 c_new[j] = s
+    if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
+        sa0 = 1.0 / math.sqrt(max(qstat[1, 0], 0.0) / (w - 1) + VAR_EPS)
+        sa1 = 1.0 / math.sqrt(max(qstat[1, 1], 0.0) / (w - 1) + VAR_EPS)
+        sa2 = 1.0 / math.sqrt(max(qstat[1, 2], 0.0) / (w - 1) + VAR_EPS)
+        c0 = cur[0]
+        c1 = cur[1]
+        c2 = cur[2]
+        s0 = pack[2, 0]
+        s1 = pack[2, 1]
+        s2 = pack[2, 2]
+        for j in range(n):
+            v = 3.0 - c0[j] * s0[j] * sa0
+            v -= c1[j] * s1[j] * sa1
+            v -= c2[j] * s2[j] * sa2
+            dist[j] = v
+        return
     for j in range(n):
         dist[j] = float(d)
     for k in range(d):
