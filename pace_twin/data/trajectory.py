@@ -118,6 +118,10 @@ class Trajectory:
     def __len__(self) -> int:
         return int(self.positions.shape[0])
 
+    def __deepcopy__(self, memo: dict) -> "Trajectory":
+        """Itself: a trajectory is immutable (``gym.make`` deep-copies its keyword arguments)."""
+        return self
+
     @property
     def n_samples(self) -> int:
         """m, the number of samples."""

@@ -22,8 +22,10 @@ import numpy as np
 
 from pace_twin.envs._phase import sample_count, shared_streams
 from pace_twin.envs._timeline import Collaboration, EpisodeDurations, sample_episode_durations
+from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, encode_observation, observation_space
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
+from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
@@ -52,7 +54,9 @@ class PaceAssemblyEnv(gym.Env):
             ``training`` or ``test``.
         dataset: a :class:`pace_twin.data.Dataset` (default: the built-in one).
         durations: a :class:`DurationModel` (default: :func:`default_durations` of ``split``).
-        max_decisions: decisions after which an unfinished episode is truncated.
+        max_decisions: decisions after which an unfinished episode is truncated (the registered spec's
+            ``max_episode_steps`` is 100 too: pass ``max_episode_steps=`` to ``gym.make`` with a larger one).
+        render_mode: ``"ansi"`` (``render()`` returns the state as text) or None.
 
     Observation (12,) float32 and ``Discrete(2)`` actions: see :mod:`pace_twin.envs.spaces`.
     ``info``: ``waits`` (per joint action running human/robot wait, s), ``time`` (s since the human
@@ -64,12 +68,15 @@ class PaceAssemblyEnv(gym.Env):
     ``demonstrations`` (index per human-only action) and ``episode_seed``.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["ansi"], "render_fps": RENDER_FPS}
 
     def __init__(self, estimator: str = DEFAULT_ESTIMATOR, estimator_params: dict | None = None, phase: bool = True,
                  lam: float = 3.0, split: str = "train", dataset=None, durations: DurationModel | None = None,
-                 max_decisions: int = 100):
+                 max_decisions: int = MAX_DECISIONS, render_mode: str | None = None):
         super().__init__()
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
         if split not in _SPLITS:
             raise ValueError(f"split: expected one of {', '.join(_SPLITS)}, got {split!r}")
         if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 0):
@@ -100,6 +107,7 @@ class PaceAssemblyEnv(gym.Env):
         self.demonstrations: dict[str, int] = {}
         self._sim: Collaboration | None = None
         self._cost = 0.0
+        self._info: dict = {}
 
     # -- gymnasium API -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -115,6 +123,7 @@ class PaceAssemblyEnv(gym.Env):
         info["timeline"] = self.episode.to_dict()
         info["demonstrations"] = dict(self.demonstrations)
         info["episode_seed"] = episode_seed
+        self._info = info
         return obs, info
 
     def step(self, action):
@@ -130,7 +139,25 @@ class PaceAssemblyEnv(gym.Env):
         self._cost -= tr.reward
         obs, info = self._observe()
         info["robot_idle"], info["human_idle"] = tr.robot_idle, tr.human_idle
+        self._info = info
         return obs, float(tr.reward), tr.terminated, self._sim.truncated, info
+
+    def render(self) -> str | None:
+        """``render_mode="ansi"``: the state at the current decision as three lines of text."""
+        if self.render_mode != "ansi":
+            return None
+        if self._sim is None:
+            raise RuntimeError("PaceAssemblyEnv.render: call reset() first")
+        i = self._info
+        human = HUMAN_ACTIONS[i["human_action"]]
+        doing = (f"{human.name} (waits for the robot {i['elapsed']:.1f} s)" if human.is_joint else
+                 f"{human.name} {i['elapsed']:.1f} s in, phase {i['phase']:.2f} (true {i['phase_true']:.2f})")
+        last = ROBOT_TASK_ACTIONS[self._sim.last_robot_action].name
+        waits = "  ".join(f"{jid} human {w['human_wait']:.1f} s robot {w['robot_wait']:.1f} s"
+                          for jid, w in i["waits"].items())
+        return (f"t {i['time']:7.1f} s  decision {i['decision_count']}  human: {doing}\n"
+                f"robot: last sorting move {last}, next joint action {JOINT_ACTIONS[i['joint_action']].id}\n"
+                f"waits: {waits}  cost {i['cost']:.2f}\n")
 
     # -- helpers -------------------------------------------------------------------------------------
     def _observe(self):

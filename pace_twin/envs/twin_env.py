@@ -8,6 +8,12 @@ the abstract environment (``waits``, ``time``, ``human_action``, ``human_action_
 ``robot_state``; at reset also ``timeline`` (the episode's durations, which the physics reproduces: what
 the oracle plans on), ``demonstrations`` and ``episode_seed``. The policies of the PACE issue run
 unchanged (``pace_twin.policies.evaluate(..., env_id="pace_twin/PaceTwin-v0")``).
+
+``render_mode="rgb_array"``: ``render()`` returns the current picture ``(height, width, 3) uint8`` from
+``camera`` with the progress HUD, drawn by :mod:`pace_twin.render` (off-screen EGL, OSMesa fallback, so
+no display is needed), one frame per step at ``metadata["render_fps"]`` (the inverse of the decision
+period), which ``gymnasium.wrappers.RecordVideo`` records. For a smooth video at 30 frames per second of
+simulated time use :func:`pace_twin.render.render_episode` (``pace-twin render``).
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import math
 
 import gymnasium as gym
 
+from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, observation_space
 
 __all__ = ["PaceTwinEnv"]
@@ -38,24 +45,40 @@ class PaceTwinEnv(gym.Env):
         max_decisions: decisions after which an unfinished episode is truncated.
         demonstrations: ``{action: Trajectory}`` replayed instead of drawn ones (e.g. short ones).
         robot_xml: another Panda MJCF (Menagerie names).
+        render_mode: ``"rgb_array"`` or None.
+        camera: the twin camera ``render()`` shows (``overview``, ``shoulder``, ``assembly``).
+        width, height: the rendered frame's size in pixels.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
 
     def __init__(self, estimator: str | None = None, estimator_params: dict | None = None, phase: bool = True,
-                 lam: float = 3.0, split: str = "test", dataset=None, durations=None, max_decisions: int = 100,
-                 demonstrations: dict | None = None, robot_xml=None):
+                 lam: float = 3.0, split: str = "test", dataset=None, durations=None,
+                 max_decisions: int = MAX_DECISIONS, demonstrations: dict | None = None, robot_xml=None,
+                 render_mode: str | None = None, camera: str = "overview", width: int = 640, height: int = 480):
         super().__init__()
         if split not in _SPLITS:
             raise ValueError(f"split: expected one of {', '.join(_SPLITS)}, got {split!r}")
         if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 0):
             raise ValueError(f"lam: expected a finite weight > 0, got {lam!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
+        self.render_mode = render_mode
+        self._renderer = None
+        if render_mode is not None:
+            from pace_twin.render import RenderSettings, configure
+
+            configure()  # the GL backend, before pace_twin.twin imports mujoco
+            self._render_settings = RenderSettings(width=width, height=height)
         from pace_twin.twin.runner import Twin
 
         del durations  # the twin measures its own
         self.twin = Twin(dataset=dataset, split=split, estimator=estimator, estimator_params=estimator_params,
                          phase=phase, lam=lam, max_decisions=max_decisions, demonstrations=demonstrations,
                          robot_xml=robot_xml)
+        if render_mode is not None and camera not in self.twin.scene.camera_names:
+            raise ValueError(f"camera={camera!r}: expected one of {', '.join(self.twin.scene.camera_names)}")
+        self.camera = camera
         self.observation_space = observation_space()
         self.action_space = action_space()
         self._started = False
@@ -95,3 +118,22 @@ class PaceTwinEnv(gym.Env):
         info = twin.info()
         info["robot_idle"], info["human_idle"] = robot_idle, human_idle
         return twin.observation(), float(reward), bool(twin.done), bool(twin.truncated), info
+
+    def render(self):
+        """``render_mode="rgb_array"``: the current picture with the HUD, ``(height, width, 3) uint8``."""
+        if self.render_mode != "rgb_array":
+            return None
+        if not self._started:
+            raise RuntimeError("PaceTwinEnv.render: call reset() first")
+        from pace_twin.render import FrameRenderer, draw_hud
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer(self.twin.model, self._render_settings)
+        frame = self._renderer.render(self.twin.data, self.camera)
+        return draw_hud(frame, self.twin.status(self.spec.id if self.spec is not None else "PaceTwin-v0"))
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()

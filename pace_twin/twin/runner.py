@@ -594,6 +594,27 @@ class Twin:
             return f"sorting {self._moves[self._move_k].colour}"
         return s
 
+    def status(self, policy: str) -> dict:
+        """The HUD's numbers: time, ``policy``, human action, phases, prediction, robot state, waits, cubes.
+
+        ``phase_estimate`` (in [0, 1]) is None for a policy whose observation has no phase (its
+        ``env_kwargs`` say ``phase=False``: explicit, oracle, no-phase): no estimator runs for it.
+        ``predicted_completion_s`` is None then too, and during joint actions.
+        """
+        j, _, _ = self.human_state()
+        return {
+            "time": self.time,
+            "policy": policy,
+            "human_action": HUMAN_ACTIONS[j].name,
+            "phase_estimate": self.phase_estimate() if self.use_phase else None,
+            "phase_true": self.phase_true(),
+            "predicted_completion_s": self.predicted_completion(),
+            "robot_state": self.robot_state,
+            "last_decision": self.last_decision,
+            "waits": self.ledger.waits(self.time),
+            "cubes_sorted": self.cubes_sorted,
+        }
+
     def predicted_completion(self) -> float | None:
         """Predicted duration of the current human-only action (s), nominal predictor ``t + (1 - tau) t_bar``."""
         j, elapsed, _ = self.human_state()
@@ -706,26 +727,8 @@ class TwinRunner:
         return self.summary()
 
     def status(self) -> dict:
-        """The HUD's numbers: time, policy, human action, phases, prediction, robot state, waits, cubes.
-
-        ``phase_estimate`` (in [0, 1]) is None for a policy whose observation has no phase (its
-        ``env_kwargs`` say ``phase=False``: explicit, oracle, no-phase): no estimator runs for it.
-        ``predicted_completion_s`` is None then too, and during joint actions.
-        """
-        twin = self.twin
-        j, _, _ = twin.human_state()
-        return {
-            "time": twin.time,
-            "policy": getattr(self.policy, "name", type(self.policy).__name__),
-            "human_action": HUMAN_ACTIONS[j].name,
-            "phase_estimate": twin.phase_estimate() if twin.use_phase else None,
-            "phase_true": twin.phase_true(),
-            "predicted_completion_s": twin.predicted_completion(),
-            "robot_state": twin.robot_state,
-            "last_decision": twin.last_decision,
-            "waits": twin.ledger.waits(twin.time),
-            "cubes_sorted": twin.cubes_sorted,
-        }
+        """The HUD's numbers (:meth:`Twin.status`) with the policy's name."""
+        return self.twin.status(getattr(self.policy, "name", type(self.policy).__name__))
 
     def summary(self) -> dict:
         """The ``pace-twin twin run`` JSON: times, cubes, joint actions, waits, cost, actions, IK residuals."""
