@@ -64,10 +64,10 @@ def test_specs_and_metadata():
     from pace_twin.envs.assembly import PaceAssemblyEnv
     from pace_twin.envs.twin_env import PaceTwinEnv
 
-    assert PaceAssemblyEnv.metadata == {"render_modes": ["ansi"], "render_fps": RENDER_FPS}
+    assert PaceAssemblyEnv.metadata == {"render_modes": ["ansi", "rgb_array"], "render_fps": RENDER_FPS}
     assert PaceTwinEnv.metadata == {"render_modes": ["rgb_array"], "render_fps": RENDER_FPS}
     with pytest.raises(ValueError, match="render_mode"):
-        PaceAssemblyEnv(render_mode="rgb_array")
+        PaceAssemblyEnv(render_mode="human")
 
 
 def test_render_fps_is_the_inverse_of_the_decision_period():
@@ -87,15 +87,35 @@ def test_render_fps_is_the_inverse_of_the_decision_period():
     assert RENDER_FPS == pytest.approx(1 / DECISION_PERIOD_S)
 
 
-def test_assembly_renders_ansi_and_passes_the_env_checker():
+def test_assembly_renders_ansi_and_rgb_array_and_passes_the_env_checker():
     env = gym.make(ASSEMBLY_ENV_ID, render_mode="ansi")
-    assert _checked(env.unwrapped) == []
+    assert _checked(env.unwrapped) == []  # checks each declared render mode
     env.reset(seed=3)
     first = env.render()
     env.step(1)
     text = env.render()
     assert isinstance(text, str) and text != first
     assert "rail_placing" in first and "decision 1" in text and "cost" in text
+    env = gym.make(ASSEMBLY_ENV_ID, render_mode="rgb_array")
+    env.reset(seed=3)
+    hud = env.render()
+    assert hud.dtype == np.uint8 and hud.ndim == 3 and hud.shape[0] % 2 == 0 == hud.shape[1] % 2
+    env.step(1)
+    assert not np.array_equal(env.render(), hud)  # the time, the phase bars and the decision changed
+
+
+def test_sb3_make_vec_env_builds_both_quietly(short):
+    """``make_vec_env`` asks for ``render_mode="rgb_array"``: both environments have it, so no warning."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for env_id, kwargs in ((ASSEMBLY_ENV_ID, {}), (TWIN_ENV_ID, {"phase": False, "demonstrations": short,
+                                                                     "width": SIZE[0], "height": SIZE[1]})):
+            venv = make_vec_env(env_id, n_envs=1, env_kwargs=kwargs)
+            venv.reset()
+            assert venv.render().shape[2] == 3
+            venv.close()
 
 
 def test_twin_renders_rgb_array_and_passes_the_env_checker(short):

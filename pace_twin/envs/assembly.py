@@ -32,6 +32,7 @@ __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
 
 DEFAULT_ESTIMATOR = "os-dtw-wp"
 _SPLITS = ("train", "validation", "training", "test")
+_HUD_CANVAS = (640, 480)  # (width, height) the rgb_array HUD is drawn at, then cropped to its panel
 
 
 def default_durations(dataset, split: str) -> DurationModel:
@@ -56,7 +57,8 @@ class PaceAssemblyEnv(gym.Env):
         durations: a :class:`DurationModel` (default: :func:`default_durations` of ``split``).
         max_decisions: decisions after which an unfinished episode is truncated (the registered spec's
             ``max_episode_steps`` is 100 too: pass ``max_episode_steps=`` to ``gym.make`` with a larger one).
-        render_mode: ``"ansi"`` (``render()`` returns the state as text) or None.
+        render_mode: ``"ansi"`` (``render()`` returns the state as text), ``"rgb_array"`` (the twin's
+            progress HUD drawn from the state: what ``stable_baselines3``'s ``make_vec_env`` asks for) or None.
 
     Observation (12,) float32 and ``Discrete(2)`` actions: see :mod:`pace_twin.envs.spaces`.
     ``info``: ``waits`` (per joint action running human/robot wait, s), ``time`` (s since the human
@@ -68,7 +70,7 @@ class PaceAssemblyEnv(gym.Env):
     ``demonstrations`` (index per human-only action) and ``episode_seed``.
     """
 
-    metadata = {"render_modes": ["ansi"], "render_fps": RENDER_FPS}
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": RENDER_FPS}
 
     def __init__(self, estimator: str = DEFAULT_ESTIMATOR, estimator_params: dict | None = None, phase: bool = True,
                  lam: float = 3.0, split: str = "train", dataset=None, durations: DurationModel | None = None,
@@ -108,6 +110,7 @@ class PaceAssemblyEnv(gym.Env):
         self._sim: Collaboration | None = None
         self._cost = 0.0
         self._info: dict = {}
+        self._last_decision: int | None = None
 
     # -- gymnasium API -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -124,6 +127,7 @@ class PaceAssemblyEnv(gym.Env):
         info["demonstrations"] = dict(self.demonstrations)
         info["episode_seed"] = episode_seed
         self._info = info
+        self._last_decision = None
         return obs, info
 
     def step(self, action):
@@ -136,23 +140,37 @@ class PaceAssemblyEnv(gym.Env):
         except (TypeError, ValueError):
             raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}") from None
         tr = self._sim.decide(a)
+        self._last_decision = a
         self._cost -= tr.reward
         obs, info = self._observe()
         info["robot_idle"], info["human_idle"] = tr.robot_idle, tr.human_idle
         self._info = info
         return obs, float(tr.reward), tr.terminated, self._sim.truncated, info
 
-    def render(self) -> str | None:
-        """``render_mode="ansi"``: the state at the current decision as three lines of text."""
-        if self.render_mode != "ansi":
+    def render(self):
+        """The state at the current decision: three lines of text (``"ansi"``), or the twin's progress HUD
+        drawn from it (``"rgb_array"``, ``(174, 312, 3) uint8``; no physics picture in this environment)."""
+        if self.render_mode is None:
             return None
         if self._sim is None:
             raise RuntimeError("PaceAssemblyEnv.render: call reset() first")
         i = self._info
         human = HUMAN_ACTIONS[i["human_action"]]
+        last = ROBOT_TASK_ACTIONS[self._sim.last_robot_action].name
+        if self.render_mode == "rgb_array":
+            from pace_twin.render.hud import draw_hud, hud_box  # OpenCV only (no GL)
+
+            status = {"time": i["time"], "policy": self.spec.id if self.spec is not None else "PaceAssembly-v0",
+                      "human_action": human.name, "phase_estimate": i["phase"] if self.use_phase else None,
+                      "phase_true": i["phase_true"], "predicted_completion_s": None,
+                      "robot_state": f"decides after {last}", "last_decision": self._last_decision,
+                      "waits": i["waits"], "cubes_sorted": self._sim.k}
+            margin, _, x1, y1 = hud_box(*_HUD_CANVAS)
+            frame = draw_hud(np.full((_HUD_CANVAS[1], _HUD_CANVAS[0], 3), 40, np.uint8), status)
+            height, width = 2 * math.ceil((y1 + margin) / 2), 2 * math.ceil((x1 + margin) / 2)  # even, for video
+            return np.ascontiguousarray(frame[:height, :width])
         doing = (f"{human.name} (waits for the robot {i['elapsed']:.1f} s)" if human.is_joint else
                  f"{human.name} {i['elapsed']:.1f} s in, phase {i['phase']:.2f} (true {i['phase_true']:.2f})")
-        last = ROBOT_TASK_ACTIONS[self._sim.last_robot_action].name
         waits = "  ".join(f"{jid} human {w['human_wait']:.1f} s robot {w['robot_wait']:.1f} s"
                           for jid, w in i["waits"].items())
         return (f"t {i['time']:7.1f} s  decision {i['decision_count']}  human: {doing}\n"
