@@ -112,8 +112,17 @@ def test_a_short_ppo_run_beats_a_random_policy(tmp_path):
     assert config["timesteps"] >= 20_480 and config["phase"] is False
     import gymnasium as gym
 
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from pace_twin.policies.ppo import UntrustedPolicyWarning
+
     env = gym.make("pace_twin/PaceAssembly-v0", phase=False, split="train", disable_env_checker=True)
-    trained = PPOPolicy(tmp_path, name="short")
+    saved = VecNormalize.load(str(tmp_path / "vecnormalize.pkl"), DummyVecEnv([lambda: env]))
+    assert saved.obs_rms.mean.tolist() == config["obs_mean"] and saved.obs_rms.var.tolist() == config["obs_var"]
+    # what pace_twin.policies.ppo.vecnormalize_from_config assumes of the shipped policies' statistics
+    assert saved.obs_rms.count == pytest.approx(1e-4 + config["hyperparams"]["n_envs"] + config["timesteps"])
+    with pytest.warns(UntrustedPolicyWarning, match="unpickles code"):
+        trained = PPOPolicy(tmp_path, name="short")
     seeds = range(500, 560)
     ppo = np.mean([run_episode(env, trained, s)["cost"] for s in seeds])
     rnd = np.mean([run_episode(env, RandomPolicy(0.5), s)["cost"] for s in seeds])

@@ -1,8 +1,28 @@
 """PACE policies: PPO (Stable-Baselines3) trained in ``PaceAssembly-v0``, saved and loaded from a folder.
 
-A trained policy folder holds ``model.zip`` (the SB3 PPO model), ``config.json`` (environment options,
-hyper-parameters, seed, command, versions, wall time, and the observation normalisation statistics of
-training) and ``learning_curve.csv`` / ``.png``. :func:`train` writes one; :class:`PPOPolicy` loads one.
+A trained policy folder holds ``model.zip`` (the SB3 PPO model), ``vecnormalize.pkl`` (the SB3
+``VecNormalize`` of training: its observation statistics, for ``VecNormalize.load``), ``config.json``
+(environment options, hyper-parameters, seed, command, versions, wall time, and the same observation
+statistics as JSON) and ``learning_curve.csv`` / ``.png``. :func:`train` writes one; :class:`PPOPolicy`
+loads one (normalising with the JSON statistics, so it unpickles nothing but ``model.zip``).
+
+An SB3 user reproduces this package's evaluation with SB3 alone::
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.vec_env import VecNormalize
+    import pace_twin  # registers the environments
+
+    venv = make_vec_env("pace_twin/PaceAssembly-v0", env_kwargs={"estimator": "os-dtw-wp", "split": "test"})
+    venv = VecNormalize.load(f"{folder}/vecnormalize.pkl", venv)
+    venv.training, venv.norm_reward = False, False
+    model = PPO.load(f"{folder}/model.zip", device="cpu")
+    mean_reward, _ = evaluate_policy(model, venv, n_eval_episodes=1000)   # cost = -mean_reward
+
+Both ``model.zip`` and ``vecnormalize.pkl`` are pickles: loading one runs whatever code it carries, so
+load them only from a source you trust (:class:`PPOPolicy` warns, :class:`UntrustedPolicyWarning`, for a
+folder outside the shipped ones).
 """
 
 from __future__ import annotations
@@ -12,16 +32,24 @@ import math
 import platform
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from pace_twin.files import atomic_write_text
 
-__all__ = ["PPOPolicy", "train", "training_env", "TRAINED_DIR", "DEFAULT_HYPERPARAMS"]
+__all__ = ["PPOPolicy", "UntrustedPolicyWarning", "train", "training_env", "vecnormalize_from_config", "TRAINED_DIR",
+           "DEFAULT_HYPERPARAMS", "VECNORMALIZE_FILE"]
 
 #: Where the shipped policies live: ``trained/<name>/``.
 TRAINED_DIR = Path(__file__).with_name("trained")
+#: The SB3 ``VecNormalize`` beside ``model.zip`` (``VecNormalize.load``).
+VECNORMALIZE_FILE = "vecnormalize.pkl"
+
+
+class UntrustedPolicyWarning(UserWarning):
+    """A policy is loaded from outside the shipped ones: SB3's ``model.zip`` unpickles code when loaded."""
 
 DEFAULT_HYPERPARAMS = {
     "n_envs": 8,
@@ -77,6 +105,11 @@ class PPOPolicy:
             if key not in self.config:
                 raise ValueError(f"{path / 'config.json'}: missing field {key!r}")
         torch.set_num_threads(1)
+        if not path.resolve().is_relative_to(TRAINED_DIR.resolve()):
+            warnings.warn(
+                f"{path / 'model.zip'}: loading an SB3 policy unpickles code stored in the file, which runs with "
+                "your permissions; load policy folders only from a source you trust", UntrustedPolicyWarning,
+                stacklevel=2)
         self.model = PPO.load(path / "model.zip", device="cpu")
         self.path = path
         self.name = name or path.name
@@ -153,6 +186,26 @@ def _write_curve(out: Path, rows: list[tuple[int, float, int]], title: str) -> N
     tmp.replace(out / "learning_curve.png")
 
 
+def vecnormalize_from_config(config: dict, venv):
+    """The evaluation-mode SB3 ``VecNormalize`` around ``venv`` with the observation statistics of ``config``.
+
+    ``config`` is a trained policy's ``config.json``: ``obs_mean``, ``obs_var`` (12,), ``clip_obs``,
+    ``epsilon``, ``timesteps`` and ``hyperparams`` (``gamma``, ``n_envs``). The sample count is what
+    training's ``VecNormalize`` counted (SB3's initial 1e-4, the first reset's ``n_envs`` observations, one
+    per timestep); it only matters if training continues. Rewards are not normalised: their statistics
+    were not kept.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    hp = config["hyperparams"]
+    out = VecNormalize(venv, training=False, norm_obs=True, norm_reward=False, clip_obs=float(config["clip_obs"]),
+                       gamma=float(hp["gamma"]), epsilon=float(config["epsilon"]))
+    out.obs_rms.mean = np.asarray(config["obs_mean"], dtype=np.float64)
+    out.obs_rms.var = np.asarray(config["obs_var"], dtype=np.float64)
+    out.obs_rms.count = 1e-4 + int(hp["n_envs"]) + int(config["timesteps"])
+    return out
+
+
 def training_env(**env_kwargs):
     """``PaceAssembly-v0`` as PPO sees it: same observations, rewards and episodes, empty ``info``.
 
@@ -180,8 +233,9 @@ def train(out: str | Path, *, estimator: str = "os-dtw-wp", phase: bool = True, 
           progress: bool = True, command: str | None = None, **hyperparams) -> dict:
     """Train PPO (MlpPolicy, CPU, one torch thread) in ``PaceAssembly-v0`` and save it to ``out``.
 
-    Observations and rewards are normalised with VecNormalize during training; the observation
-    statistics are stored in ``config.json`` so :class:`PPOPolicy` reproduces them. ``hyperparams``
+    Observations and rewards are normalised with VecNormalize during training; it is saved as
+    ``vecnormalize.pkl`` (for ``VecNormalize.load``) and its observation statistics in ``config.json`` too,
+    which :class:`PPOPolicy` reads. ``hyperparams``
     override :data:`DEFAULT_HYPERPARAMS`. Returns the config written.
     """
     import torch
@@ -214,6 +268,8 @@ def train(out: str | Path, *, estimator: str = "os-dtw-wp", phase: bool = True, 
     wall = time.perf_counter() - t0
     model.save(out / ".model.tmp.zip")
     (out / ".model.tmp.zip").replace(out / "model.zip")
+    venv.save(out / f".{VECNORMALIZE_FILE}.tmp")
+    (out / f".{VECNORMALIZE_FILE}.tmp").replace(out / VECNORMALIZE_FILE)
     config = {
         **env_kwargs,
         "estimator_params": dict(estimator_params or {}),
