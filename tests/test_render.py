@@ -151,7 +151,7 @@ def test_contact_sheet_and_manifest_beside_the_video(clip):
     manifest = json.loads(result.manifest.read_text())
     assert manifest["frames"] == result.frames and manifest["fps"] == FPS and manifest["seed"] == SEED
     assert manifest["policies"] == [POLICY] and manifest["summaries"][0]["policy"] == POLICY
-    assert manifest["versions"]["mujoco"] and manifest["codec"] in ("avc1", "mp4v")
+    assert manifest["versions"]["mujoco"] and manifest["codec"] == "h264"
 
 
 def test_compare_puts_two_episodes_side_by_side(tmp_path):

@@ -48,7 +48,8 @@ class RenderResult:
         video: the MP4 file. contact_sheet: the PNG grid beside it. manifest: the JSON beside it.
         frames: frames written. fps: frames per second of video (= per second of simulated time).
         size: video size ``(width, height)`` in pixels (twice the width when comparing).
-        codec: ``"avc1"`` or ``"mp4v"``. backend: the OpenGL backend (``"egl"``/``"osmesa"``).
+        codec: ``"h264"`` (PyAV) or ``"mp4v"`` (the OpenCV fallback).
+        backend: the OpenGL backend (``"egl"``/``"osmesa"``).
         camera, policies, seed: what was rendered. sim_seconds: simulated time covered (frames / fps).
         wall_seconds: time the rendering took. settings: the render settings used.
     """
@@ -91,7 +92,14 @@ def _versions() -> dict[str, str]:
 
     from pace_twin import __version__
 
-    return {"pace_twin": __version__, "mujoco": mujoco.__version__, "opencv": cv2.__version__}
+    versions = {"pace_twin": __version__, "mujoco": mujoco.__version__, "opencv": cv2.__version__}
+    try:
+        import av
+
+        versions["av"] = av.__version__
+    except ImportError:  # the mp4v fallback
+        pass
+    return versions
 
 
 def render_runners(

@@ -1,16 +1,22 @@
-"""MP4 writing through opencv-python-headless, and contact sheets (a PNG grid of frames).
+"""MP4 writing (H.264 through PyAV, MPEG-4 Part 2 through OpenCV as the fallback), and contact sheets.
 
-The codec is H.264 (``avc1``) when this OpenCV build can encode it, else MPEG-4 Part 2 (``mp4v``, in
-every FFmpeg-enabled build). Videos and sheets are written to a temporary file beside the target and
-renamed when complete, so a failed render leaves no half-written file behind.
+Videos are H.264 (``yuv420p``, the moov atom first) in MP4, which browsers and GitHub play, encoded by
+PyAV's bundled FFmpeg (libx264, constant quality :data:`H264_CRF`, ``tune=zerolatency``: no look-ahead and
+no B-frames, so frame k is encoded from frames 0..k only and a shorter render of an episode decodes to
+exactly the first frames of a longer one). Where PyAV or its H.264 encoder is missing, OpenCV writes MPEG-4
+Part 2 (``mp4v``, in every FFmpeg-enabled OpenCV build), which most browsers do not play, and a warning
+says so. The frames written are the same either way. Videos and sheets are written to a temporary file
+beside the target and renamed when complete, so a failed render leaves no half-written file behind.
 """
 
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import tempfile
 from collections.abc import Sequence
+from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
 
@@ -21,8 +27,12 @@ from pace_twin.files import atomic_write_bytes
 
 __all__ = ["ContactSheet", "VideoWriter", "best_codec", "codec_available", "contact_sheet", "write_png"]
 
-#: Codecs tried by :func:`best_codec`, best first.
-CODECS: tuple[str, ...] = ("avc1", "mp4v")
+log = logging.getLogger(__name__)
+
+#: Codecs :class:`VideoWriter` writes, best first: ``h264`` (PyAV) and ``mp4v`` (OpenCV, the fallback).
+CODECS: tuple[str, ...] = ("h264", "mp4v")
+#: x264's constant rate factor: 18 is visually lossless for these renders.
+H264_CRF = 18
 
 
 @contextlib.contextmanager
@@ -42,13 +52,29 @@ def _quiet_stderr():
         os.close(saved)
 
 
+def _pyav_h264() -> str:
+    """Why PyAV cannot encode H.264 (libx264) here, or "" when it can."""
+    try:
+        import av
+    except ImportError as exc:
+        return f"PyAV is not installed ({exc})"
+    try:
+        av.codec.Codec("libx264", "w")
+    except Exception as exc:  # av.codec.codec.UnknownCodecError, or FFmpeg built without libx264
+        return f"PyAV {av.__version__} has no libx264 encoder ({exc})"
+    return ""
+
+
 @lru_cache(maxsize=None)
-def codec_available(fourcc: str) -> bool:
-    """Whether this OpenCV build can encode MP4 with ``fourcc`` (probed once by writing one tiny frame)."""
+def codec_available(codec: str) -> bool:
+    """Whether ``codec`` can be written here: ``h264`` with PyAV, ``mp4v`` (or another fourcc) with OpenCV
+    (probed once by writing one tiny frame)."""
+    if codec == "h264":
+        return not _pyav_h264()
     with tempfile.TemporaryDirectory(prefix="pace-twin-codec-") as tmp:
         path = os.path.join(tmp, "probe.mp4")
         with _quiet_stderr():
-            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*fourcc), 30.0, (32, 32))
+            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*codec), 30.0, (32, 32))
             ok = writer.isOpened()
             if ok:
                 writer.write(np.zeros((32, 32, 3), np.uint8))
@@ -56,14 +82,18 @@ def codec_available(fourcc: str) -> bool:
         return ok and os.path.getsize(path) > 0
 
 
+@lru_cache(maxsize=None)
 def best_codec() -> str:
-    """The best MP4 codec this OpenCV build encodes: ``"avc1"`` (H.264) if available, else ``"mp4v"``."""
-    for fourcc in CODECS:
-        if codec_available(fourcc):
-            return fourcc
+    """``"h264"`` when PyAV encodes it, else ``"mp4v"`` (OpenCV), with a warning that browsers may not play it."""
+    if codec_available("h264"):
+        return "h264"
+    if codec_available("mp4v"):
+        log.warning("%s: writing MPEG-4 Part 2 (mp4v) with OpenCV instead of H.264, which most browsers and "
+                    "GitHub do not play; pip install av for H.264", _pyav_h264())
+        return "mp4v"
     raise RuntimeError(
-        "this OpenCV build cannot write MP4 video (neither avc1 nor mp4v): install opencv-python-headless "
-        "from PyPI, whose wheels include FFmpeg"
+        f"no MP4 encoder: {_pyav_h264()}, and this OpenCV build cannot write mp4v either; pip install av "
+        "(its wheels include FFmpeg with libx264)"
     )
 
 
@@ -72,7 +102,8 @@ class VideoWriter:
 
     ``with VideoWriter(path, fps, (width, height)) as video: video.write(frame)``. Frames go to a
     temporary file in the target's folder, renamed to ``path`` when the ``with`` block ends without
-    error; on error the temporary file is removed and ``path`` is left untouched.
+    error; on error the temporary file is removed and ``path`` is left untouched. ``codec`` is
+    ``"h264"`` (PyAV; even width and height), ``"mp4v"`` (OpenCV) or None for :func:`best_codec`.
     """
 
     def __init__(self, path: str | os.PathLike, fps: float, size: tuple[int, int], codec: str | None = None):
@@ -84,17 +115,38 @@ class VideoWriter:
         width, height = size
         if width < 1 or height < 1:
             raise ValueError(f"size={size!r}: expected (width, height) in positive pixels")
+        if codec is not None and codec not in CODECS:
+            raise ValueError(f"codec={codec!r}: expected one of {', '.join(CODECS)} (or None for the best available)")
+        self.codec = codec or best_codec()
+        if self.codec == "h264" and (width % 2 or height % 2):
+            raise ValueError(f"size={size!r}: H.264 (yuv420p) needs an even width and height")
         self.fps = float(fps)
         self.size = (int(width), int(height))
-        self.codec = codec or best_codec()
         self.frames = 0
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.stem}.", suffix=".mp4", dir=self.path.parent)
         os.close(fd)
         self._tmp = Path(tmp)
+        try:
+            self._open()
+        except BaseException:
+            self._tmp.unlink(missing_ok=True)
+            raise
+
+    def _open(self) -> None:
+        if self.codec == "h264":
+            import av
+
+            self._container = av.open(str(self._tmp), mode="w", format="mp4", options={"movflags": "+faststart"})
+            stream = self._container.add_stream("libx264", rate=Fraction(self.fps).limit_denominator(1001))
+            stream.width, stream.height = self.size
+            stream.pix_fmt = "yuv420p"
+            stream.options = {"crf": str(H264_CRF), "tune": "zerolatency"}
+            self._stream = stream
+            self._writer = self._container
+            return
         self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*self.codec), self.fps, self.size)
         if not self._writer.isOpened():
-            self._tmp.unlink(missing_ok=True)
             raise RuntimeError(f"OpenCV could not open an MP4 writer with codec {self.codec!r} for {self.path}")
 
     def write(self, frame: np.ndarray) -> None:
@@ -103,20 +155,38 @@ class VideoWriter:
             raise ValueError(
                 f"frame: expected shape {(self.size[1], self.size[0], 3)} uint8, got {frame.shape} {frame.dtype}"
             )
-        self._writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        if self.codec == "h264":
+            import av
+
+            picture = av.VideoFrame.from_ndarray(np.ascontiguousarray(frame), format="rgb24")
+            for packet in self._stream.encode(picture):
+                self._container.mux(packet)
+        else:
+            self._writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
         self.frames += 1
 
     def close(self, keep: bool = True) -> None:
         """Finish the file and rename it into place (``keep``), or discard it."""
         if self._writer is None:
             return
-        self._writer.release()
-        self._writer = None
-        if keep:
-            os.chmod(self._tmp, 0o644)  # mkstemp made it 0600
-            os.replace(self._tmp, self.path)
-        else:
-            self._tmp.unlink(missing_ok=True)
+        try:
+            if self.codec == "h264":
+                if keep:
+                    for packet in self._stream.encode(None):  # flush the encoder's delayed frames
+                        self._container.mux(packet)
+                self._container.close()
+            else:
+                self._writer.release()
+        except BaseException:
+            keep = False
+            raise
+        finally:
+            self._writer = None
+            if keep:
+                os.chmod(self._tmp, 0o644)  # mkstemp made it 0600
+                os.replace(self._tmp, self.path)
+            else:
+                self._tmp.unlink(missing_ok=True)
 
     def __enter__(self) -> "VideoWriter":
         return self
