@@ -12,15 +12,19 @@ by entry-point strings (:mod:`pace_twin.envs.registration`), without importing e
 from pace_twin.envs.registration import ASSEMBLY_ENV_ID, TWIN_ENV_ID, register_envs
 from pace_twin.envs.spaces import action_space, encode_observation, observation_space
 
-__all__ = ["PaceAssemblyEnv", "observation_space", "action_space", "encode_observation",
+__all__ = ["PaceAssemblyEnv", "DMEnv", "observation_space", "action_space", "encode_observation",
            "ASSEMBLY_ENV_ID", "TWIN_ENV_ID"]
 
 register_envs()
 
 
-def __getattr__(name):  # PaceAssemblyEnv imported lazily (it pulls in the estimators)
+def __getattr__(name):  # imported lazily: PaceAssemblyEnv pulls in the estimators, DMEnv dm_env
     if name == "PaceAssemblyEnv":
         from pace_twin.envs.assembly import PaceAssemblyEnv
 
         return PaceAssemblyEnv
+    if name == "DMEnv":
+        from pace_twin.envs.dm import DMEnv
+
+        return DMEnv
     raise AttributeError(name)
