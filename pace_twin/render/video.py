@@ -1,8 +1,8 @@
 """MP4 writing (H.264 through PyAV, MPEG-4 Part 2 through OpenCV as the fallback), and contact sheets.
 
 Videos are H.264 (``yuv420p``, the moov atom first) in MP4, which browsers and GitHub play, encoded by
-PyAV's bundled FFmpeg (libx264, constant quality :data:`H264_CRF`, ``tune=zerolatency``: no look-ahead and
-no B-frames, so frame k is encoded from frames 0..k only and a shorter render of an episode decodes to
+PyAV's bundled FFmpeg (libx264, :data:`H264_OPTIONS`: constant quality, ``tune=zerolatency``: no look-ahead
+and no B-frames, so frame k is encoded from frames 0..k only and a shorter render of an episode decodes to
 exactly the first frames of a longer one). Where PyAV or its H.264 encoder is missing, OpenCV writes MPEG-4
 Part 2 (``mp4v``, in every FFmpeg-enabled OpenCV build), which most browsers do not play, and a warning
 says so. The frames written are the same either way. Videos and sheets are written to a temporary file
@@ -31,8 +31,10 @@ log = logging.getLogger(__name__)
 
 #: Codecs :class:`VideoWriter` writes, best first: ``h264`` (PyAV) and ``mp4v`` (OpenCV, the fallback).
 CODECS: tuple[str, ...] = ("h264", "mp4v")
-#: x264's constant rate factor: 18 is visually lossless for these renders.
-H264_CRF = 18
+#: libx264's options: constant quality (rate factor 18, visually lossless for these renders), the
+#: ``veryfast`` preset (as fast as OpenCV's mp4v, a third of its size: ``benchmarks/video_encode.py``) and
+#: no look-ahead or B-frames (``zerolatency``), so each frame is encoded from the frames before it only.
+H264_OPTIONS = {"crf": "18", "preset": "veryfast", "tune": "zerolatency"}
 
 
 @contextlib.contextmanager
@@ -141,7 +143,7 @@ class VideoWriter:
             stream = self._container.add_stream("libx264", rate=Fraction(self.fps).limit_denominator(1001))
             stream.width, stream.height = self.size
             stream.pix_fmt = "yuv420p"
-            stream.options = {"crf": str(H264_CRF), "tune": "zerolatency"}
+            stream.options = dict(H264_OPTIONS)
             self._stream = stream
             self._writer = self._container
             return
