@@ -157,3 +157,25 @@ def test_record_video_records_a_twin_episode(short, tmp_path):
     assert len(frames) == steps + 1  # the reset's frame and one per step
     assert frames[0].shape == first.shape
     assert np.abs(frames[0].astype(int) - first).mean() < 8  # the same picture, within the codec's loss
+
+
+def test_without_an_opengl_backend_the_twin_is_made_and_render_says_why():
+    """SB3's make_vec_env asks every environment for rgb_array: where no GL backend can start, the twin
+    still runs, and only render() fails, with the renderer's one-line reason."""
+    import os
+
+    code = (
+        "import gymnasium as gym, pace_twin\n"
+        "env = gym.make('pace_twin/PaceTwin-v0', render_mode='rgb_array', phase=False)\n"
+        "env.reset(seed=0)\n"
+        "env.step(0)\n"
+        "try:\n"
+        "    env.render()\n"
+        "except pace_twin.render.GLUnavailableError as exc:\n"
+        "    print('render:', str(exc).splitlines()[0][:60])\n"
+    )
+    environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "PACE_TWIN_GL_PROBED")}
+    environ["MUJOCO_GL"] = "glfw"  # needs a display, and there is none
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=environ)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith("render: no OpenGL backend for off-screen rendering could start")

@@ -65,11 +65,15 @@ class PaceTwinEnv(gym.Env):
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
         self._renderer = None
+        self._gl_error: Exception | None = None
         if render_mode is not None:
-            from pace_twin.render import RenderSettings, configure
+            from pace_twin.render import GLUnavailableError, RenderSettings, configure
 
-            configure()  # the GL backend, before pace_twin.twin imports mujoco
             self._render_settings = RenderSettings(width=width, height=height)
+            try:
+                configure()  # the GL backend, before pace_twin.twin imports mujoco
+            except GLUnavailableError as exc:  # raised by render(): SB3's make_vec_env asks for rgb_array anyway
+                self._gl_error = exc
         from pace_twin.twin.runner import Twin
 
         del durations  # the twin measures its own
@@ -127,6 +131,8 @@ class PaceTwinEnv(gym.Env):
             raise RuntimeError("PaceTwinEnv.render: call reset() first")
         from pace_twin.render import FrameRenderer, draw_hud
 
+        if self._gl_error is not None:
+            raise self._gl_error
         if self._renderer is None:
             self._renderer = FrameRenderer(self.twin.model, self._render_settings)
         frame = self._renderer.render(self.twin.data, self.camera)
