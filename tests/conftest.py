@@ -2,3 +2,19 @@ import os
 
 # Tests run without a display or GPU: software EGL unless the caller chose otherwise.
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def short():
+    """Shortened test demonstrations ``{action: Trajectory}`` (their first 8 s), to keep twin episodes quick."""
+    from pace_twin.data import Trajectory, builtin_dataset
+    from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
+
+    ds = builtin_dataset()
+    out = {}
+    for action in HUMAN_ONLY_ACTIONS:
+        t = ds.split(action, "test")[0]
+        out[action] = Trajectory(action, t.subject, t.trial, t.dt, t.positions[:81], None, source="test:first 8 s")
+    return out

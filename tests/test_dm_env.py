@@ -17,16 +17,9 @@ from pace_twin.envs.spaces import action_space, observation_space
 ASSISTS = [1] * 8  # three assists end an episode: the sequence crosses LAST -> FIRST twice
 
 
-def _short_demonstrations():
-    from pace_twin.data import Trajectory, builtin_dataset
-    from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
-
-    ds = builtin_dataset()
-    out = {}
-    for action in HUMAN_ONLY_ACTIONS:
-        t = ds.split(action, "test")[0]
-        out[action] = Trajectory(action, t.subject, t.trial, t.dt, t.positions[:81], None, source="test:first 8 s")
-    return out
+@pytest.fixture(scope="class")
+def short_demonstrations(request, short):
+    request.cls.demonstrations = short
 
 
 class AssemblyConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
@@ -37,12 +30,9 @@ class AssemblyConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
         yield from ASSISTS
 
 
+@pytest.mark.usefixtures("short_demonstrations")
 class TwinConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
-    demonstrations = None
-
     def make_object_under_test(self):
-        if TwinConformance.demonstrations is None:
-            TwinConformance.demonstrations = _short_demonstrations()
         return DMEnv(TWIN_ENV_ID, seed=0, phase=False, demonstrations=self.demonstrations)
 
     def make_action_sequence(self):

@@ -17,20 +17,6 @@ from pace_twin.envs.registration import DECISION_PERIOD_S, MAX_DECISIONS, RENDER
 SIZE = (96, 72)  # (width, height) of the twin's rendered frames: small, so the tests stay quick
 
 
-@pytest.fixture(scope="module")
-def short():
-    """Shortened test demonstrations (their first 8 s), to keep twin episodes quick."""
-    from pace_twin.data import Trajectory, builtin_dataset
-    from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
-
-    ds = builtin_dataset()
-    out = {}
-    for action in HUMAN_ONLY_ACTIONS:
-        t = ds.split(action, "test")[0]
-        out[action] = Trajectory(action, t.subject, t.trial, t.dt, t.positions[:81], None, source="test:first 8 s")
-    return out
-
-
 def _checked(env) -> list[str]:
     """Gymnasium's env_checker on ``env`` (render modes included); the warnings it gave."""
     from gymnasium.utils.env_checker import check_env

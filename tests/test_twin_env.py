@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 import pace_twin.envs  # noqa: F401  (registers the environments)
-from pace_twin.data import Trajectory, builtin_dataset
 from pace_twin.envs._timeline import Collaboration, EpisodeDurations
 from pace_twin.envs.spaces import observation_space
 from pace_twin.policies import evaluate, make
@@ -16,17 +15,6 @@ from pace_twin.tasks.durations import DurationModel
 from pace_twin.twin import TwinRunner
 
 TWIN = "pace_twin/PaceTwin-v0"
-
-
-@pytest.fixture(scope="module")
-def short():
-    """Shortened test demonstrations (their first 8 s), to keep episodes quick."""
-    ds = builtin_dataset()
-    out = {}
-    for action in HUMAN_ONLY_ACTIONS:
-        t = ds.split(action, "test")[0]
-        out[action] = Trajectory(action, t.subject, t.trial, t.dt, t.positions[:81], None, source="test:first 8 s")
-    return out
 
 
 @pytest.fixture(scope="module")
