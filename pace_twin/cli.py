@@ -54,10 +54,32 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         result = args.func(args)
-    except (ValueError, FileNotFoundError) as exc:  # bad input: a clear one-line error, no traceback
-        print(f"pace-twin {args.command}: error: {exc}", file=sys.stderr)
+    except KeyboardInterrupt:  # Ctrl-C: what completed was reported by the command; no traceback
+        print(f"pace-twin {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        message = user_error(exc)
+        if message is None:  # a bug: keep its traceback
+            raise
+        print(f"pace-twin {args.command}: error: {message}", file=sys.stderr)
         return 2
     return int(result or 0)
+
+
+def user_error(exc: BaseException) -> str | None:
+    """The one-line message for an error the user caused, or None for a bug (which keeps its traceback).
+
+    User errors: :class:`~pace_twin.exceptions.PaceTwinError` and the ``ValueError`` of a bad input, and
+    an ``OSError`` on a path the user named (no such file, permission denied, not a folder, disk full).
+    """
+    if isinstance(exc, ValueError):
+        return " ".join(str(exc).split()) or type(exc).__name__
+    if isinstance(exc, OSError) and (exc.filename is not None or isinstance(exc, FileNotFoundError)):
+        if exc.filename is None:
+            return " ".join(str(exc).split())
+        where = f"{exc.filename}" + (f" -> {exc.filename2}" if exc.filename2 else "")
+        return f"{where}: {exc.strerror or type(exc).__name__}"
+    return None
 
 
 if __name__ == "__main__":

@@ -1,17 +1,25 @@
 """Output files that appear whole or not at all: write to a temporary file beside the target, rename.
 
 A command that fails leaves no half-written output behind, and a reader never sees a partial file.
+Several files that belong together (a dataset, a report and its tables) are staged in a temporary folder
+inside the destination and moved into place together (:func:`staged_folder`); folders a failed write
+created are removed again when they are empty. Writes never follow a directory symlink out of their
+destination (:func:`inside`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+from pace_twin.exceptions import ConfigurationError
+
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "inside", "output_folder",
+           "staged_folder"]
 
 
 def _umask() -> int:
@@ -29,17 +37,17 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     permissions an ordinary ``open()`` would give (not ``mkstemp``'s 0600).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix if suffix is None else suffix,
-                               dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with output_folder(path.parent):
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix if suffix is None else suffix,
+                                   dir=path.parent)
+        os.close(fd)
+        tmp = Path(tmp)
+        try:
+            yield tmp
+            os.chmod(tmp, 0o666 & ~_umask())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -52,3 +60,82 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder, then rename."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+@contextlib.contextmanager
+def output_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """Create ``folder`` (and its missing parents) for the block; if the block fails, remove the folders
+    it created that are still empty, so a failed command leaves no empty output folders behind.
+
+    Raises:
+        ConfigurationError: ``folder`` (or a parent) exists and is not a folder.
+    """
+    folder = Path(folder)
+    created = []
+    for candidate in (folder, *folder.parents):
+        if candidate.exists() or candidate.is_symlink():
+            if not candidate.is_dir():
+                raise ConfigurationError(f"{candidate}: exists and is not a folder")
+            break
+        created.append(candidate)
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        yield folder
+    except BaseException:
+        for made in created:  # deepest first
+            try:
+                made.rmdir()
+            except OSError:  # not empty (or gone): keep it
+                break
+        raise
+
+
+def inside(root: str | os.PathLike, relative: str | os.PathLike, *, what: str = "path") -> Path:
+    """``root / relative``, checked to stay inside ``root`` once symlinks are resolved.
+
+    Raises:
+        ConfigurationError: ``relative`` is absolute, climbs out with ``..``, or passes through a
+            symlink that leads out of ``root``.
+    """
+    root = Path(root)
+    path = root / relative
+    real_root = root.resolve()
+    real = path.resolve()
+    if Path(relative).is_absolute() or (real != real_root and real_root not in real.parents):
+        raise ConfigurationError(f"{what} {str(relative)!r}: leads outside {root} (to {real})")
+    return path
+
+
+@contextlib.contextmanager
+def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = (),
+                  last: Iterable[str] = ()) -> Iterator[Path]:
+    """Stage a multi-file write: yield a temporary folder inside ``destination``; when the block succeeds,
+    move every file written there to the same relative path under ``destination``, the ``last`` ones
+    (e.g. a manifest) after all others. The sub-folders named in ``replace`` are replaced as a whole:
+    files of the destination's copy that the stage does not hold are removed. If the block fails, the
+    stage is deleted and ``destination`` is as it was (folders it created while empty are removed too).
+
+    Raises:
+        ConfigurationError: a file would land outside ``destination`` (through a directory symlink).
+    """
+    destination = Path(destination)
+    last = tuple(last)
+    with output_folder(destination):
+        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=destination))
+        try:
+            yield stage
+            files = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and not p.is_symlink())
+            files.sort(key=lambda rel: str(rel) in last)
+            targets = [(stage / rel, inside(destination, rel, what="output file")) for rel in files]
+            for sub in replace:
+                keep = {str(rel) for rel in files}
+                old = destination / sub
+                if old.is_dir() and not old.is_symlink():
+                    for p in sorted(old.rglob("*")):
+                        if (p.is_file() or p.is_symlink()) and str(p.relative_to(destination)) not in keep:
+                            p.unlink()
+            for src, dst in targets:
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(src, dst)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)

@@ -6,7 +6,8 @@ range (for example "phase MSE of ``os-dtw-wp`` on ``rail_placing``" or "policy `
 dict, and may write files (a video) into a scratch folder that travel back to the parent as bytes, so a
 cell works the same on a remote Ray node. The parent caches every successful result as
 ``<out>/cells/<id>.json`` and skips cached cells on a re-run; a cell that raises is recorded with its id
-and traceback and does not stop the others.
+and traceback and does not stop the others. A cell file carries its schema version and a sha256 checksum
+of its content: a file of another schema, edited by hand or truncated is not trusted but recomputed.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import json
 import os
 import re
 import shutil
+import sys
 import tempfile
 import time
 import traceback
@@ -24,11 +26,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from pace_twin.files import atomic_write_bytes, atomic_write_text
+from pace_twin.exceptions import ConfigurationError
+from pace_twin.files import atomic_write_bytes, atomic_write_text, inside
 
-__all__ = ["Cell", "CellCache", "CellRun", "execute_cell", "resolve_callable", "run_cells"]
+__all__ = ["Cell", "CellCache", "CellRun", "execute_cell", "resolve_callable", "check_callable_name",
+           "run_cells", "CELL_SCHEMA"]
 
 _SLUG = re.compile(r"[^A-Za-z0-9.-]+")
+_DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+#: Version of the cell-file layout; files of another version are recomputed.
+CELL_SCHEMA = 2
 
 
 def _canonical(obj: Any) -> str:
@@ -82,21 +89,37 @@ class Cell:
         return cls(d["suite"], d["kind"], d["fn"], dict(d.get("params") or {}), seeds, d.get("label", ""))
 
 
+def check_callable_name(spec, *, what: str = "function") -> tuple[str, str]:
+    """Split ``"package.module:attr"`` into (module, attr), checking both are dotted Python identifiers.
+
+    Raises:
+        ConfigurationError: ``spec`` is not of that form (nothing is imported).
+    """
+    if not isinstance(spec, str):
+        raise ConfigurationError(f"{what}: expected a 'module:attr' string, got {type(spec).__name__}")
+    module_name, sep, attr = spec.partition(":")
+    if not sep or not _DOTTED.fullmatch(module_name) or not _DOTTED.fullmatch(attr):
+        raise ConfigurationError(f"{what} {spec!r}: expected 'module:attr' (dotted Python names)")
+    return module_name, attr
+
+
 def resolve_callable(spec: str, *, what: str = "function") -> Callable:
     """Import ``"package.module:attr"`` (attr may be dotted) and return the object.
 
     Raises:
-        ValueError: ``spec`` is not ``module:attr`` or the attribute is missing.
+        ConfigurationError: ``spec`` is not ``module:attr``, the module does not import or the attribute is
+            missing.
     """
-    module_name, sep, attr = spec.partition(":")
-    if not sep or not module_name or not attr:
-        raise ValueError(f"{what} {spec!r}: expected 'module:attr'")
-    obj: Any = importlib.import_module(module_name)
+    module_name, attr = check_callable_name(spec, what=what)
+    try:
+        obj: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ConfigurationError(f"{what} {spec!r}: cannot import module {module_name!r} ({exc})") from exc
     for part in attr.split("."):
         try:
             obj = getattr(obj, part)
         except AttributeError:
-            raise ValueError(f"{what} {spec!r}: module {module_name!r} has no attribute {attr!r}") from None
+            raise ConfigurationError(f"{what} {spec!r}: module {module_name!r} has no attribute {attr!r}") from None
     return obj
 
 
@@ -138,18 +161,32 @@ class CellCache:
         return self.folder / f"{cell.id}.json"
 
     def load(self, cell: Cell) -> dict | None:
-        """The cached record of ``cell``, or None when absent, unreadable or its artifacts are gone."""
+        """The cached record of ``cell``, or None when absent, unreadable, of another schema, failing its
+        checksum (edited or truncated), or when its artifacts are gone or changed."""
         path = self.path(cell)
         if not path.is_file():
             return None
         try:
             record = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError):
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            return None
+        if not isinstance(record, dict) or record.get("schema") != CELL_SCHEMA:
+            return None
+        body = {k: v for k, v in record.items() if k != "checksum"}
+        try:
+            if record.get("checksum") != _checksum(body):
+                return None
+        except ValueError:  # NaN/inf edited in
             return None
         if record.get("cell", {}).get("id") != cell.id or record.get("status") != "ok":
             return None
-        for rel, digest in record.get("artifacts", {}).items():
-            file = self.out / rel
+        if not isinstance(record.get("result"), dict) or not isinstance(record.get("artifacts"), dict):
+            return None
+        for rel, digest in record["artifacts"].items():
+            try:
+                file = inside(self.out, rel, what="cell artifact")
+            except ValueError:
+                return None
             if not file.is_file() or hashlib.sha256(file.read_bytes()).hexdigest() != digest:
                 return None
         return record
@@ -158,13 +195,18 @@ class CellCache:
         """Write the artifacts of a successful ``record`` and cache it; returns the cached form."""
         artifacts = {}
         for rel, data in sorted(record.get("artifacts", {}).items()):
-            atomic_write_bytes(self.out / rel, data)
+            atomic_write_bytes(inside(self.out, rel, what="cell artifact"), data)
             artifacts[rel] = hashlib.sha256(data).hexdigest()
-        cached = {"cell": cell.to_dict(), "status": "ok", "result": record["result"],
+        cached = {"schema": CELL_SCHEMA, "cell": cell.to_dict(), "status": "ok", "result": record["result"],
                   "artifacts": artifacts, "wall_s": record["wall_s"]}
-        self.folder.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(self.path(cell), json.dumps(cached, indent=1, sort_keys=True))
+        cached["checksum"] = _checksum(cached)
+        atomic_write_text(inside(self.out, self.path(cell).relative_to(self.out), what="cell file"),
+                          json.dumps(cached, indent=1, sort_keys=True))
         return cached
+
+
+def _checksum(body: dict) -> str:
+    return "sha256:" + hashlib.sha256(_canonical(body).encode()).hexdigest()
 
 
 @dataclass
@@ -222,6 +264,13 @@ def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, 
                                        "kind": cell.kind, "label": cell.label}
                     bar.write(f"cell {cell.id} failed: {record['traceback'].strip().splitlines()[-1]}")
                 bar.update(1)
+    except KeyboardInterrupt:
+        bar.close()
+        done = sum(1 for v in status.values() if v["status"] == "ran")
+        print(f"interrupted: {done} cell(s) completed in this run and {len(cells) - len(todo)} were cached "
+              f"before, all kept under {cache.folder}; {len(cells) - len(results)} of {len(cells)} not done "
+              f"(a re-run resumes)", file=sys.stderr)
+        raise
     finally:
         bar.close()
     failures.sort(key=lambda f: f["id"])

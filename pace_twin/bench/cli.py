@@ -1,5 +1,5 @@
 """``pace-twin bench SUITE [--estimator NAME|module:attr ...] [--data DIR] [--seeds N] [--executor local|ray]
-[--address ADDR] [--workers N] [--out DIR]``."""
+[--address ADDR] [--workers N] [--cell-timeout S] [--out DIR]``."""
 
 from __future__ import annotations
 
@@ -31,6 +31,9 @@ def add_commands(subparsers) -> None:
                    help="Ray cluster address (auto or HOST:PORT); without it a local Ray instance is started")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes (local) or CPUs of the local Ray instance (default: all CPUs)")
+    p.add_argument("--cell-timeout", type=float, default=None, metavar="S",
+                   help="seconds a cell may run before it is reported as timed out and its worker replaced "
+                        "(default 14400; 0: no limit)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: results/SUITE/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.set_defaults(func=_bench)
@@ -40,7 +43,7 @@ def _bench(args) -> int:
     import sys
     from pathlib import Path
 
-    from pace_twin.bench.executors import make_executor
+    from pace_twin.bench.executors import DEFAULT_CELL_TIMEOUT_S, make_executor
     from pace_twin.bench.suites import prepare_gl, run_suite, suite_config
 
     # "--estimator a,b" works too (no estimator name or module:attr path holds a comma)
@@ -51,11 +54,12 @@ def _bench(args) -> int:
                           data=str(Path(args.data).resolve()) if args.data else None)
     out = Path(args.out) if args.out else Path("results") / args.suite
     command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs]]
-    for flag in ("data", "seeds", "executor", "address", "workers", "out"):
+    for flag in ("data", "seeds", "executor", "address", "workers", "cell_timeout", "out"):
         if getattr(args, flag) is not None:
-            command.append(f"--{flag}={getattr(args, flag)}")
+            command.append(f"--{flag.replace('_', '-')}={getattr(args, flag)}")
     prepare_gl(config)  # before Ray starts its workers with this environment
-    with make_executor(args.executor, workers=args.workers, address=args.address) as executor:
+    timeout = DEFAULT_CELL_TIMEOUT_S if args.cell_timeout is None else (args.cell_timeout or None)
+    with make_executor(args.executor, workers=args.workers, address=args.address, cell_timeout=timeout) as executor:
         result = run_suite(config, out, executor=executor, progress=not args.no_progress, command=command)
     t = result.manifest["timings"]
     print(f"wrote {result.report} ({t['cells']['ran']} cells run, {t['cells']['cached']} cached, "

@@ -31,7 +31,7 @@ from pace_twin.bench._common import PAPER_ESTIMATORS, data_fingerprint, inputs_f
 from pace_twin.bench.cells import CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report, library_versions
-from pace_twin.files import atomic_write_text
+from pace_twin.files import atomic_write_text, output_folder, staged_folder
 from pace_twin.tasks import HUMAN_ONLY_ACTIONS
 
 __all__ = ["SuiteConfig", "SUITES", "PARTS", "PAPER_POLICIES", "suite_config", "run_suite", "SuiteResult",
@@ -197,7 +197,12 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
     is left open). Failing cells are listed in the report and manifest; the rest still aggregate.
     """
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with output_folder(out):  # a suite that fails before its first cell leaves no empty folder behind
+        return _run_suite(config, out, executor, progress, command)
+
+
+def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progress: bool,
+               command: list[str] | None) -> SuiteResult:
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
     dataset = load_data(config.data)
@@ -219,7 +224,20 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
             executor.close()
     t_cells = time.perf_counter() - t0 - t_plan
 
-    report = Report(out, f"pace-twin benchmark: `{config.name}` suite", _intro(config, dataset))
+    # report, tables, figures, raw results and manifest are staged and moved into place together: tables
+    # of this run only (a part whose aggregation fails leaves none of its old tables behind)
+    with staged_folder(out, replace=REPORT_FOLDERS, last=("manifest.json",)) as stage:
+        return _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0,
+                          t_plan, t_cells)
+
+
+#: Sub-folders of a suite's output that hold one run's report files (replaced as a whole by each run).
+REPORT_FOLDERS = ("tables", "figures", "raw")
+
+
+def _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0, t_plan,
+               t_cells) -> SuiteResult:
+    report = Report(stage, f"pace-twin benchmark: `{config.name}` suite", _intro(config, dataset))
     aggregate_errors = []
     for part in config.parts:
         try:
@@ -230,7 +248,7 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
             aggregate_errors.append({"part": part, "traceback": traceback.format_exc()})
             report.section(f"{part}: aggregation failed", f"`{type(exc).__name__}: {exc}` (see manifest.json)")
     _failures_section(report, run, aggregate_errors)
-    report_path = report.write()
+    report_path = out / report.write().relative_to(stage)
     t_total = time.perf_counter() - t0
     counts = {s: sum(1 for v in run.status.values() if v["status"] == s) for s in ("ran", "cached", "failed")}
     manifest = {
@@ -254,7 +272,7 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
         "failures": run.failures,
         "aggregate_failures": aggregate_errors,
     }
-    atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True, default=str))
+    atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True, default=str))
     return SuiteResult(out=out, report=report_path, manifest=manifest, run=run)
 
 
