@@ -13,7 +13,6 @@ of its content: a file of another schema, edited by hand or truncated is not tru
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import os
 import re
@@ -26,14 +25,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
-from pace_twin.exceptions import ConfigurationError
 from pace_twin.files import atomic_write_bytes, atomic_write_text, inside
+from pace_twin.plugins import load_attr
 
-__all__ = ["Cell", "CellCache", "CellRun", "execute_cell", "resolve_callable", "check_callable_name",
-           "run_cells", "CELL_SCHEMA"]
+__all__ = ["Cell", "CellCache", "CellRun", "execute_cell", "resolve_callable", "run_cells",
+           "CELL_SCHEMA"]
 
 _SLUG = re.compile(r"[^A-Za-z0-9.-]+")
-_DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 #: Version of the cell-file layout; files of another version are recomputed.
 CELL_SCHEMA = 2
 
@@ -89,20 +87,6 @@ class Cell:
         return cls(d["suite"], d["kind"], d["fn"], dict(d.get("params") or {}), seeds, d.get("label", ""))
 
 
-def check_callable_name(spec, *, what: str = "function") -> tuple[str, str]:
-    """Split ``"package.module:attr"`` into (module, attr), checking both are dotted Python identifiers.
-
-    Raises:
-        ConfigurationError: ``spec`` is not of that form (nothing is imported).
-    """
-    if not isinstance(spec, str):
-        raise ConfigurationError(f"{what}: expected a 'module:attr' string, got {type(spec).__name__}")
-    module_name, sep, attr = spec.partition(":")
-    if not sep or not _DOTTED.fullmatch(module_name) or not _DOTTED.fullmatch(attr):
-        raise ConfigurationError(f"{what} {spec!r}: expected 'module:attr' (dotted Python names)")
-    return module_name, attr
-
-
 def resolve_callable(spec: str, *, what: str = "function") -> Callable:
     """Import ``"package.module:attr"`` (attr may be dotted) and return the object.
 
@@ -110,17 +94,7 @@ def resolve_callable(spec: str, *, what: str = "function") -> Callable:
         ConfigurationError: ``spec`` is not ``module:attr``, the module does not import or the attribute is
             missing.
     """
-    module_name, attr = check_callable_name(spec, what=what)
-    try:
-        obj: Any = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ConfigurationError(f"{what} {spec!r}: cannot import module {module_name!r} ({exc})") from exc
-    for part in attr.split("."):
-        try:
-            obj = getattr(obj, part)
-        except AttributeError:
-            raise ConfigurationError(f"{what} {spec!r}: module {module_name!r} has no attribute {attr!r}") from None
-    return obj
+    return load_attr(spec, what=what)
 
 
 def execute_cell(cell_dict: dict) -> dict:

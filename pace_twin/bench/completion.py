@@ -61,13 +61,15 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     est = prepared_estimator(p["estimator"], action, ds)
     training = ds.split(action, "training")
     nominal = t_bar([reference.duration, *[t.duration for t in training]])
-    train_phases = estimate_phases(est, [t.positions for t in training])
+    train_phases = estimate_phases(est, [t.positions for t in training], names=[t.name for t in training],
+                                   label=p["estimator"])
     hybrid = HybridPredictor.fit(train_phases, dt, nominal)
     test = ds.split(action, "test")
     records = [{"action": action, "estimator": p["estimator"], "trajectory": traj.name, "subject": traj.subject,
                 "trial": traj.trial, "duration": traj.duration,
                 "mae": completion_mae([phase], dt, nominal, hybrid)}
-               for traj, phase in zip(test, estimate_phases(est, [t.positions for t in test]))]
+               for traj, phase in zip(test, estimate_phases(est, [t.positions for t in test],
+                                                            names=[t.name for t in test], label=p["estimator"]))]
     curves = hybrid.curves
     return {"action": action, "estimator": p["estimator"], "t_bar": nominal, "hybrid": hybrid.to_dict(),
             "records": records,

@@ -50,7 +50,8 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     # the first test trajectory's curves, for the alignment plot
     first = ds.split(action, "test")[0]
     reference = ds.reference(action)
-    estimate = estimate_phases(prepared_estimator(p["estimator"], action, ds), [first.positions])[0]
+    estimate = estimate_phases(prepared_estimator(p["estimator"], action, ds), [first.positions],
+                               names=[first.name], label=p["estimator"])[0]
     example = {"name": first.name, "dt": first.dt, "estimate": rounded(estimate)}
     for truth in records:
         example[truth] = rounded(phase_truth(first, reference, truth,

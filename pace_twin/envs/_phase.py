@@ -87,7 +87,8 @@ class PhaseStreams:
         from pace_twin.estimators import estimate_phases  # start(), then update_many, or update for plug-ins without it
 
         est = self._estimators[action]
-        phases = np.clip(estimate_phases(est, [stretch(self.demos[action][demo], n)])[0], 0, 1)
+        phases = estimate_phases(est, [stretch(self.demos[action][demo], n)],
+                                 names=[f"{action} demonstration {demo} (stretched to {n} samples)"])[0]
         phases.setflags(write=False)
         self._cache[key] = phases
         if len(self._cache) > self.max_cached:

@@ -22,7 +22,7 @@ import numpy as np
 
 from pace_twin.envs._phase import sample_count, shared_streams
 from pace_twin.envs._timeline import Collaboration, EpisodeDurations, sample_episode_durations
-from pace_twin.envs.spaces import action_space, encode_observation, observation_space
+from pace_twin.envs.spaces import action_space, decision, encode_observation, observation_space
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 
@@ -122,10 +122,7 @@ class PaceAssemblyEnv(gym.Env):
             raise RuntimeError("PaceAssemblyEnv.step: call reset() first")
         if self._sim.done or self._sim.truncated:
             raise RuntimeError("PaceAssemblyEnv.step: the episode is over; call reset()")
-        try:
-            a = int(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}") from None
+        a = decision(action)
         tr = self._sim.decide(a)
         self._cost -= tr.reward
         obs, info = self._observe()

@@ -25,6 +25,7 @@ from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 __all__ = [
     "observation_space",
     "action_space",
+    "decision",
     "encode_observation",
     "OBS_SIZE",
     "ELAPSED_INDEX",
@@ -70,3 +71,19 @@ def encode_observation(last_robot_action: int, human_action: int, elapsed_s: flo
     obs[ELAPSED_INDEX] = min(max(float(elapsed_s), 0.0), MAX_ELAPSED_S)
     obs[PHASE_INDEX] = min(max(float(phase), 0.0), 1.0) if use_phase else 0.0
     return obs
+
+
+def decision(action) -> int:
+    """``action`` (0 or 1: a Python or NumPy integer, an integral float, a one-element array) as an int.
+
+    Raises:
+        ValueError: anything else, 0.5 or 2 included (no silent truncation to 0).
+    """
+    try:
+        arr = np.asarray(action)
+        value = arr.item() if arr.size == 1 and arr.dtype.kind in "biuf" else None
+    except (TypeError, ValueError):
+        value = None
+    if value is None or value not in (0, 1):
+        raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}")
+    return int(value)

@@ -16,7 +16,7 @@ import math
 
 import gymnasium as gym
 
-from pace_twin.envs.spaces import action_space, observation_space
+from pace_twin.envs.spaces import action_space, decision, observation_space
 
 __all__ = ["PaceTwinEnv"]
 
@@ -81,10 +81,7 @@ class PaceTwinEnv(gym.Env):
         twin = self.twin
         if twin.done or twin.truncated:
             raise RuntimeError("PaceTwinEnv.step: the episode is over; call reset()")
-        try:
-            a = int(action)
-        except (TypeError, ValueError):
-            raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}") from None
+        a = decision(action)
         twin.decide(a)
         twin.run_to_decision()
         robot_idle, human_idle, _ = twin.charge()

@@ -70,6 +70,15 @@ def check_dt(dt, where: str = "dt") -> float:
     return value
 
 
+def _real(values) -> np.ndarray:
+    """``values`` as an array of real numbers (bool, integer or float), or a TypeError: complex numbers
+    (whose imaginary part a float conversion would silently drop), strings and objects are refused."""
+    arr = np.asarray(values)
+    if arr.dtype.kind not in "biuf":
+        raise TypeError(f"dtype {arr.dtype}")
+    return arr
+
+
 class BaseEstimator:
     """Input checking and the default ``update_many`` for estimators built on this package.
 
@@ -154,10 +163,10 @@ class BaseEstimator:
     def _check_sample(self, sample) -> np.ndarray:
         self._require_started()
         try:
-            x = np.asarray(sample, dtype=np.float64)
+            x = np.asarray(_real(sample), dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"{self.name}.update: sample: expected a ({self._dim},) vector of numbers, "
-                             f"got {type(sample).__name__}") from None
+            raise ValueError(f"{self.name}.update: sample: expected a ({self._dim},) vector of real numbers, "
+                             f"got {type(sample).__name__} {sample!r:.80}") from None
         if x.shape != (self._dim,):
             raise ValueError(f"{self.name}.update: sample: expected shape ({self._dim},), got {x.shape}")
         if not np.all(np.isfinite(x)):
@@ -167,9 +176,9 @@ class BaseEstimator:
     def _check_samples(self, samples) -> np.ndarray:
         self._require_started()
         try:
-            xs = np.asarray(samples, dtype=np.float64)
+            xs = np.asarray(_real(samples), dtype=np.float64)
         except (TypeError, ValueError):
-            raise ValueError(f"{self.name}.update_many: samples: expected a (k, {self._dim}) array of "
+            raise ValueError(f"{self.name}.update_many: samples: expected a (k, {self._dim}) array of real "
                              f"numbers, got {type(samples).__name__}") from None
         if xs.ndim != 2 or xs.shape[1] != self._dim:
             raise ValueError(f"{self.name}.update_many: samples: expected shape (k, {self._dim}), got {xs.shape}")

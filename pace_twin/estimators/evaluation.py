@@ -14,8 +14,9 @@ from pace_twin.estimators.completion import HybridPredictor, completion_mae, t_b
 from pace_twin.estimators.metrics import QUARTILES, nanmean, phase_mse
 from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import phase_truth
+from pace_twin.exceptions import EstimatorError
 
-__all__ = ["build_estimator", "estimate_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
+__all__ = ["build_estimator", "estimate_phases", "check_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
 
 
 def build_estimator(estimator, action: str | None = None, params: dict | None = None):
@@ -39,17 +40,44 @@ def _name_of(estimator, built) -> str:
     return estimator if isinstance(estimator, str) else getattr(built, "name", type(built).__name__)
 
 
-def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
-    """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)]."""
+def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence[str] | None = None,
+                    label: str | None = None) -> list[np.ndarray]:
+    """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)].
+
+    Every output is checked: one finite phase in [0, 1] per sample.
+
+    Raises:
+        EstimatorError: an output is not a phase; the message names the estimator (``label``), the
+            trajectory (``names[k]``, default "stream k") and the step.
+    """
     many = getattr(estimator, "update_many", None)
+    label = label or getattr(estimator, "name", None) or type(estimator).__name__
     out = []
-    for s in streams:
+    for k, s in enumerate(streams):
+        where = f"estimator {label!r} on trajectory {names[k] if names is not None else f'stream {k}'}"
         estimator.start()
-        if callable(many):
-            out.append(np.asarray(many(s), dtype=np.float64))
-        else:
-            out.append(np.array([float(estimator.update(x)) for x in s]))
+        try:
+            if callable(many):
+                phases = np.asarray(many(s), dtype=np.float64)
+            else:
+                phases = np.array([float(estimator.update(x)) for x in s])
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, EstimatorError):
+                raise
+            raise EstimatorError(f"{where}: returned something that is not a phase ({exc})") from exc
+        out.append(check_phases(phases, len(s), where))
     return out
+
+
+def check_phases(phases: np.ndarray, n: int, where: str) -> np.ndarray:
+    """``phases`` if it is ``n`` finite values in [0, 1], else an EstimatorError naming ``where`` and the step."""
+    if phases.shape != (n,):
+        raise EstimatorError(f"{where}: returned {phases.shape} phases for {n} samples")
+    bad = ~(np.isfinite(phases) & (phases >= 0.0) & (phases <= 1.0))
+    if bad.any():
+        step = int(np.argmax(bad))
+        raise EstimatorError(f"{where}: step {step}: phase {phases[step]!r}; expected a finite value in [0, 1]")
+    return phases
 
 
 def _load(dataset):
@@ -81,9 +109,9 @@ def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, tru
     dataset = _load(dataset)
     est, ref, _ = _prepared(estimator, dataset, action, params, training_split)
     trajs = dataset.split(action, split)
-    phases = estimate_phases(est, [t.positions for t in trajs])
-    tp = truth_params(action) if truth == "soft-dtw" else {}
     name = _name_of(estimator, est)
+    phases = estimate_phases(est, [t.positions for t in trajs], names=[t.name for t in trajs], label=name)
+    tp = truth_params(action) if truth == "soft-dtw" else {}
     records = []
     for traj, est_phase in zip(trajs, phases):
         errors = phase_mse(est_phase, phase_truth(traj, ref, truth, **tp))
@@ -112,8 +140,11 @@ def evaluate_completion(estimator, dataset=None, action: str = "rail_placing", *
     dataset = _load(dataset)
     est, ref, training = _prepared(estimator, dataset, action, params, training_split)
     nominal = t_bar([ref.duration, *[t.duration for t in training]])
-    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training]), ref.dt, nominal)
+    name = _name_of(estimator, est)
+    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training],
+                                                 names=[t.name for t in training], label=name), ref.dt, nominal)
     trajs = dataset.split(action, split)
-    rows = completion_mae(estimate_phases(est, [t.positions for t in trajs]), ref.dt, nominal, hybrid)
-    return {"action": action, "estimator": _name_of(estimator, est), "split": split, "t_bar": nominal,
+    rows = completion_mae(estimate_phases(est, [t.positions for t in trajs], names=[t.name for t in trajs],
+                                          label=name), ref.dt, nominal, hybrid)
+    return {"action": action, "estimator": name, "split": split, "t_bar": nominal,
             "t_star": hybrid.t_star, "tau_star": hybrid.tau_star, "n_trajectories": len(trajs), "rows": rows}

@@ -13,14 +13,17 @@ an object with ``prepare``, ``start`` and ``update`` (see :class:`~pace_twin.est
 
 from __future__ import annotations
 
-import importlib
+import functools
+import inspect
 from importlib import metadata
 from typing import Callable
 
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
+from pace_twin.exceptions import EstimatorError
+from pace_twin.plugins import load_attr
 
-__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make"]
+__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory"]
 
 ENTRY_POINT_GROUP = "pace_twin.estimators"
 
@@ -59,26 +62,37 @@ def resolve(name: str) -> Callable[..., ProgressEstimator]:
     eps = _entry_points()
     if name in eps:
         try:
-            return eps[name].load()
+            obj = eps[name].load()
         except Exception as exc:
-            raise ValueError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
-                             f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
+            raise EstimatorError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
+                                 f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
+        check_factory(obj, name)
+        return obj
     if ":" in name:
-        module_name, _, attr = name.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise ValueError(f"estimator {name!r}: cannot import module {module_name!r} ({exc})") from exc
-        obj = module
-        for part in attr.split("."):
-            if not hasattr(obj, part):
-                raise ValueError(f"estimator {name!r}: module {module_name!r} has no attribute {attr!r}")
-            obj = getattr(obj, part)
-        if not callable(obj):
-            raise ValueError(f"estimator {name!r}: {attr!r} is not a class or function")
+        obj = load_attr(name, what="estimator", error=EstimatorError)
+        check_factory(obj, name)
         return obj
     raise ValueError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
                      "or a 'module:attr' path")
+
+
+def check_factory(obj, name: str) -> None:
+    """Check, without calling it, that ``obj`` can be an estimator factory: a class with ``prepare``,
+    ``start`` and ``update``, or a Python function (built-ins such as ``print`` are refused).
+
+    Raises:
+        EstimatorError: naming ``name`` and what ``obj`` is.
+    """
+    if inspect.isclass(obj):
+        missing = [m for m in ("prepare", "start", "update") if not callable(getattr(obj, m, None))]
+        if missing:
+            raise EstimatorError(f"estimator {name!r}: class {obj.__name__} lacks {', '.join(missing)} "
+                                 "(expected the ProgressEstimator interface)")
+        return
+    if inspect.isfunction(obj) or inspect.ismethod(obj) or isinstance(obj, functools.partial):
+        return
+    kind = "a built-in function" if inspect.isbuiltin(obj) else f"a {type(obj).__name__}"
+    raise EstimatorError(f"estimator {name!r}: is {kind}, not an estimator class or factory function")
 
 
 def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator:
