@@ -10,7 +10,10 @@ import (Xsens MVNX, CSV, NPZ), dataset directories, and Gaussian duration fits.
 
 from pace_twin.data.durations import fit_human_durations
 from pace_twin.data.io import (
+    IMPORT_LIMITS,
+    TIME_UNITS,
     UNITS,
+    ImportLimits,
     import_files,
     load_dataset,
     read_csv,
@@ -58,5 +61,8 @@ __all__ = [
     "write_mvnx",
     "resample",
     "UNITS",
+    "TIME_UNITS",
+    "ImportLimits",
+    "IMPORT_LIMITS",
     "fit_human_durations",
 ]

@@ -32,8 +32,15 @@ def add_commands(subparsers) -> None:
     imp.add_argument("--out", required=True, help="dataset directory (created or extended)")
     imp.add_argument("--split", default="test", help="reference, train, validation or test (default test)")
     imp.add_argument("--subject", type=int, default=None, help="subject id (default: a new one)")
-    imp.add_argument("--units", default=None, help="position units of CSV/NPZ files: m, cm, mm (default m)")
+    imp.add_argument("--units", default=None,
+                     help="position units of CSV/NPZ files: m, cm, mm (default m, checked for a plausible hand; "
+                          "given units are trusted)")
+    imp.add_argument("--time-units", default="s", help="time units of CSV/NPZ files: s or ms (default s)")
     imp.add_argument("--dt", type=float, default=0.1, help="resample to this period, s (default 0.1)")
+    imp.add_argument("--max-duration", type=float, default=None, metavar="S",
+                     help="refuse recordings longer than this, s (default 3600)")
+    imp.add_argument("--max-gap", type=float, default=None, metavar="S",
+                     help="refuse recordings with a gap between samples longer than this, s (default 1)")
     imp.set_defaults(func=_import)
 
     info = sub.add_parser("info", help="count and mean duration per action and split")
@@ -62,10 +69,18 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from pace_twin.data.io import import_files
+    from pace_twin.data.io import IMPORT_LIMITS, import_files
+    from pace_twin.exceptions import ConfigurationError
 
+    limits = IMPORT_LIMITS
+    for flag, field in (("max_duration", "max_duration_s"), ("max_gap", "max_gap_s")):
+        value = getattr(args, flag)
+        if value is not None:
+            if not value > 0:
+                raise ConfigurationError(f"--{flag.replace('_', '-')}: expected a number of seconds > 0, got {value}")
+            limits = limits._replace(**{field: value})
     new = import_files(args.files, args.action, args.out, split=args.split, subject=args.subject,
-                       units=args.units, dt=args.dt)
+                       units=args.units, time_units=args.time_units, dt=args.dt, limits=limits)
     for traj in new:
         print(f"{traj.source} -> {args.out}: {traj.name} ({args.split}), {len(traj)} samples, {traj.duration:.1f} s")
     return 0

@@ -6,8 +6,14 @@ and metadata). Floats are written as the shortest text that reads back to the sa
 saved and loaded again is equal, and the same dataset always gives the same bytes.
 
 Recorded data are resampled to the dataset's ``dt`` by linear interpolation on their own time base: the
-grid starts at the first sample and runs while it stays within the recording. Every write goes to a
-temporary file in the target folder and is renamed into place; the manifest is written last.
+grid starts at the first sample and runs while it stays within the recording. A dataset is written to a
+staging folder inside the target and moved into place, the manifest last, so a failed write leaves the
+target as it was.
+
+Imported recordings must respect :class:`ImportLimits` (duration, sample count, gaps) and look like a
+hand in metres and seconds (speed and distance from the origin): a recording that breaks a bound is
+refused with the bound named and, for units, the likely unit suggested; ``units`` given explicitly
+skips the unit check.
 """
 
 from __future__ import annotations
@@ -19,15 +25,21 @@ import os
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from pace_twin.data.trajectory import MIN_SAMPLES, STORED_SPLITS, Dataset, Trajectory
 from pace_twin.tasks.chair_assembly import check_action
-from pace_twin.files import atomic_write_bytes, atomic_write_text
+from pace_twin.exceptions import ConfigurationError, DataError
+from pace_twin.files import atomic_write_bytes, atomic_write_text, inside, staged_folder
 
 __all__ = [
     "UNITS",
+    "TIME_UNITS",
+    "ImportLimits",
+    "IMPORT_LIMITS",
+    "check_dt",
     "MANIFEST",
     "FORMAT",
     "FORMAT_VERSION",
@@ -50,13 +62,115 @@ FORMAT = "pace-twin-dataset"
 FORMAT_VERSION = 1
 
 
-def _scale(units: str, where: str) -> float:
-    if units not in UNITS:
-        raise ValueError(f"{where}: unknown units {units!r}; expected one of {', '.join(UNITS)}")
-    return UNITS[units]
+#: Time units accepted for CSV/NPZ times on import, as seconds per unit.
+TIME_UNITS = {"s": 1.0, "ms": 0.001}
+#: Sample periods a dataset may use, s (1 kHz to 1 Hz).
+DT_RANGE = (0.001, 1.0)
+
+
+class ImportLimits(NamedTuple):
+    """Bounds an imported recording must respect; a recording beyond one is refused with the bound named.
+
+    Attributes:
+        max_duration_s: longest recording, s (``--max-duration``).
+        max_samples: most samples after resampling to the dataset's ``dt``.
+        max_gap_s: longest interval between two consecutive samples, s (``--max-gap``); longer gaps are
+            not interpolated over.
+        max_speed_m_s: fastest plausible hand, m/s (unit check).
+        max_distance_m: farthest plausible hand position from the frame's origin, m (unit check).
+    """
+
+    max_duration_s: float = 3600.0
+    max_samples: int = 1_000_000
+    max_gap_s: float = 1.0
+    max_speed_m_s: float = 10.0
+    max_distance_m: float = 20.0
+
+
+#: The default limits of :func:`import_files` and the readers.
+IMPORT_LIMITS = ImportLimits()
+
+
+def _scale(units: str, where: str, table: dict = UNITS) -> float:
+    if not isinstance(units, str) or units not in table:
+        raise ConfigurationError(f"{where}: unknown units {units!r}; expected one of {', '.join(table)}")
+    return table[units]
+
+
+def check_dt(dt, where: str = "--dt") -> float:
+    """``dt`` as a float within :data:`DT_RANGE` s, or a ConfigurationError naming ``where``."""
+    try:
+        value = float(dt)
+    except (TypeError, ValueError):
+        raise ConfigurationError(f"{where}: expected a sample period in seconds, got {dt!r}") from None
+    lo, hi = DT_RANGE
+    if not (lo <= value <= hi):  # NaN fails too
+        raise ConfigurationError(f"{where}: sample period {dt!r} s is outside [{lo:g}, {hi:g}] s")
+    return value
+
+
+def _check_limits(where: str, times: np.ndarray, positions: np.ndarray, dt: float, limits: ImportLimits,
+                  name: Callable[[int], str], check_units: bool) -> None:
+    """Refuse a recording beyond ``limits`` (times already finite and increasing)."""
+    span = float(times[-1] - times[0])
+    if span > limits.max_duration_s:
+        raise DataError(f"{where}: the recording spans {span:.6g} s, more than the limit of "
+                        f"{limits.max_duration_s:g} s (max_duration_s, --max-duration)"
+                        + (f"; {_ms_hint(times)}" if _ms_hint(times) else ""))
+    n = int(np.floor(span / dt + 1e-9)) + 1
+    if n > limits.max_samples:
+        raise DataError(f"{where}: {span:.6g} s at dt = {dt:g} s would be {n} samples, more than the limit of "
+                        f"{limits.max_samples} (max_samples)")
+    step = np.diff(times)
+    if len(step) and step.max() > limits.max_gap_s:
+        i = int(np.argmax(step)) + 1
+        hint = _ms_hint(times)
+        raise DataError(f"{where}: {name(i)}: a gap of {step[i - 1]:.6g} s after the previous sample, more than "
+                        f"the limit of {limits.max_gap_s:g} s (max_gap_s, --max-gap)" + (f"; {hint}" if hint else ""))
+    if not check_units:
+        return
+    distance = np.linalg.norm(positions, axis=1)
+    speed = np.linalg.norm(np.diff(positions, axis=0), axis=1) / step if len(step) else np.zeros(0)
+    far = float(distance.max())
+    fast = float(speed.max()) if len(speed) else 0.0
+    if far <= limits.max_distance_m and fast <= limits.max_speed_m_s:
+        return
+    if far > limits.max_distance_m:
+        i = int(np.argmax(distance))
+        problem = f"{name(i)}: the hand is {far:.6g} m from the origin, beyond {limits.max_distance_m:g} m"
+    else:
+        i = int(np.argmax(speed)) + 1
+        problem = f"{name(i)}: the hand moves at {fast:.6g} m/s, faster than {limits.max_speed_m_s:g} m/s"
+    likely = next((u for u in ("cm", "mm") if far * UNITS[u] <= limits.max_distance_m
+                   and fast * UNITS[u] <= limits.max_speed_m_s), None)
+    hint = (f"the positions look like {'centimetres' if likely == 'cm' else 'millimetres'}: pass --units {likely}"
+            if likely else "check the units and the frame of the positions")
+    raise DataError(f"{where}: {problem}, implausible for metres; {hint} (or --units m to import as they are)")
+
+
+def _ms_hint(times: np.ndarray) -> str:
+    """A hint when times look like milliseconds (a median step of 1 to 100 'seconds')."""
+    step = np.median(np.diff(times)) if len(times) > 1 else 0.0
+    if 1.0 <= step <= 100.0:
+        return f"the times look like milliseconds (median step {step:g}): pass --time-units ms"
+    return ""
 
 
 # --- resampling -----------------------------------------------------------------------------------------
+
+
+def _check_times(times: np.ndarray, where: str, name: Callable[[int], str]) -> np.ndarray:
+    """The steps of ``times``, checked finite and strictly increasing (the error names the sample)."""
+    bad = ~np.isfinite(times)
+    if bad.any():
+        raise DataError(f"{where}: {name(int(np.argmax(bad)))}: time is NaN/inf")
+    step = np.diff(times)
+    if (step <= 0).any():
+        i = int(np.argmax(step <= 0)) + 1
+        kind = "duplicate" if step[i - 1] == 0 else "non-monotonic (earlier than the one before)"
+        raise DataError(f"{where}: {name(i)}: {kind} timestamp {times[i]!r} after {times[i - 1]!r}; "
+                        f"times must increase strictly")
+    return step
 
 
 def resample(times: np.ndarray, values: np.ndarray, dt: float, *, where: str = "trajectory",
@@ -72,15 +186,7 @@ def resample(times: np.ndarray, values: np.ndarray, dt: float, *, where: str = "
     values = np.asarray(values, dtype=np.float64)
     if times.ndim != 1 or values.shape[:1] != times.shape:
         raise ValueError(f"{where}: {len(times)} times for {len(values)} samples")
-    bad = ~np.isfinite(times)
-    if bad.any():
-        raise ValueError(f"{where}: {name(int(np.argmax(bad)))}: time is NaN/inf")
-    step = np.diff(times)
-    if (step <= 0).any():
-        i = int(np.argmax(step <= 0)) + 1
-        kind = "duplicate" if step[i - 1] == 0 else "non-monotonic (earlier than the one before)"
-        raise ValueError(f"{where}: {name(i)}: {kind} timestamp {times[i]!r} after {times[i - 1]!r}; "
-                         f"times must increase strictly")
+    step = _check_times(times, where, name)
     if len(times) and np.allclose(step, dt, rtol=0, atol=1e-9):
         return values
     span = times[-1] - times[0] if len(times) else 0.0
@@ -90,16 +196,23 @@ def resample(times: np.ndarray, values: np.ndarray, dt: float, *, where: str = "
 
 
 def _finish(path, action, subject, trial, dt, times, positions, phase, source, meta=None,
-            name: Callable[[int], str] = "sample {}".format, what: str = "sample") -> Trajectory:
-    """Resample (positions, phase) to ``dt`` and build the Trajectory, with errors naming ``path``."""
+            name: Callable[[int], str] = "sample {}".format, what: str = "sample",
+            limits: ImportLimits | None = IMPORT_LIMITS, check_units: bool = True) -> Trajectory:
+    """Check ``limits`` (None: none, for our own dataset files), resample (positions, phase) to ``dt`` and
+    build the Trajectory, with errors naming ``path``."""
     where = str(path)
+    dt = check_dt(dt, f"{where}: dt")
     if len(times) < MIN_SAMPLES:
-        raise ValueError(f"{where}: too short to use: {len(times)} {what}s, need at least {MIN_SAMPLES}")
+        raise DataError(f"{where}: too short to use: {len(times)} {what}s, need at least {MIN_SAMPLES}")
     columns = positions if phase is None else np.column_stack([positions, phase])
+    if limits is not None:
+        _check_times(np.asarray(times, dtype=np.float64), where, name)
+        _check_limits(where, np.asarray(times, dtype=np.float64), np.asarray(positions, dtype=np.float64), dt,
+                      limits, name, check_units)
     out = resample(times, columns, dt, where=where, name=name)
     if len(out) < MIN_SAMPLES:
-        raise ValueError(f"{where}: too short to use: {len(out)} samples at dt = {dt} s "
-                         f"({times[-1] - times[0]:.3f} s), need at least {MIN_SAMPLES}")
+        raise DataError(f"{where}: too short to use: {len(out)} samples at dt = {dt} s "
+                        f"({times[-1] - times[0]:.3f} s), need at least {MIN_SAMPLES}")
     new_phase = None
     if phase is not None:
         new_phase = out[:, 3].copy()
@@ -108,7 +221,7 @@ def _finish(path, action, subject, trial, dt, times, positions, phase, source, m
     try:
         return Trajectory(action, subject, trial, dt, out[:, :3], new_phase, source=source, meta=meta or {})
     except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+        raise DataError(f"{where}: {exc}") from None
 
 
 # --- CSV --------------------------------------------------------------------------------------------------
@@ -117,22 +230,26 @@ _CSV_HEADERS = (("t", "x", "y", "z"), ("t", "x", "y", "z", "phase"))
 
 
 def read_csv(path: str | os.PathLike, action: str, subject: int = 0, trial: int = 0, *, dt: float = 0.1,
-             units: str = "m") -> Trajectory:
-    """Read a CSV trajectory: header ``t,x,y,z`` or ``t,x,y,z,phase``, time in s, positions in ``units``.
+             units: str | None = None, time_units: str = "s",
+             limits: ImportLimits | None = IMPORT_LIMITS) -> Trajectory:
+    """Read a CSV trajectory: header ``t,x,y,z`` or ``t,x,y,z,phase``, time in ``time_units`` (s or ms),
+    positions in ``units`` (m, cm, mm; None: metres, checked for plausibility). A UTF-8 byte-order mark
+    is allowed. ``limits``: see :class:`ImportLimits` (None: no limits).
 
     Errors name the file, the line and the field.
     """
     path = Path(path)
-    scale = _scale(units, f"{path}: units")
+    scale = _scale(units or "m", f"{path}: units")
+    time_scale = _scale(time_units, f"{path}: time units", TIME_UNITS)
     try:
-        lines = path.read_text().splitlines()
+        lines = path.read_text(encoding="utf-8-sig").splitlines()
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{path}: not a text CSV file ({exc})") from None
+        raise DataError(f"{path}: not a text CSV file ({exc})") from None
     if not lines:
-        raise ValueError(f"{path}: empty file; expected a header t,x,y,z")
+        raise DataError(f"{path}: empty file; expected a header t,x,y,z")
     header = tuple(h.strip() for h in lines[0].split(","))
     if header not in _CSV_HEADERS:
-        raise ValueError(f"{path}: line 1: header {','.join(header)!r}; expected 't,x,y,z' or 't,x,y,z,phase'")
+        raise DataError(f"{path}: line 1: header {','.join(header)!r}; expected 't,x,y,z' or 't,x,y,z,phase'")
     rows, numbers = [], []
     for number, line in enumerate(lines[1:], start=2):
         if not line.strip():
@@ -140,21 +257,22 @@ def read_csv(path: str | os.PathLike, action: str, subject: int = 0, trial: int 
         numbers.append(number)
         cells = line.split(",")
         if len(cells) != len(header):
-            raise ValueError(f"{path}: line {number}: {len(cells)} fields, expected {len(header)} ({','.join(header)})")
+            raise DataError(f"{path}: line {number}: {len(cells)} fields, expected {len(header)} ({','.join(header)})")
         row = []
         for name, cell in zip(header, cells):
             try:
                 value = float(cell)
             except ValueError:
-                raise ValueError(f"{path}: line {number}: field {name!r}: not a number: {cell.strip()!r}") from None
+                raise DataError(f"{path}: line {number}: field {name!r}: not a number: {cell.strip()!r}") from None
             if not np.isfinite(value):
-                raise ValueError(f"{path}: line {number}: field {name!r}: {cell.strip()} (NaN/inf)")
+                raise DataError(f"{path}: line {number}: field {name!r}: {cell.strip()} (NaN/inf)")
             row.append(value)
         rows.append(row)
     data = np.array(rows, dtype=np.float64).reshape(-1, len(header))
     phase = data[:, 4] if len(header) == 5 else None
-    return _finish(path, action, subject, trial, dt, data[:, 0], data[:, 1:4] * scale, phase,
-                   source=str(path), name=lambda i: f"line {numbers[i]}", what="data line")
+    return _finish(path, action, subject, trial, dt, data[:, 0] * time_scale, data[:, 1:4] * scale, phase,
+                   source=str(path), name=lambda i: f"line {numbers[i]}", what="data line", limits=limits,
+                   check_units=units is None)
 
 
 def _fmt(value: float) -> str:
@@ -184,43 +302,62 @@ def write_csv(path: str | os.PathLike, traj: Trajectory) -> None:
 
 
 def read_npz(path: str | os.PathLike, action: str, subject: int = 0, trial: int = 0, *, dt: float = 0.1,
-             units: str | None = None) -> Trajectory:
-    """Read an NPZ trajectory: ``positions`` (k, 3), and ``t`` (k,) s or a scalar ``dt`` s; optional
-    ``phase`` (k,) and ``units`` (a string; ``units`` given here overrides it; default m)."""
+             units: str | None = None, time_units: str = "s",
+             limits: ImportLimits | None = IMPORT_LIMITS) -> Trajectory:
+    """Read an NPZ trajectory: ``positions`` (k, 3), and ``t`` (k,) or a scalar ``dt`` in ``time_units``
+    (s or ms); optional ``phase`` (k,) and ``units`` (a string; ``units`` given here overrides it; default
+    m, checked for plausibility unless ``units`` is given here or in the file). Pickled data are refused."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as npz:
             arrays = {k: npz[k] for k in npz.files}
-    except (OSError, ValueError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"{path}: not a readable NPZ file ({exc})") from None
+    except (OSError, ValueError, zipfile.BadZipFile, AttributeError, TypeError) as exc:
+        # AttributeError/TypeError: a bare .npy array (or pickle) is not an archive of named fields
+        raise DataError(f"{path}: not a readable NPZ archive of named arrays ({exc})") from None
     if "positions" not in arrays:
-        raise ValueError(f"{path}: missing field 'positions' (k, 3); has {', '.join(sorted(arrays)) or 'nothing'}")
-    positions = np.asarray(arrays["positions"], dtype=np.float64)
+        raise DataError(f"{path}: missing field 'positions' (k, 3); has {', '.join(sorted(arrays)) or 'nothing'}")
+    positions = _npz_numbers(path, arrays, "positions")
     if positions.ndim != 2 or positions.shape[1] != 3:
-        raise ValueError(f"{path}: field 'positions' must have shape (k, 3), got {positions.shape}")
+        raise DataError(f"{path}: field 'positions' must have shape (k, 3), got {positions.shape}")
     bad = ~np.isfinite(positions).all(axis=1)
     if bad.any():
-        raise ValueError(f"{path}: field 'positions': NaN/inf at sample {int(np.argmax(bad))}")
-    if units is None:
-        units = str(arrays["units"]) if "units" in arrays else "m"
-    positions = positions * _scale(units, f"{path}: field 'units'")
+        raise DataError(f"{path}: field 'positions': NaN/inf at sample {int(np.argmax(bad))}")
+    given = units
+    if units is None and "units" in arrays:
+        if arrays["units"].shape != () or arrays["units"].dtype.kind != "U":
+            raise DataError(f"{path}: field 'units' must be a string (m, cm, mm), got {arrays['units']!r:.60}")
+        units = given = str(arrays["units"])
+    positions = positions * _scale(units or "m", f"{path}: field 'units'")
+    time_scale = _scale(time_units, f"{path}: time units", TIME_UNITS)
     if "t" in arrays:
-        times = np.asarray(arrays["t"], dtype=np.float64)
+        times = _npz_numbers(path, arrays, "t") * time_scale
         if times.shape != (len(positions),):
-            raise ValueError(f"{path}: field 't' must have shape ({len(positions)},), got {times.shape}")
+            raise DataError(f"{path}: field 't' must have shape ({len(positions)},), got {times.shape}")
     elif "dt" in arrays:
-        step = float(arrays["dt"])
+        step = _npz_numbers(path, arrays, "dt")
+        if step.shape != ():
+            raise DataError(f"{path}: field 'dt' must be a scalar period, got an array of shape {step.shape}")
+        step = float(step) * time_scale
         if not (np.isfinite(step) and step > 0):
-            raise ValueError(f"{path}: field 'dt' must be a period > 0 s, got {step}")
+            raise DataError(f"{path}: field 'dt' must be a period > 0 s, got {step}")
         times = np.arange(len(positions)) * step
     else:
-        raise ValueError(f"{path}: needs field 't' (k,) or 'dt' (scalar), in seconds")
+        raise DataError(f"{path}: needs field 't' (k,) or 'dt' (scalar), in seconds")
     phase = None
     if "phase" in arrays:
-        phase = np.asarray(arrays["phase"], dtype=np.float64)
+        phase = _npz_numbers(path, arrays, "phase")
         if phase.shape != (len(positions),):
-            raise ValueError(f"{path}: field 'phase' must have shape ({len(positions)},), got {phase.shape}")
-    return _finish(path, action, subject, trial, dt, times, positions, phase, source=str(path))
+            raise DataError(f"{path}: field 'phase' must have shape ({len(positions)},), got {phase.shape}")
+    return _finish(path, action, subject, trial, dt, times, positions, phase, source=str(path), limits=limits,
+                   check_units=given is None)
+
+
+def _npz_numbers(path: Path, arrays: dict, key: str) -> np.ndarray:
+    """Field ``key`` of an NPZ as float64, or a DataError naming the file and field (strings, complex...)."""
+    arr = arrays[key]
+    if arr.dtype.kind not in "biuf":
+        raise DataError(f"{path}: field {key!r} must hold real numbers, got dtype {arr.dtype}")
+    return np.asarray(arr, dtype=np.float64)
 
 
 def npz_bytes(traj: Trajectory) -> bytes:
@@ -246,25 +383,31 @@ def write_npz(path: str | os.PathLike, traj: Trajectory) -> None:
 
 
 def read_trajectory(path: str | os.PathLike, action: str, subject: int = 0, trial: int = 0, *,
-                    dt: float = 0.1, units: str | None = None) -> Trajectory:
-    """Read any supported file by its extension: ``.mvnx`` (Xsens, metres), ``.csv``, ``.npz``."""
+                    dt: float = 0.1, units: str | None = None, time_units: str = "s",
+                    limits: ImportLimits | None = IMPORT_LIMITS) -> Trajectory:
+    """Read any supported file by its extension: ``.mvnx`` (Xsens: metres, milliseconds), ``.csv``, ``.npz``.
+
+    ``units`` (m, cm, mm) and ``time_units`` (s, ms) apply to CSV/NPZ; ``units=None`` means metres,
+    checked for plausibility against ``limits`` (given units are trusted).
+    """
     path = Path(path)
     check_action(action, where=f"{path}: action")
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file")
+        raise FileNotFoundError(2, "no such file" if not path.exists() else "not a file", str(path))
     suffix = path.suffix.lower()
     if suffix == ".mvnx":
         from pace_twin.data.mvnx import read_mvnx
 
-        if units not in (None, "m"):
-            _scale(units, f"{path}: units")
-            raise ValueError(f"{path}: units: MVNX positions are in metres; got units {units!r}")
-        return read_mvnx(path, action, subject, trial, dt=dt)
+        if units not in (None, "m") or time_units != "s":
+            _scale(units or "m", f"{path}: units")
+            raise ConfigurationError(f"{path}: --units/--time-units: MVNX positions are in metres and times in "
+                                     f"milliseconds by the format; got units {units!r}, time units {time_units!r}")
+        return read_mvnx(path, action, subject, trial, dt=dt, limits=limits, check_units=units is None)
     if suffix == ".csv":
-        return read_csv(path, action, subject, trial, dt=dt, units=units or "m")
+        return read_csv(path, action, subject, trial, dt=dt, units=units, time_units=time_units, limits=limits)
     if suffix == ".npz":
-        return read_npz(path, action, subject, trial, dt=dt, units=units)
-    raise ValueError(f"{path}: unknown file type {suffix!r}; expected .mvnx, .csv or .npz")
+        return read_npz(path, action, subject, trial, dt=dt, units=units, time_units=time_units, limits=limits)
+    raise DataError(f"{path}: unknown file type {suffix!r}; expected .mvnx, .csv or .npz")
 
 
 # --- dataset directories ----------------------------------------------------------------------------------
@@ -322,23 +465,31 @@ def save_dataset(ds: Dataset, directory: str | os.PathLike) -> Path:
     """
     directory = Path(directory)
     if directory.exists() and not directory.is_dir():
-        raise ValueError(f"{directory}: exists and is not a directory")
+        raise ConfigurationError(f"{directory}: exists and is not a folder")
     manifest = manifest_dict(ds)
     names = [_relpath(split, traj) for split, traj in ds.trajectories()]
     if len(set(names)) != len(names):
         dup = next(n for n in names if names.count(n) > 1)
-        raise ValueError(f"save_dataset: two trajectories would share the file {dup} (same action, split, "
-                         f"subject and trial)")
-    for split, traj in ds.trajectories():
-        write_csv(directory / _relpath(split, traj), traj)
-    atomic_write_text(directory / MANIFEST, json.dumps(manifest, indent=1, sort_keys=False) + "\n")
+        raise DataError(f"save_dataset: two trajectories would share the file {dup} (same action, split, "
+                        f"subject and trial)")
+    with staged_folder(directory, last=(MANIFEST,)) as stage:  # all files or none
+        for split, traj in ds.trajectories():
+            write_csv(stage / _relpath(split, traj), traj)
+        atomic_write_text(stage / MANIFEST, json.dumps(manifest, indent=1, sort_keys=False) + "\n")
     return directory / MANIFEST
 
 
-def _field(doc: dict, key: str, where: str):
-    if not isinstance(doc, dict) or key not in doc:
-        raise ValueError(f"{where}: missing field {key!r}")
-    return doc[key]
+def _field(doc: dict, key: str, where: str, kind: type | tuple[type, ...] | None = None):
+    if not isinstance(doc, dict):
+        raise DataError(f"{where}: expected an object with field {key!r}, got {type(doc).__name__}")
+    if key not in doc:
+        raise DataError(f"{where}: missing field {key!r}")
+    value = doc[key]
+    if kind is not None and (not isinstance(value, kind) or (isinstance(value, bool) and kind is int)):
+        names = " or ".join(k.__name__ for k in (kind if isinstance(kind, tuple) else (kind,)))
+        raise DataError(f"{where}: field {key!r} must be {names.replace('dict', 'an object').replace('list', 'a list')}"
+                        f", got {value!r:.60}")
+    return value
 
 
 def load_dataset(path: str | os.PathLike | None = None) -> Dataset:
@@ -353,68 +504,85 @@ def load_dataset(path: str | os.PathLike | None = None) -> Dataset:
     try:
         doc = json.loads(manifest.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{where}: not valid JSON ({exc})") from None
+        raise DataError(f"{where}: not valid JSON ({exc})") from None
     if _field(doc, "format", where) != FORMAT:
-        raise ValueError(f"{where}: field 'format' is {doc['format']!r}, expected {FORMAT!r}")
+        raise DataError(f"{where}: field 'format' is {doc['format']!r}, expected {FORMAT!r}")
     if _field(doc, "version", where) != FORMAT_VERSION:
-        raise ValueError(f"{where}: field 'version' is {doc['version']!r}, this reader knows {FORMAT_VERSION}")
+        raise DataError(f"{where}: field 'version' is {doc['version']!r}, this reader knows {FORMAT_VERSION}")
     units = _field(doc, "units", where)
     if not isinstance(units, dict) or units.get("time") != "s" or units.get("position") != "m":
-        raise ValueError(f"{where}: field 'units': unknown units {units!r}; expected "
-                         '{"time": "s", "position": "m"}')
+        raise DataError(f"{where}: field 'units': unknown units {units!r}; expected "
+                        '{"time": "s", "position": "m"}')
     dt = _field(doc, "dt", where)
     if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not dt > 0:
-        raise ValueError(f"{where}: field 'dt' must be a period > 0 s, got {dt!r}")
+        raise DataError(f"{where}: field 'dt' must be a period > 0 s, got {dt!r}")
+    check_dt(dt, f"{where}: field 'dt'")
+    if not isinstance(doc.get("meta", {}), dict):
+        raise DataError(f"{where}: field 'meta' must be an object, got {doc['meta']!r:.60}")
     root = manifest.parent
     splits: dict[str, dict[str, list[Trajectory]]] = {}
-    for action, entry in _field(doc, "actions", where).items():
+    for action, entry in _field(doc, "actions", where, dict).items():
         check_action(action, where=f"{where}: field 'actions'")
         splits[action] = {}
+        if not isinstance(entry, dict):
+            raise DataError(f"{where}: actions.{action} must be an object of splits, got {entry!r:.60}")
         for split, items in entry.items():
             if split not in STORED_SPLITS:
-                raise ValueError(f"{where}: actions.{action}: unknown split {split!r}; "
-                                 f"expected {', '.join(STORED_SPLITS)}")
+                raise DataError(f"{where}: actions.{action}: unknown split {split!r}; "
+                                f"expected {', '.join(STORED_SPLITS)}")
+            if not isinstance(items, list):
+                raise DataError(f"{where}: actions.{action}.{split} must be a list, got {items!r:.60}")
             for k, item in enumerate(items):
                 iw = f"{where}: actions.{action}.{split}[{k}]"
-                file = root / _field(item, "file", iw)
-                traj = read_csv(file, action, int(_field(item, "subject", iw)), int(_field(item, "trial", iw)),
-                                dt=float(dt))
+                # confined to the dataset folder: no absolute paths, no '..', no symlink out of it
+                file = inside(root, _field(item, "file", iw, str), what=f"{iw}: field 'file'")
+                traj = read_csv(file, action, _field(item, "subject", iw, int), _field(item, "trial", iw, int),
+                                dt=float(dt), limits=None)
                 if "n_samples" in item and item["n_samples"] != len(traj):
-                    raise ValueError(f"{iw}: field 'n_samples' is {item['n_samples']}, file {file} has {len(traj)}")
+                    raise DataError(f"{iw}: field 'n_samples' is {item['n_samples']}, file {file} has {len(traj)}")
+                meta = item.get("meta", {})
+                if not isinstance(meta, dict):
+                    raise DataError(f"{iw}: field 'meta' must be an object, got {meta!r:.60}")
                 traj = Trajectory(traj.action, traj.subject, traj.trial, traj.dt, traj.positions, traj.phase,
-                                  source=str(item.get("source", file)), meta=item.get("meta", {}))
+                                  source=str(item.get("source", file)), meta=meta)
                 splits[action].setdefault(split, []).append(traj)
     try:
         return Dataset(splits, doc.get("meta", {}))
     except ValueError as exc:
-        raise ValueError(f"{where}: {exc}") from None
+        raise DataError(f"{where}: {exc}") from None
 
 
 def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.PathLike, *,
                  split: str = "test", subject: int | None = None, units: str | None = None,
-                 dt: float = 0.1) -> list[Trajectory]:
+                 time_units: str = "s", dt: float = 0.1, limits: ImportLimits = IMPORT_LIMITS) -> list[Trajectory]:
     """Read recordings and add them to the dataset directory ``out`` (created, or extended if it exists).
 
     Every file becomes one trial of ``subject`` (default: a new subject id) in ``split``, numbered after
     that subject's existing trials of ``action``. All files are read first: if any is bad, nothing is
-    written. Returns the new trajectories.
+    written; the dataset is then rewritten through a staging folder, so a failed write leaves it as it
+    was. ``units``/``time_units``/``limits``: see :func:`read_trajectory` and :class:`ImportLimits`.
+    Returns the new trajectories.
     """
     check_action(action, where="import: --action")
     if split not in STORED_SPLITS:
-        raise ValueError(f"import: --split: unknown split {split!r}; expected one of {', '.join(STORED_SPLITS)}")
+        raise ConfigurationError(f"import: --split: unknown split {split!r}; expected one of {', '.join(STORED_SPLITS)}")
     if units is not None:
         _scale(units, "import: --units")
+    _scale(time_units, "import: --time-units", TIME_UNITS)
+    dt = check_dt(dt, "import: --dt")
+    if subject is not None and (isinstance(subject, bool) or not isinstance(subject, int) or subject < 0):
+        raise ConfigurationError(f"import: --subject: expected an integer >= 0, got {subject!r}")
     if not files:
-        raise ValueError("import: no files given")
+        raise ConfigurationError("import: no files given")
     out = Path(out)
     existing = load_dataset(out) if (out / MANIFEST).is_file() else Dataset({})
     if existing.dt is not None and existing.dt != dt:
-        raise ValueError(f"import: {out} holds data at dt = {existing.dt} s, not {dt} s")
+        raise ConfigurationError(f"import: {out} holds data at dt = {existing.dt} s, not {dt} s")
     if split == "reference":
         has_ref = action in existing.actions and existing.split(action, "reference")
         if len(files) != 1 or has_ref:
-            raise ValueError(f"import: the reference split of {action!r} holds one trajectory "
-                             f"({'it has one already' if has_ref else f'{len(files)} files given'})")
+            raise ConfigurationError(f"import: the reference split of {action!r} holds one trajectory "
+                                     f"({'it has one already' if has_ref else f'{len(files)} files given'})")
     taken = [t for _, t in existing.trajectories()] if existing.actions else []
     if subject is None:
         subject = max((t.subject for t in taken), default=0) + 1
@@ -422,7 +590,8 @@ def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.
     new = []
     for file in files:
         trial += 1
-        traj = read_trajectory(file, action, subject, trial, dt=dt, units=units)
+        traj = read_trajectory(file, action, subject, trial, dt=dt, units=units, time_units=time_units,
+                               limits=limits)
         new.append(traj)
     splits = {a: {s: existing.split(a, s) for s in STORED_SPLITS} for a in existing.actions}
     splits.setdefault(action, {s: [] for s in STORED_SPLITS})[split].extend(new)

@@ -21,13 +21,15 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from pace_twin.data.io import _finish
+from pace_twin.data.io import IMPORT_LIMITS, ImportLimits, _finish
+from pace_twin.exceptions import DataError
 from pace_twin.data.trajectory import Trajectory
 from pace_twin.files import atomic_write_text
 
@@ -37,6 +39,8 @@ NAMESPACE = "http://www.xsens.com/mvn/mvnx"
 #: The tracked segment.
 SEGMENT = "RightHand"
 _VERSIONS = ("3", "4")
+#: A version attribute: major 3 or 4, optionally followed by numeric minor parts ("4", "4.1").
+_VERSION = re.compile(r"[34](\.[0-9]+)*")
 
 
 def _local(tag: str) -> str:
@@ -44,13 +48,16 @@ def _local(tag: str) -> str:
 
 
 def read_mvnx(path: str | os.PathLike, action: str, subject: int = 0, trial: int = 0, *, dt: float = 0.1,
-              segment: str = SEGMENT) -> Trajectory:
+              segment: str = SEGMENT, limits: ImportLimits | None = IMPORT_LIMITS,
+              check_units: bool = True) -> Trajectory:
     """Read the ``segment`` (default ``RightHand``) position of every ``normal`` frame, resampled to ``dt``.
 
     Errors (ValueError) name the file and the frame (its ``index`` attribute, or its position among the
     normal frames) or the XML line: malformed XML, not an MVNX root, an unsupported version, no such
     segment, a frame without time, a position list of the wrong length, NaN/inf, duplicate or
-    non-monotonic times, a recording too short for ``dt``.
+    non-monotonic times, a recording too short for ``dt``, or one beyond ``limits`` (duration, gaps,
+    a hand too far or too fast for metres unless ``check_units`` is False; see
+    :class:`~pace_twin.data.io.ImportLimits`).
     """
     path = Path(path)
     where = str(path)
@@ -67,21 +74,25 @@ def read_mvnx(path: str | os.PathLike, action: str, subject: int = 0, trial: int
             if event == "start":
                 if version is None:
                     if tag != "mvnx":
-                        raise ValueError(f"{where}: not an MVNX file: root element is <{tag}>, expected <mvnx>")
+                        raise DataError(f"{where}: not an MVNX file: root element is <{tag}>, expected <mvnx>")
                     version = str(elem.get("version", "")).strip()
-                    if not version.split(".")[0] in _VERSIONS:
-                        raise ValueError(f"{where}: unsupported MVNX version {version!r}; this reader knows 3 and 4")
+                    if not _VERSION.fullmatch(version):
+                        raise DataError(f"{where}: unsupported MVNX version {version!r}; this reader knows 3 and 4 "
+                                        "(e.g. '4' or '4.1')")
                 elif tag == "subject" and elem.get("frameRate") is not None:
                     try:
                         frame_rate = float(elem.get("frameRate"))
                     except ValueError:
-                        raise ValueError(f"{where}: subject: field 'frameRate' is not a number: "
-                                         f"{elem.get('frameRate')!r}") from None
+                        raise DataError(f"{where}: subject: field 'frameRate' is not a number: "
+                                        f"{elem.get('frameRate')!r}") from None
+                    if not (math.isfinite(frame_rate) and frame_rate > 0):
+                        raise DataError(f"{where}: subject: field 'frameRate' must be a rate > 0 Hz, got "
+                                        f"{elem.get('frameRate')!r}")
                 elif tag == "frames":
                     frames_elem = elem
                     if segment not in labels:
-                        raise ValueError(f"{where}: no segment labelled {segment!r} among "
-                                         f"{len(labels)} segments ({', '.join(labels[:5])}{'...' if len(labels) > 5 else ''})")
+                        raise DataError(f"{where}: no segment labelled {segment!r} among "
+                                        f"{len(labels)} segments ({', '.join(labels[:5])}{'...' if len(labels) > 5 else ''})")
                     column = labels.index(segment)
                 continue
             if tag == "segment" and frames_elem is None:
@@ -92,8 +103,8 @@ def read_mvnx(path: str | os.PathLike, action: str, subject: int = 0, trial: int
                     if times and times_row[0] <= times[-1]:
                         name = elem.get("index", str(len(times)))
                         kind = "duplicate" if times_row[0] == times[-1] else "non-monotonic"
-                        raise ValueError(f"{where}: frame {name}: {kind} time {elem.get('time')!r} ms "
-                                         f"after {times[-1] * 1000:g} ms; times must increase strictly")
+                        raise DataError(f"{where}: frame {name}: {kind} time {elem.get('time')!r} ms "
+                                        f"after {times[-1] * 1000:g} ms; times must increase strictly")
                     times.append(times_row[0])
                     rows.append(times_row[1])
                 elem.clear()
@@ -101,14 +112,15 @@ def read_mvnx(path: str | os.PathLike, action: str, subject: int = 0, trial: int
                     frames_elem.clear()
     except ET.ParseError as exc:
         line, col = exc.position
-        raise ValueError(f"{where}: malformed XML at line {line}, column {col}: {exc}") from None
+        raise DataError(f"{where}: malformed XML at line {line}, column {col}: {exc}") from None
     if version is None:
-        raise ValueError(f"{where}: empty MVNX file")
+        raise DataError(f"{where}: empty MVNX file")
     if column is None:
-        raise ValueError(f"{where}: no <frames> element (and so no segment {segment!r} positions)")
+        raise DataError(f"{where}: no <frames> element (and so no segment {segment!r} positions)")
     meta = {"mvnx_version": version, "frame_rate_hz": frame_rate, "frames": len(times)}
     return _finish(path, action, subject, trial, dt, np.array(times), np.array(rows).reshape(-1, 3), None,
-                   source=where, meta=meta, what="normal frame")  # times checked above
+                   source=where, meta=meta, what="normal frame", limits=limits, check_units=check_units,
+                   name=lambda i: f"normal frame {i}")
 
 
 def _frame(elem, where: str, count: int, n_segments: int, column: int, frame_rate: float | None):
@@ -116,32 +128,33 @@ def _frame(elem, where: str, count: int, n_segments: int, column: int, frame_rat
     time_text = elem.get("time")
     if time_text is None:
         if not frame_rate:
-            raise ValueError(f"{where}: frame {name}: missing field 'time' (ms) and no subject frameRate")
+            raise DataError(f"{where}: frame {name}: missing field 'time' (ms), and the subject has no field "
+                            "'frameRate' (Hz) to derive it from")
         t = count / frame_rate
     else:
         try:
             t = float(time_text) / 1000.0
         except ValueError:
-            raise ValueError(f"{where}: frame {name}: field 'time' is not a number: {time_text!r}") from None
+            raise DataError(f"{where}: frame {name}: field 'time' is not a number: {time_text!r}") from None
         if not math.isfinite(t):
-            raise ValueError(f"{where}: frame {name}: field 'time' is {time_text!r} (NaN/inf)")
+            raise DataError(f"{where}: frame {name}: field 'time' is {time_text!r} (NaN/inf)")
     position = None
     for child in elem:
         if _local(child.tag) == "position":
             position = child.text or ""
             break
     if position is None:
-        raise ValueError(f"{where}: frame {name}: missing field 'position'")
+        raise DataError(f"{where}: frame {name}: missing field 'position'")
     try:
         values = [float(v) for v in position.split()]
     except ValueError:
-        raise ValueError(f"{where}: frame {name}: field 'position' holds a non-number") from None
+        raise DataError(f"{where}: frame {name}: field 'position' holds a non-number") from None
     if len(values) != 3 * n_segments:
-        raise ValueError(f"{where}: frame {name}: field 'position' has {len(values)} values, "
-                         f"expected 3 per segment x {n_segments} segments = {3 * n_segments}")
+        raise DataError(f"{where}: frame {name}: field 'position' has {len(values)} values, "
+                        f"expected 3 per segment x {n_segments} segments = {3 * n_segments}")
     xyz = values[3 * column: 3 * column + 3]
     if not all(math.isfinite(v) for v in xyz):
-        raise ValueError(f"{where}: frame {name}: field 'position' of {SEGMENT}: {xyz} (NaN/inf)")
+        raise DataError(f"{where}: frame {name}: field 'position' of {SEGMENT}: {xyz} (NaN/inf)")
     return t, xyz
 
 
@@ -149,7 +162,7 @@ def mvnx_text(traj: Trajectory, *, version: int = 4, label: str = "pace-twin") -
     """MVNX text holding ``traj`` as the ``RightHand`` segment (the only one), one normal frame per sample
     at ``time = i * dt`` ms, after an identity and a T-pose calibration frame."""
     if str(version) not in _VERSIONS:
-        raise ValueError(f"write_mvnx: version must be 3 or 4, got {version!r}")
+        raise DataError(f"write_mvnx: version must be 3 or 4, got {version!r}")
     rate = 1.0 / traj.dt
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
