@@ -18,8 +18,8 @@ from pathlib import Path
 
 from pace_twin.exceptions import ConfigurationError
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "inside", "output_folder",
-           "staged_folder"]
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_folder", "inside",
+           "output_folder", "staged_folder"]
 
 
 def _umask() -> int:
@@ -60,6 +60,24 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder, then rename."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def check_output_folder(folder: str | os.PathLike, option: str = "--out") -> Path:
+    """Check, before any work, that ``folder`` is or can become a writable folder.
+
+    Raises:
+        ConfigurationError: naming ``option`` and the path: it (or a parent) is a file, or the nearest
+            existing folder is not writable.
+    """
+    folder = Path(folder)
+    for candidate in (folder, *folder.parents):
+        if candidate.exists():
+            if not candidate.is_dir():
+                raise ConfigurationError(f"{option} {folder}: {candidate} exists and is not a folder")
+            if not os.access(candidate, os.W_OK | os.X_OK):
+                raise ConfigurationError(f"{option} {folder}: {candidate} is not writable")
+            break
+    return folder
 
 
 @contextlib.contextmanager

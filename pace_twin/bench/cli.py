@@ -45,6 +45,7 @@ def _bench(args) -> int:
 
     from pace_twin.bench.executors import DEFAULT_CELL_TIMEOUT_S, make_executor
     from pace_twin.bench.suites import prepare_gl, run_suite, suite_config
+    from pace_twin.files import check_output_folder
 
     # "--estimator a,b" works too (no estimator name or module:attr path holds a comma)
     specs = [s.strip() for arg in args.estimator for s in arg.split(",") if s.strip()]
@@ -52,7 +53,7 @@ def _bench(args) -> int:
         raise FileNotFoundError(f"--data {args.data}: no such dataset folder")
     config = suite_config(args.suite, estimators=specs, seeds=args.seeds,
                           data=str(Path(args.data).resolve()) if args.data else None)
-    out = Path(args.out) if args.out else Path("results") / args.suite
+    out = check_output_folder(Path(args.out) if args.out else Path("results") / args.suite)
     command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs]]
     for flag in ("data", "seeds", "executor", "address", "workers", "cell_timeout", "out"):
         if getattr(args, flag) is not None:

@@ -120,9 +120,13 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _plot(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from pace_twin.data.io import load_dataset
     from pace_twin.data.plot import plot_dataset
+    from pace_twin.files import check_output_folder
 
+    check_output_folder(Path(args.out).parent)
     ds = load_dataset(args.dataset)
     plot_dataset(ds, args.out, title=f"Demonstrations: {args.dataset or 'built-in dataset'}")
     print(f"wrote {args.out}")

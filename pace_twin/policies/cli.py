@@ -35,10 +35,17 @@ def add_commands(subparsers) -> None:
 
 
 def _train(args) -> int:
+    from pace_twin.exceptions import ConfigurationError
+    from pace_twin.files import check_output_folder
     from pace_twin.policies.ppo import train
 
+    check_output_folder(args.out)
+    if args.timesteps < 1:
+        raise ConfigurationError(f"--timesteps: expected an integer >= 1, got {args.timesteps}")
     hp = {}
     if args.n_envs is not None:
+        if args.n_envs < 1:
+            raise ConfigurationError(f"--n-envs: expected an integer >= 1, got {args.n_envs}")
         hp["n_envs"] = args.n_envs
     if args.net_arch:
         try:
@@ -69,8 +76,10 @@ def _train_command(args) -> str:
 
 
 def _eval(args) -> int:
+    from pace_twin.files import check_output_folder
     from pace_twin.policies import evaluate
 
+    check_output_folder(args.out)
     names = [n.strip() for n in args.policies.split(",") if n.strip()]
     if not names:
         raise ValueError("--policies: expected at least one policy name")

@@ -13,6 +13,10 @@ def parse_size(text: str) -> tuple[int, int]:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 640x480") from None
+    from pace_twin.render.renderer import MAX_SIZE
+
+    if not (16 <= width <= MAX_SIZE and 16 <= height <= MAX_SIZE):
+        raise ValueError(f"--size {text!r}: expected 16 to {MAX_SIZE} pixels a side")
     return width, height
 
 
@@ -40,7 +44,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _handle(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from pace_twin.files import check_output_folder
+
     size = parse_size(args.size)
+    check_output_folder(Path(args.out).parent)
     from pace_twin.render.gl import GLUnavailableError, configure
 
     try:

@@ -18,7 +18,10 @@ from pace_twin.render.gl import BACKENDS, PACKAGES, GLUnavailableError, configur
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["FrameRenderer", "RenderSettings", "camera_names"]
+__all__ = ["FrameRenderer", "RenderSettings", "camera_names", "MAX_SIZE"]
+
+#: Largest picture side, pixels (an off-screen buffer beyond this fails in OpenGL or exhausts memory).
+MAX_SIZE = 4096
 
 
 @dataclass(frozen=True)
@@ -49,8 +52,9 @@ class RenderSettings:
             value = getattr(self, name)
             if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"RenderSettings.{name}={value!r}: expected a positive integer")
-        if self.width < 16 or self.height < 16:
-            raise ValueError(f"RenderSettings size {self.width}x{self.height}: expected at least 16x16 pixels")
+        if not (16 <= self.width <= MAX_SIZE and 16 <= self.height <= MAX_SIZE):
+            raise ValueError(f"RenderSettings size {self.width}x{self.height}: expected 16 to {MAX_SIZE} pixels "
+                             "a side")
         if not isinstance(self.multisamples, (int, np.integer)) or self.multisamples < 0:
             raise ValueError(f"RenderSettings.multisamples={self.multisamples!r}: expected an integer >= 0")
 

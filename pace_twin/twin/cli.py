@@ -39,9 +39,12 @@ def add_commands(subparsers) -> None:
 def _run(args) -> int:
     import json
 
-    from pace_twin.files import atomic_write_text
+    from pathlib import Path
+
+    from pace_twin.files import atomic_write_text, check_output_folder
     from pace_twin.twin.runner import run_episode
 
+    check_output_folder(Path(args.json).parent, "--json")
     summary = run_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
                           max_decisions=args.max_decisions)
     atomic_write_text(args.json, json.dumps(summary, indent=1) + "\n")
