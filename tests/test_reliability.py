@@ -71,3 +71,169 @@ def test_sigint_stops_a_suite_stuck_in_a_plugin_within_seconds_and_exits_130(tmp
     assert time.monotonic() - t0 < 15
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted:" in err and "cell(s) completed" in err
+
+
+# --- CLI: every user-caused error is one line naming the path or option, exit code 2 -------------------
+
+
+def _file(tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    return f
+
+
+IMPORT = ["data", "import", "--action", "rail_placing"]
+CLI_ERRORS = [
+    # (id, argv builder(tmp_path) -> argv, text the message must hold)
+    ("mvnx-huge-span", lambda t: [*IMPORT, str(HOSTILE / "huge_span.mvnx"), "--out", str(t / "ds")],
+     ["huge_span.mvnx", "normal frame 11", "--max-gap"]),
+    ("csv-gap", lambda t: [*IMPORT, str(HOSTILE / "gap_1e5_s.csv"), "--out", str(t / "ds")],
+     ["gap_1e5_s.csv", "line 8", "--max-gap"]),
+    ("csv-millimetres", lambda t: [*IMPORT, str(HOSTILE / "millimetres.csv"), "--out", str(t / "ds")],
+     ["millimetres.csv", "--units mm"]),
+    ("csv-milliseconds", lambda t: [*IMPORT, str(HOSTILE / "milliseconds.csv"), "--out", str(t / "ds")],
+     ["milliseconds.csv", "--time-units ms"]),
+    ("mvnx-version", lambda t: [*IMPORT, str(HOSTILE / "version_banana.mvnx"), "--out", str(t / "ds")],
+     ["version_banana.mvnx", "'4.banana'"]),
+    ("mvnx-frame-rate", lambda t: [*IMPORT, str(HOSTILE / "frame_rate_zero.mvnx"), "--out", str(t / "ds")],
+     ["frame_rate_zero.mvnx", "'frameRate'"]),
+    ("npz-dt-array", lambda t: [*IMPORT, str(HOSTILE / "dt_array.npz"), "--out", str(t / "ds")],
+     ["dt_array.npz", "'dt'"]),
+    ("npz-string-positions", lambda t: [*IMPORT, str(HOSTILE / "string_positions.npz"), "--out", str(t / "ds")],
+     ["string_positions.npz", "'positions'"]),
+    ("npz-raw-pickle", lambda t: [*IMPORT, str(HOSTILE / "raw_pickle.npz"), "--out", str(t / "ds")],
+     ["raw_pickle.npz"]),
+    ("dt-zero", lambda t: [*IMPORT, str(HOSTILE / "ok.csv"), "--dt", "0", "--out", str(t / "ds")], ["--dt"]),
+    ("dt-tiny", lambda t: [*IMPORT, str(HOSTILE / "ok.csv"), "--dt", "1e-9", "--out", str(t / "ds")], ["--dt"]),
+    ("dt-nan", lambda t: [*IMPORT, str(HOSTILE / "ok.csv"), "--dt", "nan", "--out", str(t / "ds")], ["--dt"]),
+    ("units-unknown", lambda t: [*IMPORT, str(HOSTILE / "ok.csv"), "--units", "furlong", "--out", str(t / "ds")],
+     ["--units", "furlong"]),
+    ("import-missing-file", lambda t: [*IMPORT, str(t / "nope.csv"), "--out", str(t / "ds")], ["nope.csv"]),
+    ("import-out-is-a-file", lambda t: [*IMPORT, str(HOSTILE / "ok.csv"), "--out", str(_file(t))], ["a_file"]),
+    ("manifest-dotdot", lambda t: ["data", "info", str(HOSTILE / "escape_dotdot")], ["'file'", "../ok.csv"]),
+    ("manifest-absolute", lambda t: ["data", "info", str(HOSTILE / "escape_absolute")], ["'file'", "/etc/passwd"]),
+    ("manifest-subject-type", lambda t: ["data", "info", str(HOSTILE / "subject_abc")], ["'subject'", "'abc'"]),
+    ("manifest-actions-type", lambda t: ["data", "info", str(HOSTILE / "actions_list")], ["'actions'"]),
+    ("plot-out-under-a-file", lambda t: ["data", "plot", "--out", str(_file(t) / "fig.png")], ["a_file"]),
+    ("bench-out-is-a-file", lambda t: ["bench", "phase", "--out", str(_file(t))], ["--out", "a_file"]),
+    ("bench-cell-timeout", lambda t: ["bench", "phase", "--cell-timeout", "-1", "--out", str(t / "b")],
+     ["--cell-timeout"]),
+    ("bench-workers", lambda t: ["bench", "phase", "--workers", "0", "--out", str(t / "b")], ["--workers"]),
+    ("bench-builtin-plugin", lambda t: ["bench", "phase", "--estimator", "builtins:print", "--out", str(t / "b")],
+     ["builtins:print", "built-in"]),
+    ("bench-bad-plugin-name", lambda t: ["bench", "phase", "--estimator", "os:system;x", "--out", str(t / "b")],
+     ["os:system;x"]),
+    ("eval-out-is-a-file", lambda t: ["eval", "--seeds", "1", "--out", str(_file(t))], ["--out", "a_file"]),
+    ("train-out-is-a-file", lambda t: ["train", "--out", str(_file(t))], ["--out", "a_file"]),
+    ("train-n-envs", lambda t: ["train", "--n-envs", "0", "--out", str(t / "tr")], ["--n-envs"]),
+    ("render-size", lambda t: ["render", "--policy", "pace", "--seed", "0", "--size", "10000x10000",
+                               "--out", str(t / "v.mp4")], ["--size", "10000x10000"]),
+    ("twin-json-under-a-file", lambda t: ["twin", "run", "--policy", "explicit", "--json", str(_file(t) / "s.json")],
+     ["--json", "a_file"]),
+]
+
+
+@pytest.mark.parametrize("argv, expected", [c[1:] for c in CLI_ERRORS], ids=[c[0] for c in CLI_ERRORS])
+def test_cli_user_errors_are_one_line_naming_the_path_or_option_with_exit_code_2(argv, expected, tmp_path, capsys):
+    from pace_twin.cli import main
+
+    before = sorted(tmp_path.rglob("*"))
+    assert main(argv(tmp_path)) == 2
+    captured = capsys.readouterr()
+    lines = captured.err.strip().splitlines()
+    assert len(lines) == 1, captured.err
+    assert all(text in lines[0] for text in expected), lines[0]
+    assert "root:" not in lines[0]  # never echoes the content of a file outside the dataset
+    assert captured.out == ""  # nothing ran (builtins:print was not called)
+    assert sorted(p for p in tmp_path.rglob("*") if p.name != "a_file") == \
+        [p for p in before if p.name != "a_file"]  # a failed command leaves nothing behind
+
+
+def test_a_bug_keeps_its_traceback(monkeypatch):
+    from pace_twin import cli
+
+    def broken(args):
+        raise KeyError("a bug")
+
+    monkeypatch.setattr("pace_twin.data.cli._info", broken)
+    with pytest.raises(KeyError):
+        cli.main(["data", "info"])
+
+
+# --- import limits and unit sanity ---------------------------------------------------------------------
+
+
+def test_import_limits_refuse_a_huge_span_before_allocating_and_are_configurable():
+    from pace_twin.data import ImportLimits, read_trajectory
+
+    no_gap_limit = ImportLimits(max_gap_s=1e30)
+    with pytest.raises(ValueError, match=r"spans 1e\+10 s, more than the limit of 3600 s"):
+        read_trajectory(HOSTILE / "huge_span.mvnx", "rail_placing", limits=no_gap_limit)
+    with pytest.raises(ValueError, match=r"more than the limit of 1000000 \(max_samples\)"):
+        read_trajectory(HOSTILE / "huge_span.mvnx", "rail_placing",
+                        limits=no_gap_limit._replace(max_duration_s=1e30))
+    gap = read_trajectory(HOSTILE / "gap_1e5_s.csv", "rail_placing",
+                          limits=ImportLimits(max_gap_s=2e5, max_duration_s=2e5, max_samples=2_000_000))
+    assert len(gap) == 1_000_012  # what a bound-free import makes of one gap: 1e5 s at 0.1 s
+
+
+def test_units_override_and_the_likely_units():
+    from pace_twin.data import read_trajectory
+
+    ok = read_trajectory(HOSTILE / "ok.csv", "rail_placing")
+    mm = read_trajectory(HOSTILE / "millimetres.csv", "rail_placing", units="mm")
+    np.testing.assert_allclose(mm.positions, ok.positions, rtol=1e-12)
+    ms = read_trajectory(HOSTILE / "milliseconds.csv", "rail_placing", time_units="ms")
+    np.testing.assert_allclose(ms.positions, ok.positions)
+    as_is = read_trajectory(HOSTILE / "millimetres.csv", "rail_placing", units="m")  # the user insists
+    assert as_is.positions.max() > 100
+    bom = read_trajectory(HOSTILE / "bom.csv", "rail_placing")  # a UTF-8 byte-order mark is fine
+    assert np.array_equal(bom.positions, ok.positions)
+
+
+def test_import_into_an_existing_dataset_that_fails_midway_leaves_it_as_it_was(tmp_path, monkeypatch):
+    from pace_twin.data import import_files, load_dataset
+    from pace_twin.data import io
+
+    ds = tmp_path / "ds"
+    import_files([HOSTILE / "ok.csv"], "rail_placing", ds)
+    before = {p: p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()}
+    real = io.csv_text
+    calls = []
+
+    def fails_on_the_second_file(traj):
+        calls.append(traj.name)
+        if len(calls) == 2:
+            raise OSError(28, "No space left on device", str(ds))
+        return real(traj)
+
+    monkeypatch.setattr(io, "csv_text", fails_on_the_second_file)
+    with pytest.raises(OSError):
+        import_files([HOSTILE / "ok.csv"], "rail_placing", ds)
+    assert {p: p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()} == before
+    assert not list(ds.glob(".staging-*"))
+    assert len(load_dataset(ds)) == 1
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes anywhere")
+def test_import_into_a_dataset_whose_top_folder_is_not_writable_writes_nothing(tmp_path, capsys):
+    from pace_twin.cli import main
+    from pace_twin.data import import_files
+
+    ds = tmp_path / "ds"
+    import_files([HOSTILE / "ok.csv"], "rail_placing", ds)
+    before = sorted(ds.rglob("*"))
+    ds.chmod(0o555)
+    try:
+        assert main([*IMPORT, str(HOSTILE / "ok.csv"), "--out", str(ds)]) == 2
+    finally:
+        ds.chmod(0o755)
+    assert sorted(ds.rglob("*")) == before and str(ds) in capsys.readouterr().err
+
+
+def test_a_failed_command_leaves_no_empty_output_folders(tmp_path):
+    from pace_twin.data import import_files
+
+    with pytest.raises(ValueError):
+        import_files([HOSTILE / "millimetres.csv"], "rail_placing", tmp_path / "new" / "ds")
+    assert list(tmp_path.iterdir()) == []

@@ -21,6 +21,7 @@ from __future__ import annotations
 import functools
 import io
 import json
+import math
 import os
 import zipfile
 from collections.abc import Callable, Mapping, Sequence
@@ -112,6 +113,12 @@ def check_dt(dt, where: str = "--dt") -> float:
 def _check_limits(where: str, times: np.ndarray, positions: np.ndarray, dt: float, limits: ImportLimits,
                   name: Callable[[int], str], check_units: bool) -> None:
     """Refuse a recording beyond ``limits`` (times already finite and increasing)."""
+    step = np.diff(times)
+    if len(step) and step.max() > limits.max_gap_s:
+        i = int(np.argmax(step)) + 1
+        hint = _ms_hint(times)
+        raise DataError(f"{where}: {name(i)}: a gap of {step[i - 1]:.6g} s after the previous sample, more than "
+                        f"the limit of {limits.max_gap_s:g} s (max_gap_s, --max-gap)" + (f"; {hint}" if hint else ""))
     span = float(times[-1] - times[0])
     if span > limits.max_duration_s:
         raise DataError(f"{where}: the recording spans {span:.6g} s, more than the limit of "
@@ -121,12 +128,6 @@ def _check_limits(where: str, times: np.ndarray, positions: np.ndarray, dt: floa
     if n > limits.max_samples:
         raise DataError(f"{where}: {span:.6g} s at dt = {dt:g} s would be {n} samples, more than the limit of "
                         f"{limits.max_samples} (max_samples)")
-    step = np.diff(times)
-    if len(step) and step.max() > limits.max_gap_s:
-        i = int(np.argmax(step)) + 1
-        hint = _ms_hint(times)
-        raise DataError(f"{where}: {name(i)}: a gap of {step[i - 1]:.6g} s after the previous sample, more than "
-                        f"the limit of {limits.max_gap_s:g} s (max_gap_s, --max-gap)" + (f"; {hint}" if hint else ""))
     if not check_units:
         return
     distance = np.linalg.norm(positions, axis=1)
@@ -141,8 +142,10 @@ def _check_limits(where: str, times: np.ndarray, positions: np.ndarray, dt: floa
     else:
         i = int(np.argmax(speed)) + 1
         problem = f"{name(i)}: the hand moves at {fast:.6g} m/s, faster than {limits.max_speed_m_s:g} m/s"
-    likely = next((u for u in ("cm", "mm") if far * UNITS[u] <= limits.max_distance_m
-                   and fast * UNITS[u] <= limits.max_speed_m_s), None)
+    # the likely unit: the plausible one that puts the farthest sample nearest 1 m (an arm's reach)
+    plausible = [u for u in ("cm", "mm") if far * UNITS[u] <= limits.max_distance_m
+                 and fast * UNITS[u] <= limits.max_speed_m_s]
+    likely = min(plausible, key=lambda u: abs(math.log10(max(far * UNITS[u], 1e-12))), default=None)
     hint = (f"the positions look like {'centimetres' if likely == 'cm' else 'millimetres'}: pass --units {likely}"
             if likely else "check the units and the frame of the positions")
     raise DataError(f"{where}: {problem}, implausible for metres; {hint} (or --units m to import as they are)")
