@@ -237,3 +237,167 @@ def test_a_failed_command_leaves_no_empty_output_folders(tmp_path):
     with pytest.raises(ValueError):
         import_files([HOSTILE / "millimetres.csv"], "rail_placing", tmp_path / "new" / "ds")
     assert list(tmp_path.iterdir()) == []
+
+
+# --- suites: outputs validated, cells checked, report and tables together --------------------------------
+
+
+def _phase_suite(*plugins):
+    from pace_twin.bench import suite_config
+
+    return suite_config("phase", estimators=plugins, base_estimators=("nominal",), actions=("rail_placing",),
+                        test_limit=1)
+
+
+def test_a_plugin_phase_outside_0_1_or_nan_fails_its_cell_naming_estimator_trajectory_and_step(tmp_path):
+    from pace_twin.bench import run_suite
+    from pace_twin.data import builtin_dataset
+
+    config = _phase_suite("hostile_plugins:PhaseFive", "hostile_plugins:NaNAfterThree")
+    with LocalExecutor(2) as ex:
+        result = run_suite(config, tmp_path, executor=ex, progress=False)
+    first = builtin_dataset().split("rail_placing", "test")[0].name
+    last = {f["kind"] + ":" + f["id"].split("-")[-2]: f["traceback"].strip().splitlines()[-1]
+            for f in result.failures}
+    assert last == {
+        "phase:hostile_plugins_PhaseFive":
+            f"pace_twin.exceptions.EstimatorError: estimator 'hostile_plugins:PhaseFive' on trajectory {first}: "
+            "step 0: phase 5.0; expected a finite value in [0, 1]",
+        "phase:hostile_plugins_NaNAfterThree":
+            f"pace_twin.exceptions.EstimatorError: estimator 'hostile_plugins:NaNAfterThree' on trajectory "
+            f"{first}: step 3: phase nan; expected a finite value in [0, 1]"}
+    rows = json.loads((tmp_path / "tables" / "phase_mse_exact.json").read_text())["rows"]
+    assert [r[1] for r in rows] == ["nominal"]  # nothing of the bad plug-ins is scored
+
+
+def test_an_empty_or_edited_cell_file_is_recomputed_and_failed_aggregation_leaves_no_stale_tables(tmp_path,
+                                                                                                  monkeypatch):
+    from pace_twin.bench import phase, run_suite
+
+    config = _phase_suite()
+    with LocalExecutor(1) as ex:
+        first = run_suite(config, tmp_path, executor=ex, progress=False)
+        tables = {p.name: p.read_bytes() for p in (tmp_path / "tables").iterdir()}
+        (cell_file,) = (tmp_path / "cells").glob("*.json")
+        doc = json.loads(cell_file.read_text())
+        assert doc["schema"] == CELL_SCHEMA and doc["checksum"].startswith("sha256:")
+        for edit in ({**doc, "result": {}},
+                     {**doc, "result": {**doc["result"], "wall_s": doc["result"]["wall_s"] + 1}}):
+            cell_file.write_text(json.dumps(edit))
+            again = run_suite(config, tmp_path, executor=ex, progress=False)
+            assert again.manifest["timings"]["cells"] == {"ran": 1, "cached": 0, "failed": 0}
+            assert {p.name: p.read_bytes() for p in (tmp_path / "tables").iterdir()} == tables
+
+        def broken(config, run, report):
+            raise RuntimeError("aggregation broke")
+
+        monkeypatch.setattr(phase, "aggregate", broken)
+        failed = run_suite(config, tmp_path, executor=ex, progress=False)
+    assert failed.manifest["timings"]["cells"]["cached"] == 1 and failed.manifest["aggregate_failures"]
+    assert "phase: aggregation failed" in (tmp_path / "report.md").read_text()
+    assert not (tmp_path / "tables").exists() or not any((tmp_path / "tables").iterdir())
+    assert not list(tmp_path.glob(".staging-*"))
+    assert first.report == tmp_path / "report.md"
+
+
+def test_a_plugin_killing_its_worker_in_a_suite_fails_only_its_own_cells(tmp_path):
+    from pace_twin.bench import run_suite
+
+    config = _phase_suite("hostile_plugins:DiesInPrepare").replace(actions=("rail_placing", "screwing"))
+    with LocalExecutor(2, max_retries=1) as ex:
+        result = run_suite(config, tmp_path, executor=ex, progress=False)
+        assert sorted(f["label"] for f in result.failures) == \
+            ["rail_placing-hostile_plugins:DiesInPrepare", "screwing-hostile_plugins:DiesInPrepare"]
+        again = run_suite(config, tmp_path, executor=ex, progress=False)
+    assert again.manifest["timings"]["cells"] == {"ran": 0, "cached": 2, "failed": 2}
+
+
+# --- plug-in names, samples, actions, paths ---------------------------------------------------------------
+
+
+def test_module_attr_names_are_validated_before_anything_is_called(capsys):
+    from pace_twin.bench.cells import resolve_callable
+    from pace_twin.estimators import make
+
+    for name in ("builtins:print", "os:system", "builtins:eval"):
+        with pytest.raises(ValueError, match="built-in function, not an estimator"):
+            make(name)
+    with pytest.raises(ValueError, match="class dict lacks prepare, start"):
+        make("builtins:dict")
+    for bad in ("os:system;rm", "os :path", "a:b:c", ":x", "x:"):
+        with pytest.raises(ValueError, match="expected 'module:attr'"):
+            resolve_callable(bad)
+    assert capsys.readouterr().out == ""
+
+
+def test_a_complex_or_string_sample_is_refused_and_the_state_is_unchanged():
+    import warnings
+
+    from pace_twin.data import builtin_dataset
+    from pace_twin.estimators import make
+
+    ds = builtin_dataset()
+    est = make("os-dtw-eu", action="rail_placing")
+    est.prepare(ds.reference("rail_placing").positions, [t.positions for t in ds.split("rail_placing", "training")],
+                ds.dt)
+    stream = ds.split("rail_placing", "test")[0].positions
+    est.start()
+    for x in stream[:5]:
+        est.update(x)
+    ref = make("os-dtw-eu", action="rail_placing")
+    ref.prepare(est.reference, est.training, est.dt)
+    ref.start()
+    for x in stream[:5]:
+        ref.update(x)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning either
+        for bad in (stream[5] + 1j, np.array(["0.1", "0.2", "0.3"]), [0.1, None, 0.3]):
+            with pytest.raises(ValueError, match="real numbers"):
+                est.update(bad)
+        with pytest.raises(ValueError, match="real numbers"):
+            est.update_many(stream[5:8] * (1 + 0j))
+    assert est.update(stream[5]) == ref.update(stream[5])
+
+
+def test_an_action_of_half_is_refused_not_taken_as_0():
+    from pace_twin.envs.assembly import PaceAssemblyEnv
+
+    env = PaceAssemblyEnv()
+    env.reset(seed=0)
+    for bad in (0.5, 2, -1, "1", [0, 1], None):
+        with pytest.raises(ValueError, match="expected 0 \\(continue\\) or 1 \\(assist\\)"):
+            env.step(bad)
+    for good in (0, 1.0, np.int64(1), np.array(0), np.array([1])):
+        env.step(good)
+
+
+def test_manifest_entries_may_not_leave_the_dataset_through_a_symlink(tmp_path):
+    import shutil
+
+    from pace_twin.data import load_dataset
+
+    ds = tmp_path / "ds"
+    shutil.copytree(HOSTILE / "subject_abc", ds)
+    doc = json.loads((ds / "manifest.json").read_text())
+    doc["actions"]["rail_placing"]["test"][0]["subject"] = 1
+    (ds / "manifest.json").write_text(json.dumps(doc))
+    assert len(load_dataset(ds)) == 1
+    outside = tmp_path / "outside"
+    (ds / "rail_placing" / "test").rename(outside)
+    (ds / "rail_placing" / "test").symlink_to(outside, target_is_directory=True)
+    with pytest.raises(ValueError, match="field 'file' 'rail_placing/test/s01_t01.csv': leads outside"):
+        load_dataset(ds)
+
+
+def test_suite_outputs_do_not_follow_a_directory_symlink_out_of_out(tmp_path):
+    from pace_twin.files import staged_folder
+
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    out.mkdir()
+    elsewhere.mkdir()
+    (out / "tables").symlink_to(elsewhere, target_is_directory=True)
+    with pytest.raises(ValueError, match="output file 'tables/t.csv': leads outside"):
+        with staged_folder(out, replace=("tables",)) as stage:
+            (stage / "tables").mkdir()
+            (stage / "tables" / "t.csv").write_text("a\n")
+    assert list(elsewhere.iterdir()) == [] and sorted(p.name for p in out.iterdir()) == ["tables"]

@@ -76,7 +76,7 @@ def check_phases(phases: np.ndarray, n: int, where: str) -> np.ndarray:
     bad = ~(np.isfinite(phases) & (phases >= 0.0) & (phases <= 1.0))
     if bad.any():
         step = int(np.argmax(bad))
-        raise EstimatorError(f"{where}: step {step}: phase {phases[step]!r}; expected a finite value in [0, 1]")
+        raise EstimatorError(f"{where}: step {step}: phase {float(phases[step])!r}; expected a finite value in [0, 1]")
     return phases
 
 
