@@ -401,3 +401,22 @@ def test_suite_outputs_do_not_follow_a_directory_symlink_out_of_out(tmp_path):
             (stage / "tables").mkdir()
             (stage / "tables" / "t.csv").write_text("a\n")
     assert list(elsewhere.iterdir()) == [] and sorted(p.name for p in out.iterdir()) == ["tables"]
+
+
+@pytest.mark.slow
+def test_ray_charges_a_lost_worker_to_its_task_only_and_cancels_a_hanging_one(tmp_path):
+    ray = pytest.importorskip("ray")
+    from pace_twin.bench.executors import RayExecutor
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024 * 1024,
+             runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))}})
+    try:
+        cells = [_cell("ok", f"ok{i}") for i in range(3)] + [_cell("die", "die"), _cell("hang", "hang")]
+        with RayExecutor(2, max_retries=1, cell_timeout=20.0) as ex:
+            run = run_cells(cells, tmp_path, ex, progress=False)
+    finally:
+        ray.shutdown()
+    failed = {f["label"]: f["traceback"] for f in run.failures}
+    assert sorted(failed) == ["die", "hang"]
+    assert "cell timeout of 20 s" in failed["hang"]
+    assert sorted(r["result"]["label"] for r in run.results.values()) == ["ok0", "ok1", "ok2"]
