@@ -38,8 +38,11 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     """
     path = Path(path)
     with output_folder(path.parent):
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix if suffix is None else suffix,
-                                   dir=path.parent)
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix if suffix is None else suffix,
+                                       dir=path.parent)
+        except OSError as exc:  # name the file the caller asked for, not the temporary one
+            raise type(exc)(exc.errno, exc.strerror, str(path)) from None
         os.close(fd)
         tmp = Path(tmp)
         try:
@@ -139,7 +142,10 @@ def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = ()
     destination = Path(destination)
     last = tuple(last)
     with output_folder(destination):
-        stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=destination))
+        try:
+            stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=destination))
+        except OSError as exc:  # name the destination, not the temporary folder
+            raise type(exc)(exc.errno, f"{exc.strerror} (cannot write in this folder)", str(destination)) from None
         try:
             yield stage
             files = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and not p.is_symlink())
