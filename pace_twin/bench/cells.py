@@ -224,9 +224,10 @@ def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, 
                                "kind": cell.kind, "label": cell.label}
     bar = tqdm(total=len(cells), initial=len(cells) - len(todo), desc=desc, unit="cell",
                disable=not progress, dynamic_ncols=True)
+    finished = executor.run(todo) if todo else iter(())
     try:
         if todo:
-            for cell, record in executor.run(todo):
+            for cell, record in finished:
                 if record["status"] == "ok":
                     results[cell.id] = cache.store(cell, record)
                     status[cell.id] = {"status": "ran", "wall_s": record["wall_s"],
@@ -246,6 +247,8 @@ def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, 
               f"(a re-run resumes)", file=sys.stderr)
         raise
     finally:
+        if hasattr(finished, "close"):
+            finished.close()  # an executor's generator stops the cells still running
         bar.close()
     failures.sort(key=lambda f: f["id"])
     return CellRun(results=results, status=dict(sorted(status.items())), failures=failures)

@@ -173,8 +173,16 @@ class LocalExecutor(Executor):
         try:
             while todo or busy:
                 while todo and len(busy) < self.workers:
-                    worker = self._idle.pop() if self._idle else self._new_worker()
-                    worker.give(todo.popleft())
+                    reused = bool(self._idle)
+                    worker = self._idle.pop() if reused else self._new_worker()
+                    try:
+                        worker.give(todo[0])
+                    except OSError:
+                        worker.stop(kill=True)
+                        if reused:  # an idle worker lost since its last cell: take a fresh one
+                            continue
+                        raise
+                    todo.popleft()
                     busy.append(worker)
                 timeout = None
                 if self.cell_timeout is not None:
