@@ -420,3 +420,16 @@ def test_ray_charges_a_lost_worker_to_its_task_only_and_cancels_a_hanging_one(tm
     assert sorted(failed) == ["die", "hang"]
     assert "cell timeout of 20 s" in failed["hang"]
     assert sorted(r["result"]["label"] for r in run.results.values()) == ["ok0", "ok1", "ok2"]
+
+
+def test_a_cell_artifact_is_not_written_through_a_directory_symlink_out_of_out(tmp_path):
+    out, elsewhere = tmp_path / "out", tmp_path / "elsewhere"
+    out.mkdir()
+    elsewhere.mkdir()
+    (out / "sub").symlink_to(elsewhere, target_is_directory=True)
+    cells = [_cell("escapes", "escapes"), _cell("ok", "ok")]
+    with LocalExecutor(1) as ex:
+        run = run_cells(cells, out, ex, progress=False)
+    assert [f["id"] for f in run.failures] == [cells[0].id]
+    assert "cell artifact 'sub/x.txt': leads outside" in run.failures[0]["traceback"]
+    assert list(elsewhere.iterdir()) == [] and list(run.results) == [cells[1].id]

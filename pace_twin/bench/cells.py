@@ -229,7 +229,11 @@ def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, 
         if todo:
             for cell, record in finished:
                 if record["status"] == "ok":
-                    results[cell.id] = cache.store(cell, record)
+                    try:
+                        results[cell.id] = cache.store(cell, record)
+                    except ValueError as exc:  # an artifact path leading out of ``out``: that cell fails
+                        record = {**record, "status": "error", "traceback": f"{type(exc).__name__}: {exc}"}
+                if record["status"] == "ok":
                     status[cell.id] = {"status": "ran", "wall_s": record["wall_s"],
                                        "kind": cell.kind, "label": cell.label}
                 else:

@@ -69,3 +69,10 @@ class HangsInPrepare(_Base):
 
     def update(self, sample):
         return 0.0
+
+
+def escapes(cell, scratch):
+    """Returns an artifact whose path climbs out of the suite's output folder."""
+    (scratch / "sub").mkdir()
+    (scratch / "sub" / "x.txt").write_text("escaped")
+    return {"label": cell.label}
