@@ -132,8 +132,9 @@ def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = ()
                   last: Iterable[str] = ()) -> Iterator[Path]:
     """Stage a multi-file write: yield a temporary folder inside ``destination``; when the block succeeds,
     move every file written there to the same relative path under ``destination``, the ``last`` ones
-    (e.g. a manifest) after all others. The sub-folders named in ``replace`` are replaced as a whole:
-    files of the destination's copy that the stage does not hold are removed. If the block fails, the
+    (e.g. a manifest, a report: the files that claim the others) after all others. The sub-folders named
+    in ``replace`` are replaced as a whole: files of the destination's copy that the stage does not hold
+    are removed (before the ``last`` files move in). If the block fails, the
     stage is deleted and ``destination`` is as it was (folders it created while empty are removed too).
 
     Raises:
@@ -149,17 +150,21 @@ def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = ()
         try:
             yield stage
             files = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and not p.is_symlink())
-            files.sort(key=lambda rel: str(rel) in last)
             targets = [(stage / rel, inside(destination, rel, what="output file")) for rel in files]
-            for sub in replace:
-                keep = {str(rel) for rel in files}
+            for src, dst in targets:  # everything but the files that claim the others
+                if str(src.relative_to(stage)) not in last:
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+            keep = {str(rel) for rel in files}
+            for sub in replace:  # then the stale files of the replaced folders go
                 old = destination / sub
                 if old.is_dir() and not old.is_symlink():
                     for p in sorted(old.rglob("*")):
                         if (p.is_file() or p.is_symlink()) and str(p.relative_to(destination)) not in keep:
                             p.unlink()
-            for src, dst in targets:
-                dst.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(src, dst)
+            for src, dst in targets:  # and the claiming files (a manifest, a report) come last
+                if str(src.relative_to(stage)) in last:
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
         finally:
             shutil.rmtree(stage, ignore_errors=True)

@@ -226,7 +226,7 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
 
     # report, tables, figures, raw results and manifest are staged and moved into place together: tables
     # of this run only (a part whose aggregation fails leaves none of its old tables behind)
-    with staged_folder(out, replace=REPORT_FOLDERS, last=("manifest.json",)) as stage:
+    with staged_folder(out, replace=REPORT_FOLDERS, last=("report.md", "manifest.json")) as stage:
         return _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0,
                           t_plan, t_cells)
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from pace_twin.tasks.chair_assembly import JOINT_ACTIONS
-from pace_twin.files import atomic_write_text
+from pace_twin.files import atomic_write_text, staged_folder
 
 __all__ = ["Evaluation", "evaluate", "run_episode", "aggregate"]
 
@@ -105,8 +105,12 @@ class Evaluation:
         return "\n".join(lines) + "\n"
 
     def save(self, out: str | Path) -> None:
-        """Write ``results.json`` (summary + ``meta``), ``results.md``, ``results.csv``, ``episodes.csv``."""
-        out = Path(out)
+        """Write ``results.json`` (summary + ``meta``), ``results.md``, ``results.csv``, ``episodes.csv``
+        (staged, so all four appear together or none)."""
+        with staged_folder(out) as stage:
+            self._write(stage)
+
+    def _write(self, out: Path) -> None:
         doc = {**self.summary, "meta": self.meta}
         atomic_write_text(out / "results.json", json.dumps(doc, indent=2) + "\n")
         atomic_write_text(out / "results.md", self.to_markdown())
