@@ -433,3 +433,18 @@ def test_a_cell_artifact_is_not_written_through_a_directory_symlink_out_of_out(t
     assert [f["id"] for f in run.failures] == [cells[0].id]
     assert "cell artifact 'sub/x.txt': leads outside" in run.failures[0]["traceback"]
     assert list(elsewhere.iterdir()) == [] and list(run.results) == [cells[1].id]
+
+
+def test_a_bad_parameter_file_or_duration_model_is_a_model_error_in_one_line(tmp_path, monkeypatch, capsys):
+    from pace_twin.cli import main
+    from pace_twin.exceptions import ModelError
+    from pace_twin.tasks import DurationModel
+
+    params = tmp_path / "params.json"
+    params.write_text('{"format": "pace-twin-estimator-params/1", "actions": []}')
+    monkeypatch.setenv("PACE_TWIN_PARAMS", str(params))
+    assert main(["bench", "phase", "--out", str(tmp_path / "b")]) == 2
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    assert str(params) in line and "'actions'" in line and not (tmp_path / "b").exists()
+    with pytest.raises(ModelError, match="field 'joint' must be a list"):
+        DurationModel.from_dict({**DurationModel.from_task().to_dict(), "joint": 3})

@@ -22,6 +22,7 @@ import math
 import os
 from pathlib import Path
 
+from pace_twin.exceptions import ModelError
 from pace_twin.files import atomic_write_text
 
 __all__ = [
@@ -62,20 +63,20 @@ def read_params_file(path: str | os.PathLike, *, missing_ok: bool = False) -> di
         raise FileNotFoundError(f"{path}: parameter file not found (set by ${PARAMS_ENV} or --out)")
     try:
         doc = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ValueError(f"{path}: field 'format': expected {FORMAT!r}, got {doc.get('format') if isinstance(doc, dict) else doc!r}")
+        raise ModelError(f"{path}: field 'format': expected {FORMAT!r}, got {doc.get('format') if isinstance(doc, dict) else doc!r}")
     for key in ("estimators", "actions", "truth"):
         value = doc.setdefault(key, {})
         if not isinstance(value, dict):
-            raise ValueError(f"{path}: field {key!r}: expected an object, got {type(value).__name__}")
+            raise ModelError(f"{path}: field {key!r}: expected an object, got {type(value).__name__}")
     for action, entries in doc["actions"].items():
         if not isinstance(entries, dict):
-            raise ValueError(f"{path}: field 'actions.{action}': expected an object of estimators")
+            raise ModelError(f"{path}: field 'actions.{action}': expected an object of estimators")
         for name, entry in entries.items():
             if not isinstance(entry, dict) or not isinstance(entry.get("params"), dict):
-                raise ValueError(f"{path}: field 'actions.{action}.{name}.params': expected an object")
+                raise ModelError(f"{path}: field 'actions.{action}.{name}.params': expected an object")
     return doc
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pace_twin.exceptions import ModelError
 from pace_twin.files import atomic_write_text
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
@@ -32,9 +33,9 @@ def _check_gaussian(value, where: str) -> Gaussian:
     try:
         mean, std = (float(v) for v in value)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected [mean, std] in seconds, got {value!r}") from None
+        raise ModelError(f"{where}: expected [mean, std] in seconds, got {value!r}") from None
     if not (np.isfinite(mean) and np.isfinite(std) and mean > 0 and std >= 0):
-        raise ValueError(f"{where}: expected a finite mean > 0 and std >= 0, got [{mean}, {std}]")
+        raise ModelError(f"{where}: expected a finite mean > 0 and std >= 0, got [{mean}, {std}]")
     return mean, std
 
 
@@ -78,25 +79,31 @@ class DurationModel:
         path = Path(path)
         try:
             doc = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
-            raise ValueError(f"{path}: not valid JSON ({exc})") from None
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ModelError(f"{path}: not valid JSON ({exc})") from None
         return cls.from_dict(doc, where=str(path))
 
     @classmethod
     def from_dict(cls, doc: dict, where: str = "duration model") -> "DurationModel":
-        for key in ("human", "joint", "prepare", "homing", "robot_task"):
+        if not isinstance(doc, dict):
+            raise ModelError(f"{where}: expected an object, got {type(doc).__name__}")
+        for key, kind in (("human", dict), ("joint", (list, tuple)), ("prepare", (list, tuple)), ("homing", (list, tuple)),
+                          ("robot_task", (list, tuple))):
             if key not in doc:
-                raise ValueError(f"{where}: missing field {key!r}")
+                raise ModelError(f"{where}: missing field {key!r}")
+            if not isinstance(doc[key], kind):
+                raise ModelError(f"{where}: field {key!r} must be {'an object' if kind is dict else 'a list'}, "
+                                 f"got {type(doc[key]).__name__}")
         human = {}
         for name in HUMAN_ONLY_ACTIONS:
             if name not in doc["human"]:
-                raise ValueError(f"{where}: field 'human' lacks action {name!r}")
+                raise ModelError(f"{where}: field 'human' lacks action {name!r}")
             human[name] = _check_gaussian(doc["human"][name], f"{where}: human.{name}")
         lists = {}
         for key, n in (("joint", len(JOINT_ACTIONS)), ("prepare", len(JOINT_ACTIONS)),
                        ("homing", len(JOINT_ACTIONS)), ("robot_task", len(ROBOT_TASK_ACTIONS))):
             if len(doc[key]) != n:
-                raise ValueError(f"{where}: field {key!r} needs {n} entries, got {len(doc[key])}")
+                raise ModelError(f"{where}: field {key!r} needs {n} entries, got {len(doc[key])}")
             lists[key] = [_check_gaussian(v, f"{where}: {key}[{i}]") for i, v in enumerate(doc[key])]
         return cls(human=human, source=str(doc.get("source", where)), extra=dict(doc.get("extra", {})), **lists)
 
