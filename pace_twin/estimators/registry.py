@@ -33,11 +33,11 @@ _REGISTRY: dict[str, Callable[..., ProgressEstimator]] = {}
 def register(name: str, factory: Callable[..., ProgressEstimator], *, overwrite: bool = False) -> None:
     """Make ``factory`` (class or function taking keyword parameters) available as ``name``."""
     if not isinstance(name, str) or not name or ":" in name:
-        raise ValueError(f"name: expected a non-empty estimator name without ':', got {name!r}")
+        raise EstimatorError(f"name: expected a non-empty estimator name without ':', got {name!r}")
     if not callable(factory):
-        raise ValueError(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
+        raise EstimatorError(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
     if name in _REGISTRY and not overwrite and _REGISTRY[name] is not factory:
-        raise ValueError(f"name: estimator {name!r} is already registered (pass overwrite=True to replace it)")
+        raise EstimatorError(f"name: estimator {name!r} is already registered (pass overwrite=True to replace it)")
     _REGISTRY[name] = factory
 
 
@@ -56,7 +56,7 @@ def available() -> list[str]:
 def resolve(name: str) -> Callable[..., ProgressEstimator]:
     """The factory behind ``name`` (registered name, entry point, or ``module:attr``)."""
     if not isinstance(name, str):
-        raise ValueError(f"estimator: expected a name or 'module:attr' string, got {type(name).__name__}")
+        raise EstimatorError(f"estimator: expected a name or 'module:attr' string, got {type(name).__name__}")
     if name in _REGISTRY:
         return _REGISTRY[name]
     eps = _entry_points()
@@ -72,8 +72,8 @@ def resolve(name: str) -> Callable[..., ProgressEstimator]:
         obj = load_attr(name, what="estimator", error=EstimatorError)
         check_factory(obj, name)
         return obj
-    raise ValueError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
-                     "or a 'module:attr' path")
+    raise EstimatorError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
+                         "or a 'module:attr' path")
 
 
 def check_factory(obj, name: str) -> None:
@@ -112,9 +112,9 @@ def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator
     except TypeError as exc:  # an unknown or missing keyword parameter
         if "argument" not in str(exc):
             raise
-        raise ValueError(f"estimator {name!r}: bad parameters {sorted(merged)}: {exc}") from None
+        raise EstimatorError(f"estimator {name!r}: bad parameters {sorted(merged)}: {exc}") from None
     missing = [m for m in ("prepare", "start", "update") if not callable(getattr(estimator, m, None))]
     if missing:
-        raise ValueError(f"estimator {name!r}: the factory returned {type(estimator).__name__}, which lacks "
-                         f"{', '.join(missing)} (expected the ProgressEstimator interface)")
+        raise EstimatorError(f"estimator {name!r}: the factory returned {type(estimator).__name__}, which lacks "
+                             f"{', '.join(missing)} (expected the ProgressEstimator interface)")
     return estimator
