@@ -568,7 +568,7 @@ def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.
     """
     check_action(action, where="import: --action")
     if split not in STORED_SPLITS:
-        raise ConfigurationError(f"import: --split: unknown split {split!r}; expected one of {', '.join(STORED_SPLITS)}")
+        raise ValueError(f"import: --split: unknown split {split!r}; expected one of {', '.join(STORED_SPLITS)}")
     if units is not None:
         _scale(units, "import: --units")
     _scale(time_units, "import: --time-units", TIME_UNITS)
@@ -576,16 +576,16 @@ def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.
     if subject is not None and (isinstance(subject, bool) or not isinstance(subject, int) or subject < 0):
         raise ConfigurationError(f"import: --subject: expected an integer >= 0, got {subject!r}")
     if not files:
-        raise ConfigurationError("import: no files given")
+        raise ValueError("import: no files given")
     out = Path(out)
     existing = load_dataset(out) if (out / MANIFEST).is_file() else Dataset({})
     if existing.dt is not None and existing.dt != dt:
-        raise ConfigurationError(f"import: {out} holds data at dt = {existing.dt} s, not {dt} s")
+        raise ValueError(f"import: {out} holds data at dt = {existing.dt} s, not {dt} s")
     if split == "reference":
         has_ref = action in existing.actions and existing.split(action, "reference")
         if len(files) != 1 or has_ref:
-            raise ConfigurationError(f"import: the reference split of {action!r} holds one trajectory "
-                                     f"({'it has one already' if has_ref else f'{len(files)} files given'})")
+            raise ValueError(f"import: the reference split of {action!r} holds one trajectory "
+                             f"({'it has one already' if has_ref else f'{len(files)} files given'})")
     taken = [t for _, t in existing.trajectories()] if existing.actions else []
     if subject is None:
         subject = max((t.subject for t in taken), default=0) + 1
