@@ -91,6 +91,8 @@ CLI_ERRORS = [
      ["gap_1e5_s.csv", "line 8", "--max-gap"]),
     ("csv-millimetres", lambda t: [*IMPORT, str(HOSTILE / "millimetres.csv"), "--out", str(t / "ds")],
      ["millimetres.csv", "--units mm"]),
+    ("csv-too-fast", lambda t: [*IMPORT, str(HOSTILE / "too_fast.csv"), "--out", str(t / "ds")],
+     ["too_fast.csv", "line 7", "12 m/s, faster than 10 m/s", "check the units"]),
     ("csv-milliseconds", lambda t: [*IMPORT, str(HOSTILE / "milliseconds.csv"), "--out", str(t / "ds")],
      ["milliseconds.csv", "--time-units ms"]),
     ("mvnx-version", lambda t: [*IMPORT, str(HOSTILE / "version_banana.mvnx"), "--out", str(t / "ds")],

@@ -88,6 +88,8 @@ class ImportLimits(NamedTuple):
     max_distance_m: float = 20.0
 
 
+#: Hand speed for the unit check is measured over intervals of at least this long, s.
+SPEED_WINDOW_S = 0.1
 #: The default limits of :func:`import_files` and the readers.
 IMPORT_LIMITS = ImportLimits()
 
@@ -131,7 +133,14 @@ def _check_limits(where: str, times: np.ndarray, positions: np.ndarray, dt: floa
     if not check_units:
         return
     distance = np.linalg.norm(positions, axis=1)
-    speed = np.linalg.norm(np.diff(positions, axis=0), axis=1) / step if len(step) else np.zeros(0)
+    # speed over at least SPEED_WINDOW_S, so that one frame of tracking jitter does not look like a fast hand
+    later = np.searchsorted(times, times + SPEED_WINDOW_S)
+    start = np.nonzero(later < len(times))[0]
+    if not len(start):  # a recording shorter than the window: consecutive samples
+        start, later = np.arange(len(times) - 1), np.arange(1, len(times))
+    else:
+        later = later[start]
+    speed = np.linalg.norm(positions[later] - positions[start], axis=1) / (times[later] - times[start])
     far = float(distance.max())
     fast = float(speed.max()) if len(speed) else 0.0
     if far <= limits.max_distance_m and fast <= limits.max_speed_m_s:
@@ -140,10 +149,12 @@ def _check_limits(where: str, times: np.ndarray, positions: np.ndarray, dt: floa
         i = int(np.argmax(distance))
         problem = f"{name(i)}: the hand is {far:.6g} m from the origin, beyond {limits.max_distance_m:g} m"
     else:
-        i = int(np.argmax(speed)) + 1
-        problem = f"{name(i)}: the hand moves at {fast:.6g} m/s, faster than {limits.max_speed_m_s:g} m/s"
-    # the likely unit: the plausible one that puts the farthest sample nearest 1 m (an arm's reach)
-    plausible = [u for u in ("cm", "mm") if far * UNITS[u] <= limits.max_distance_m
+        k = int(np.argmax(speed))
+        problem = (f"{name(int(later[k]))}: the hand moves at {fast:.6g} m/s, faster than "
+                   f"{limits.max_speed_m_s:g} m/s")
+    # the likely unit: of those that put the farthest sample 5 cm to max_distance_m from the origin and the
+    # hand below max_speed_m_s, the one that puts it nearest 1 m (an arm's reach)
+    plausible = [u for u in ("cm", "mm") if 0.05 <= far * UNITS[u] <= limits.max_distance_m
                  and fast * UNITS[u] <= limits.max_speed_m_s]
     likely = min(plausible, key=lambda u: abs(math.log10(max(far * UNITS[u], 1e-12))), default=None)
     hint = (f"the positions look like {'centimetres' if likely == 'cm' else 'millimetres'}: pass --units {likely}"
