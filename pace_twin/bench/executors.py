@@ -15,6 +15,7 @@ SIGINT themselves, so a Ctrl-C in the terminal reaches only the parent.
 
 from __future__ import annotations
 
+import atexit
 import collections
 import multiprocessing
 import os
@@ -22,6 +23,7 @@ import signal
 import sys
 import time
 import traceback
+import weakref
 from collections.abc import Iterator, Sequence
 from multiprocessing.connection import wait as wait_for
 
@@ -110,10 +112,13 @@ class _Worker:
 
     def __init__(self, context, env: dict[str, str]):
         self.conn, child = context.Pipe()
-        self.process = context.Process(target=_worker_main, args=(child, env), daemon=True,
+        # not a daemon, so a cell may start processes of its own (as in a ProcessPoolExecutor's workers);
+        # workers still alive when the interpreter exits are stopped by _stop_live_workers
+        self.process = context.Process(target=_worker_main, args=(child, env), daemon=False,
                                        name="pace-twin-cell-worker")
         self.process.start()
         child.close()
+        _LIVE.add(self)
         self.cell: Cell | None = None
         self.started = 0.0
 
@@ -136,6 +141,17 @@ class _Worker:
                 self.process.kill()
                 self.process.join(timeout=2)
         self.conn.close()
+        _LIVE.discard(self)
+
+
+#: Workers started and not yet stopped (weakly held).
+_LIVE: "weakref.WeakSet[_Worker]" = weakref.WeakSet()
+
+
+@atexit.register  # registered after multiprocessing's own exit hook, so it runs before that joins children
+def _stop_live_workers() -> None:
+    for worker in list(_LIVE):
+        worker.stop(kill=True)
 
 
 class LocalExecutor(Executor):
