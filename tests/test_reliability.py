@@ -40,6 +40,12 @@ def test_a_dying_worker_charges_only_its_own_cell_and_a_rerun_retries_only_it(tm
     assert [f["id"] for f in again.failures] == [cells[-1].id]
 
 
+def test_a_cell_may_start_processes_of_its_own(tmp_path):
+    with LocalExecutor(1) as ex:
+        run = run_cells([_cell("spawns", "s")], tmp_path, ex, progress=False)
+    assert run.failures == [] and next(iter(run.results.values()))["result"] == {"label": "s", "child_exit": 0}
+
+
 def test_a_hanging_cell_times_out_and_its_worker_is_replaced(tmp_path):
     cells = [_cell("hang", "hang"), _cell("ok", "a"), _cell("ok", "b")]
     t0 = time.monotonic()

@@ -76,3 +76,14 @@ def escapes(cell, scratch):
     (scratch / "sub").mkdir()
     (scratch / "sub" / "x.txt").write_text("escaped")
     return {"label": cell.label}
+
+
+def spawns(cell, scratch):
+    """Starts a process of its own (allowed: workers are not daemons)."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    child = ctx.Process(target=time.sleep, args=(0.01,))
+    child.start()
+    child.join()
+    return {"label": cell.label, "child_exit": child.exitcode}
