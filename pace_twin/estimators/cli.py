@@ -94,9 +94,17 @@ TRUTH_GAMMAS = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
 def _output(args) -> Path:
     from pace_twin.estimators.parameters import PACKAGED_PARAMS, user_params_path
 
+    from pace_twin.files import check_output_folder
+
     if args.write_defaults:
         return PACKAGED_PARAMS
-    return Path(args.out) if args.out else (user_params_path() or Path("pace_twin_params.json"))
+    out = Path(args.out) if args.out else (user_params_path() or Path("pace_twin_params.json"))
+    check_output_folder(out.parent)  # before the trials, not after them
+    if out.is_dir():
+        from pace_twin.exceptions import ConfigurationError
+
+        raise ConfigurationError(f"--out {out}: is a folder; expected a parameter file name")
+    return out
 
 
 def _dataset(args):
