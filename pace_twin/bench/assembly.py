@@ -5,7 +5,8 @@ One cell per (split, policy, chunk of seeds): :func:`pace_twin.policies.evaluate
 (Table 3: the training trajectories) and ``test`` (Table 4: the test trajectories replayed). A plug-in
 estimator gets a PACE variant: the shipped PACE policy (trained with OS-DTW-WP) fed the plug-in's phase,
 not a policy retrained per plug-in (training one takes minutes; ``pace-twin train --estimator`` does it).
-Aggregation (:func:`pace_twin.policies.aggregate`, mean and normal 95 % interval) runs in the parent over
+Aggregation (:func:`pace_twin.policies.aggregate`: mean, t or bootstrap 95 % interval; paired cost
+differences on the shared seeds, :func:`pace_twin.policies.paired_costs`) runs in the parent over
 all chunks, so the numbers do not depend on how the seeds were chunked or which executor ran them.
 """
 
@@ -18,8 +19,9 @@ import numpy as np
 from pace_twin.bench._common import load_data
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
+from pace_twin.stats import METHODS_NOTE
 
-__all__ = ["plan", "run_cell", "aggregate", "policy_variants", "episode_table"]
+__all__ = ["plan", "run_cell", "aggregate", "policy_variants", "episode_table", "paired_table"]
 
 JOINTS = ("A1", "A2", "A3")
 
@@ -70,6 +72,23 @@ def episode_table(name: str, title: str, summary: dict, order: list[str]) -> Tab
     cols = ["policy", *[f"{j} {w} wait (s)" for j in JOINTS for w in ("human", "robot")], "cost", "cost ±95%",
             "episodes"]
     return Table(name, title, cols, rows, floatfmt=".2f")
+
+
+def paired_table(name: str, title: str, records: list[dict], order: list[str]) -> Table | None:
+    """Each policy's cost minus PACE's, paired on the seeds both ran; None without PACE or a second policy."""
+    from pace_twin.policies import paired_costs
+    from pace_twin.policies.evaluation import REFERENCE
+
+    paired = paired_costs(records, REFERENCE)
+    rows = [[label, d["mean"], d["ci95"][0], d["ci95"][1], d["method"], d["n"]]
+            for label in order if (d := paired.get(label)) is not None]
+    if not rows:
+        return None
+    cols = ["policy", f"cost - {REFERENCE} (s)", "95% lo", "95% hi", "interval", "shared seeds"]
+    clear = [r[0] for r in rows if r[2] > 0 or r[3] < 0]
+    text = (f"Paired on shared seeds: the interval excludes 0 (a real difference from {REFERENCE}) for "
+            + (", ".join(clear) if clear else "no policy") + ".")
+    return Table(name, title, cols, rows, reading=text, floatfmt=".2f", headline=False)
 
 
 def reading(rows: list[list]) -> str:
@@ -147,7 +166,7 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
                    f"rail placing, A2 and A3 key handovers after screw placing and screwing), mean over "
                    f"episodes; cost = robot wait + 3 x human wait. "
                    + ("Plug-in variants `pace[...]` are the shipped PACE policy fed the plug-in's phase (not "
-                      "retrained)." if config.plugins else ""))
+                      "retrained). " if config.plugins else "") + METHODS_NOTE)
     order = [label for label, _, _ in policy_variants(config)]
     out = {}
     tables = []
@@ -162,6 +181,10 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
         table.reading = reading(table.rows)
         table.headline = split == config.assembly_splits[-1]
         report.table(table)
+        paired = paired_table(f"assembly_{split}_paired", f"{TITLES.get(split, split).split(':')[0]}: cost "
+                              f"differences, paired", records, order)
+        if paired is not None:
+            report.table(paired)
         tables.append((split, table))
         out[split] = summary
     if tables:

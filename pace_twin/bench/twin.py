@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pace_twin.bench._common import load_data
-from pace_twin.bench.assembly import JOINTS, episode_table, policy_variants, reading
+from pace_twin.bench.assembly import JOINTS, episode_table, paired_table, policy_variants, reading
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table
 
@@ -130,5 +130,8 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
     table.reading = reading(table.rows) + f" {truncated} of {len(records)} episodes truncated; physics ran " \
                                           f"{speed:.1f}x faster than real time on average."
     report.table(table)
+    paired = paired_table("twin_paired", "Twin: cost differences, paired", records, order)
+    if paired is not None:
+        report.table(paired)
     report.table(_durations_table(records))
     return {"twin": summary}

@@ -12,9 +12,9 @@ from pathlib import Path
 
 from pace_twin.policies.base import Policy
 from pace_twin.policies.baselines import ExplicitQuery, Oracle
-from pace_twin.policies.evaluation import Evaluation, aggregate, evaluate, run_episode
+from pace_twin.policies.evaluation import Evaluation, aggregate, evaluate, paired_costs, run_episode
 
-__all__ = ["Policy", "ExplicitQuery", "Oracle", "PPOPolicy", "make", "available", "evaluate", "aggregate",
+__all__ = ["Policy", "ExplicitQuery", "Oracle", "PPOPolicy", "make", "available", "evaluate", "aggregate", "paired_costs",
            "run_episode", "Evaluation", "train", "TRAINED_POLICIES"]
 
 #: The shipped PPO policies: name -> (estimator, uses the phase).

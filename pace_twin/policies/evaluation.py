@@ -3,13 +3,13 @@
 ``evaluate`` runs each policy on the same seeds (same seed, same world for every policy) and returns an
 :class:`Evaluation`: ``records`` (one dict per policy and seed) kept apart from ``summary`` (mean and
 95 % interval per policy of the cost and, per joint action A1..A3, of the human and robot waits). The
-interval is the normal approximation ``mean ± 1.96 * std / sqrt(n)``.
+intervals are Student t, or the BCa bootstrap for skewed samples (:func:`pace_twin.stats.mean_interval`,
+each says which in ``method``); :func:`paired_costs` compares policies seed by seed on the seeds they share.
 """
 
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
@@ -19,11 +19,14 @@ import numpy as np
 
 from pace_twin.tasks.chair_assembly import JOINT_ACTIONS
 from pace_twin.files import atomic_write_text
+from pace_twin.stats import METHODS_NOTE, mean_interval, paired_difference
 
-__all__ = ["Evaluation", "evaluate", "run_episode", "aggregate"]
+__all__ = ["Evaluation", "evaluate", "run_episode", "aggregate", "paired_costs"]
 
 JOINT_IDS = tuple(j.id for j in JOINT_ACTIONS)
 WAIT_KEYS = ("human_wait", "robot_wait")
+#: The policy others are compared with, seed by seed, where it was evaluated (the paper's method).
+REFERENCE = "pace"
 
 
 def run_episode(env, policy, seed: int) -> dict:
@@ -43,10 +46,8 @@ def run_episode(env, policy, seed: int) -> dict:
 
 
 def _stat(values) -> dict:
-    x = np.asarray(values, dtype=np.float64)
-    mean = float(x.mean())
-    half = 1.96 * float(x.std(ddof=1)) / math.sqrt(len(x)) if len(x) > 1 else 0.0
-    return {"mean": mean, "ci95": [mean - half, mean + half]}
+    s = mean_interval(values)
+    return {"mean": s.mean, "ci95": [s.lo, s.hi], "method": s.method}
 
 
 def aggregate(records: Iterable[dict]) -> dict:
@@ -63,6 +64,18 @@ def aggregate(records: Iterable[dict]) -> dict:
         entry["truncated"] = int(sum(r["truncated"] for r in rs))
         out[name] = entry
     return out
+
+
+def paired_costs(records: Iterable[dict], reference: str) -> dict:
+    """``{policy: {"mean", "ci95", "n", "method"}}``: the cost of each policy minus that of ``reference``,
+    paired on the seeds both ran (negative: cheaper than the reference). Empty without the reference."""
+    costs: dict[str, dict[int, float]] = {}
+    for r in records:
+        costs.setdefault(r["policy"], {})[int(r["seed"])] = float(r["cost"])
+    if reference not in costs:
+        return {}
+    return {name: paired_difference(c, costs[reference]).to_dict() for name, c in costs.items()
+            if name != reference and set(c) & set(costs[reference])}
 
 
 @dataclass
@@ -92,7 +105,14 @@ class Evaluation:
         m = self.meta
         lines.append("")
         lines.append(f"Mean ± 95 % interval half-width over {m.get('n_seeds')} seeds, split {m.get('split')!r}, "
-                     f"lambda = {m.get('lam')}.")
+                     f"lambda = {m.get('lam')}. {METHODS_NOTE}")
+        reference = REFERENCE if REFERENCE in self.summary else next(iter(self.summary), None)
+        paired = paired_costs(self.records, reference) if reference else {}
+        if paired:
+            lines.append("")
+            lines.append(f"Cost minus {reference}'s, paired on shared seeds: " + "; ".join(
+                f"{name} {d['mean']:+.2f} [{d['ci95'][0]:+.2f}, {d['ci95'][1]:+.2f}] ({d['method']}, n={d['n']})"
+                for name, d in paired.items()) + ".")
         return "\n".join(lines) + "\n"
 
     def to_csv(self) -> str:
@@ -199,6 +219,6 @@ def evaluate(policy_names: Sequence[str | object], seeds: int | Iterable[int], s
         "versions": _versions(),
         "wall_time_s": round(time.perf_counter() - t0, 2),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "ci95": "normal approximation, mean ± 1.96 std / sqrt(n)",
+        "ci95": METHODS_NOTE,
     }
     return Evaluation(records, aggregate(records), meta)
