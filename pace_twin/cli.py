@@ -13,6 +13,7 @@ import os
 import sys
 
 from pace_twin import __version__
+from pace_twin.cli_options import configure_logging
 
 #: Modules that contribute sub-commands, in the order they appear in ``--help``.
 COMMAND_MODULES = (
@@ -31,6 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Digital-twin benchmark for human progress estimation and proactive robot assistance.",
     )
     parser.add_argument("--version", action="version", version=f"pace-twin {__version__}")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="more log messages: -v what the library does (INFO), -vv details (DEBUG)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMAND_MODULES:
         try:
@@ -49,6 +52,7 @@ def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     args = parser.parse_args(argv)
+    configure_logging(args.verbose)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

@@ -224,11 +224,27 @@ def test_import_creates_and_extends_a_dataset(small, tmp_path):
     write_csv(tmp_path / "b.csv", small.split("screwing", "test")[0])
     first = import_files([tmp_path / "a.mvnx", tmp_path / "b.csv"], "screwing", out, split="train", subject=4)
     assert [(t.subject, t.trial) for t in first] == [(4, 1), (4, 2)]
-    second = import_files([tmp_path / "b.csv"], "screwing", out, split="train", subject=4)
+    write_csv(tmp_path / "c.csv", small.split("screwing", "test")[1])
+    second = import_files([tmp_path / "c.csv"], "screwing", out, split="train", subject=4)
     assert [(t.subject, t.trial) for t in second] == [(4, 3)]
     ds = load_dataset(out)
     assert len(ds.split("screwing", "train")) == 3 and ds.split("screwing", "train")[2].phase is not None
     np.testing.assert_allclose(ds.split("screwing", "train")[0].positions, ref.positions, atol=1e-12)
+
+
+def test_importing_a_recording_twice_is_refused(small, tmp_path):
+    out = tmp_path / "mine"
+    write_csv(tmp_path / "b.csv", small.split("screwing", "test")[0])
+    import_files([tmp_path / "b.csv"], "screwing", out, split="train")
+    before = sorted(p.read_bytes() for p in out.rglob("*") if p.is_file())
+    (tmp_path / "copy.csv").write_bytes((tmp_path / "b.csv").read_bytes())  # same data under another name
+    with pytest.raises(ValueError, match=r"copy\.csv: the same recording is already imported as .*mine: "):
+        import_files([tmp_path / "copy.csv"], "screwing", out, split="test")
+    assert sorted(p.read_bytes() for p in out.rglob("*") if p.is_file()) == before  # nothing written
+    write_csv(tmp_path / "c.csv", small.split("screwing", "test")[1])
+    with pytest.raises(ValueError, match=r"c\.csv: the same recording is already imported as .*c\.csv"):
+        import_files([tmp_path / "c.csv", tmp_path / "c.csv"], "screwing", out)  # one file given twice
+    assert len(import_files([tmp_path / "c.csv"], "screwing", out)) == 1
 
 
 def test_cli_info_json_generate_import_plot(tmp_path, capsys):
@@ -244,8 +260,10 @@ def test_cli_info_json_generate_import_plot(tmp_path, capsys):
 
     out = tmp_path / "gen"
     assert main(["data", "generate", "--out", str(out), "--seed", "9", "--blunder-probability", "0"]) == 0
-    assert main(["data", "info", str(out), "--json"]) == 0
-    capsys.readouterr()
+    assert main(["data", "info", "--data", str(out), "--json", str(tmp_path / "info.json")]) == 0
+    assert json.loads((tmp_path / "info.json").read_text())["screwing"]["reference"]["count"] == 1
+    assert main(["data", "info", str(out), "--json"]) == 0  # the old spelling: positional DIR, bare --json
+    assert "deprecated; use --data" in capsys.readouterr().err
     assert load_dataset(out).meta["generator"]["config"]["blunder_probability"] == 0.0
 
     bad = _csv(tmp_path, "bad.csv", GOOD_ROWS[:3])
@@ -263,6 +281,6 @@ def test_cli_info_json_generate_import_plot(tmp_path, capsys):
                  "--out", str(mine)]) == 2  # no such file
     assert "no such file" in capsys.readouterr().err
     png = tmp_path / "fig6.png"
-    assert main(["data", "plot", str(mine), "--out", str(png)]) == 0
+    assert main(["data", "plot", "--data", str(mine), "--out", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary files left

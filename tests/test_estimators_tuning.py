@@ -78,7 +78,7 @@ def test_tune_on_a_dataset_beats_a_poor_setting():
 def test_cli_tune_writes_user_file_and_trials(tmp_path, monkeypatch):
     out = tmp_path / "my_params.json"
     rc = main(["tune", "--task", "screw_placing", "--estimator", "os-dtw-eu", "--trials", "3", "--seed", "2",
-               "--out", str(out), "--quiet"])
+               "--out", str(out), "--no-progress"])
     assert rc == 0
     doc = read_params_file(out)
     entry = doc["actions"]["screw_placing"]["os-dtw-eu"]
@@ -99,7 +99,7 @@ def test_cli_select_truth_on_a_dataset_directory(tmp_path):
 
     save_dataset(_warp_dataset(), tmp_path / "ds")
     out = tmp_path / "p.json"
-    assert main(["tune", "--task", "screwing", "--select-truth", "--dataset", str(tmp_path / "ds"),
+    assert main(["tune", "--task", "screwing", "--select-truth", "--data", str(tmp_path / "ds"),
                  "--out", str(out)]) == 0
     spec = read_params_file(out)["truth"]["screwing"]
     scores = spec["provenance"]["mse_vs_exact"]

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
+import sys
+
+from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, write_json
 
 __all__ = ["add_commands", "info_dict"]
 
@@ -20,16 +22,17 @@ def add_commands(subparsers) -> None:
     data.set_defaults(func=usage)
 
     gen = sub.add_parser("generate", help="write a synthetic dataset directory")
-    gen.add_argument("--out", required=True, help="dataset directory to write")
-    gen.add_argument("--seed", type=int, default=None, help="seed (default: the built-in dataset's)")
+    add_out(gen, "dataset directory to write", required=True, metavar="DIR")
+    add_seed(gen, "generator seed (default 0)")
     gen.add_argument("--blunder-probability", type=float, default=None,
                      help="probability that a rail-placing trial has a blunder (default 0.1)")
+    add_no_progress(gen)
     gen.set_defaults(func=_generate)
 
     imp = sub.add_parser("import", help="add recordings (.mvnx, .csv, .npz) to a dataset directory")
-    imp.add_argument("files", nargs="+", metavar="FILE")
+    imp.add_argument("files", nargs="+", metavar="FILE", help="recordings to import (.mvnx, .csv or .npz)")
     imp.add_argument("--action", required=True, help="rail_placing, screw_placing or screwing")
-    imp.add_argument("--out", required=True, help="dataset directory (created or extended)")
+    add_out(imp, "dataset directory (created or extended)", required=True, metavar="DIR")
     imp.add_argument("--split", default="test", help="reference, train, validation or test (default test)")
     imp.add_argument("--subject", type=int, default=None, help="subject id (default: a new one)")
     imp.add_argument("--units", default=None, help="position units of CSV/NPZ files: m, cm, mm (default m)")
@@ -37,25 +40,41 @@ def add_commands(subparsers) -> None:
     imp.set_defaults(func=_import)
 
     info = sub.add_parser("info", help="count and mean duration per action and split")
-    info.add_argument("dataset", nargs="?", default=None, metavar="DIR", help="default: the built-in dataset")
-    info.add_argument("--json", action="store_true", help="print JSON {action: {split: {count, mean_duration_s}}}")
+    _dataset_options(info)
+    json_opt = add_json(info, "write {action: {split: {count, mean_duration_s}}} as JSON to PATH ('-': stdout)",
+                        nargs="?", const="-")  # a bare --json (the old switch) prints to stdout
     info.set_defaults(func=_info)
 
     plot = sub.add_parser("plot", help="the paper's Fig. 6: references and all trials overlaid (PNG)")
-    plot.add_argument("dataset", nargs="?", default=None, metavar="DIR", help="default: the built-in dataset")
-    plot.add_argument("--out", required=True, help="PNG file to write")
+    _dataset_options(plot)
+    add_out(plot, "PNG file to write", required=True)
     plot.set_defaults(func=_plot)
+
+
+def _dataset_options(parser) -> None:
+    """``--data DIR``, and the old positional ``DIR`` (hidden, deprecated)."""
+    add_data(parser)
+    parser.add_argument("dataset", nargs="?", default=None, metavar="DIR", help=argparse.SUPPRESS)
+
+
+def _dataset_arg(args) -> str | None:
+    if args.dataset is not None and args.data is not None and args.dataset != args.data:
+        raise ValueError(f"dataset given twice: --data {args.data} and {args.dataset}")
+    if args.dataset is not None:
+        print(f"pace-twin data {args.data_command}: a positional DIR is deprecated; use --data {args.dataset}",
+              file=sys.stderr)
+    return args.data if args.data is not None else args.dataset
 
 
 def _generate(args: argparse.Namespace) -> int:
     from pace_twin.data.io import save_dataset
-    from pace_twin.data.synthetic import DEFAULT_SEED, generate_dataset
+    from pace_twin.data.synthetic import generate_dataset
 
     knobs = {}
     if args.blunder_probability is not None:
         knobs["blunder_probability"] = args.blunder_probability
-    seed = DEFAULT_SEED if args.seed is None else args.seed
-    ds = generate_dataset(seed, progress=True, **knobs)
+    seed = args.seed
+    ds = generate_dataset(seed, progress=not args.no_progress, **knobs)
     manifest = save_dataset(ds, args.out)
     print(f"wrote {len(ds)} trajectories ({', '.join(ds.actions)}), seed {seed}, to {args.out} ({manifest.name})")
     return 0
@@ -88,14 +107,16 @@ def info_dict(ds) -> dict:
 def _info(args: argparse.Namespace) -> int:
     from pace_twin.data.io import load_dataset
 
-    ds = load_dataset(args.dataset)
+    data = _dataset_arg(args)
+    ds = load_dataset(data)
     info = info_dict(ds)
-    if args.json:
-        print(json.dumps(info, indent=2))
-        return 0
+    if args.json is not None:
+        write_json(args.json, info)
+        if args.json == "-":
+            return 0
     gen = ds.meta.get("generator")
     made = f"synthetic, generator v{gen['version']}, seed {gen['seed']}" if gen else ds.meta.get("source", "imported")
-    print(f"dataset: {args.dataset or 'built-in'} ({made}), dt = {ds.dt} s; count x mean duration per split")
+    print(f"dataset: {data or 'built-in'} ({made}), dt = {ds.dt} s; count x mean duration per split")
     splits = list(next(iter(info.values()))) if info else []
     print(f"{'action':<15}" + "".join(f"{s:>18}" for s in splits))
     for action, per in info.items():
@@ -108,7 +129,8 @@ def _plot(args: argparse.Namespace) -> int:
     from pace_twin.data.io import load_dataset
     from pace_twin.data.plot import plot_dataset
 
-    ds = load_dataset(args.dataset)
-    plot_dataset(ds, args.out, title=f"Demonstrations: {args.dataset or 'built-in dataset'}")
+    data = _dataset_arg(args)
+    ds = load_dataset(data)
+    plot_dataset(ds, args.out, title=f"Demonstrations: {data or 'built-in dataset'}")
     print(f"wrote {args.out}")
     return 0

@@ -397,7 +397,8 @@ def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.
 
     Every file becomes one trial of ``subject`` (default: a new subject id) in ``split``, numbered after
     that subject's existing trials of ``action``. All files are read first: if any is bad, nothing is
-    written. Returns the new trajectories.
+    written. A recording already in the dataset (the same positions after resampling, under any name) or
+    given twice is refused with a ValueError naming both. Returns the new trajectories.
     """
     check_action(action, where="import: --action")
     if split not in STORED_SPLITS:
@@ -423,6 +424,12 @@ def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.
     for file in files:
         trial += 1
         traj = read_trajectory(file, action, subject, trial, dt=dt, units=units)
+        known = [(f"{out}: {t.name} ({s})", t) for s, t in existing.trajectories() if t.action == action]
+        known += [(str(t.source), t) for t in new]  # the same file given twice
+        for where, other in known:
+            if other.positions.shape == traj.positions.shape and np.array_equal(other.positions, traj.positions):
+                raise ValueError(f"import: {file}: the same recording is already imported as {where}; "
+                                 f"nothing was written")
         new.append(traj)
     splits = {a: {s: existing.split(a, s) for s in STORED_SPLITS} for a in existing.actions}
     splits.setdefault(action, {s: [] for s in STORED_SPLITS})[split].extend(new)

@@ -2,9 +2,12 @@
 
 The packaged file ``pace_twin/estimators/params.json`` holds, per action and estimator, the parameters
 ``pace-twin tune`` found (with the MSE reached and the provenance: command, seed, date, versions), and
-per estimator the parameters used when no action is given. A user's own file of the same format,
-named by the environment variable ``PACE_TWIN_PARAMS``, overrides it entry by entry: every command,
-suite and :func:`pace_twin.estimators.make` reads both, the user's entries winning.
+per estimator the parameters used when no action is given. A user's own file of the same format
+overrides it entry by entry: the file named by the environment variable ``PACE_TWIN_PARAMS``, else
+``params.json`` in the user data directory (:func:`pace_twin.userdata.user_data_dir`, where
+``pace-twin tune --write-defaults`` writes) if it exists. Every command, suite and
+:func:`pace_twin.estimators.make` reads both, the user's entries winning; :func:`params_files` names
+the files read (suite manifests record them).
 
 Layout::
 
@@ -29,6 +32,8 @@ __all__ = [
     "PACKAGED_PARAMS",
     "PARAMS_ENV",
     "user_params_path",
+    "user_default_params_path",
+    "params_files",
     "read_params_file",
     "load_params",
     "tuned_params",
@@ -47,6 +52,29 @@ def user_params_path() -> Path | None:
     """The user's parameter file named by ``$PACE_TWIN_PARAMS``, or None when it is unset or empty."""
     value = os.environ.get(PARAMS_ENV, "").strip()
     return Path(value).expanduser() if value else None
+
+
+def user_default_params_path() -> Path:
+    """``params.json`` in the user data directory: what ``tune --write-defaults`` writes."""
+    from pace_twin.userdata import user_data_dir
+
+    return user_data_dir() / "params.json"
+
+
+def _overlay_path() -> Path | None:
+    """The user's file that overrides the packaged one: ``$PACE_TWIN_PARAMS``, else the user data
+    directory's ``params.json`` where it exists, else None."""
+    user = user_params_path()
+    if user is not None:
+        return user
+    default = user_default_params_path()
+    return default if default.exists() else None
+
+
+def params_files() -> list[Path]:
+    """The parameter files :func:`load_params` reads, in overlay order (packaged first)."""
+    overlay = _overlay_path()
+    return [PACKAGED_PARAMS] + ([overlay] if overlay is not None else [])
 
 
 def _empty() -> dict:
@@ -80,9 +108,9 @@ def read_params_file(path: str | os.PathLike, *, missing_ok: bool = False) -> di
 
 
 def load_params() -> dict:
-    """The packaged parameters overlaid with the user's file (``$PACE_TWIN_PARAMS``), if any."""
+    """The packaged parameters overlaid with the user's file (see :func:`params_files`), if any."""
     doc = read_params_file(PACKAGED_PARAMS, missing_ok=True)
-    user = user_params_path()
+    user = _overlay_path()
     if user is not None:
         mine = read_params_file(user)
         for name, params in mine["estimators"].items():

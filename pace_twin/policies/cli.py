@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pace_twin.cli_options import add_data, add_no_progress, add_out, add_seed, add_seeds, dataset_kwargs
+
 __all__ = ["add_commands"]
 
 
@@ -12,13 +14,13 @@ def add_commands(subparsers) -> None:
     p.add_argument("--estimator", default="os-dtw-wp", help="progress estimator name (default os-dtw-wp)")
     p.add_argument("--no-phase", action="store_true", help="PACE w/o phase (the phase entry is 0)")
     p.add_argument("--timesteps", type=int, default=200_000, help="PPO timesteps (decisions), default 200000")
-    p.add_argument("--seed", type=int, default=0)
+    add_seed(p, "seed of PPO and of the environments (default 0)")
     p.add_argument("--split", default="train", help="demonstrations replayed in training (default train)")
     p.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")
     p.add_argument("--n-envs", type=int, default=None, help="vectorised environments (default 8)")
     p.add_argument("--net-arch", default=None, help="hidden layer sizes, e.g. 64,64")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--no-progress", action="store_true")
+    add_out(p, "output folder", required=True, metavar="DIR")
+    add_no_progress(p)
     p.set_defaults(func=_train)
 
     e = subparsers.add_parser("eval", help="evaluate policies over seeds (the paper's Tables 3 and 4)",
@@ -26,11 +28,12 @@ def add_commands(subparsers) -> None:
                                           "results.json, results.md, results.csv and episodes.csv.")
     e.add_argument("--policies", default="explicit,no-phase,pace-eu,pace,oracle",
                    help="comma-separated policy names (default all five)")
-    e.add_argument("--seeds", type=int, default=1000, help="number of seeds (0..N-1), default 1000")
+    add_seeds(e, 1000, "number of seeds (0..N-1), default 1000")
     e.add_argument("--split", default="test", help="train or test (default test)")
-    e.add_argument("--lam", type=float, default=3.0)
-    e.add_argument("--out", required=True, help="output folder")
-    e.add_argument("--no-progress", action="store_true")
+    e.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")
+    add_data(e)
+    add_out(e, "output folder", required=True, metavar="DIR")
+    add_no_progress(e)
     e.set_defaults(func=_eval)
 
 
@@ -76,7 +79,8 @@ def _eval(args) -> int:
         raise ValueError("--policies: expected at least one policy name")
     if args.seeds < 1:
         raise ValueError(f"--seeds: expected a number of seeds >= 1, got {args.seeds}")
-    result = evaluate(names, args.seeds, args.split, env_kwargs={"lam": args.lam}, progress=not args.no_progress)
+    env_kwargs = {"lam": args.lam, **dataset_kwargs(args)}
+    result = evaluate(names, args.seeds, args.split, env_kwargs=env_kwargs, progress=not args.no_progress)
     result.save(args.out)
     print(result.to_markdown())
     return 0

@@ -6,6 +6,8 @@ import argparse
 import json
 import sys
 
+from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, dataset_kwargs, write_json
+
 
 def parse_size(text: str) -> tuple[int, int]:
     """``"640x480"`` -> ``(640, 480)``; ValueError naming ``--size`` otherwise."""
@@ -24,7 +26,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "progress HUD; writes a contact sheet (.png) and a manifest (.json) beside it.",
     )
     p.add_argument("--policy", required=True, help="policy name (explicit, no-phase, pace-eu, pace, oracle)")
-    p.add_argument("--seed", type=int, required=True, help="episode seed")
+    add_seed(p, "episode seed (default 0)")
     p.add_argument("--camera", default="overview", help="camera: overview, shoulder or assembly (default overview)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second of video and of simulated time")
     p.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of one episode's picture (default 640x480)")
@@ -35,7 +37,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--multisamples", type=int, default=0, help="anti-aliasing samples of the off-screen buffer (default 0: fastest with software rendering)")
     p.add_argument("--gl", choices=("egl", "osmesa"), default=None, help="insist on an OpenGL backend")
     p.add_argument("--no-hud", dest="hud", action="store_false", help="leave out the HUD")
-    p.add_argument("--out", required=True, help="output .mp4 file")
+    add_data(p)
+    p.add_argument("--split", default="test", help="demonstrations the human replays (default test)")
+    add_out(p, "output .mp4 file", required=True)
+    add_json(p, "also write the render summary printed on stdout as JSON to PATH")
+    add_no_progress(p)
     p.set_defaults(func=_handle)
 
 
@@ -60,9 +66,14 @@ def _handle(args: argparse.Namespace) -> int:
             settings=RenderSettings(shadows=args.shadows, reflections=args.reflections, multisamples=args.multisamples),
             hud=args.hud,
             backend=args.gl,
+            progress=not args.no_progress,
+            split=args.split,
+            **dataset_kwargs(args),
         )
     except GLUnavailableError as exc:  # a setup problem, not a bug: one line, like bad input
         print(f"pace-twin render: error: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(result.to_dict(), indent=2))
+    if args.json not in (None, "-"):
+        write_json(args.json, result.to_dict())
     return 0

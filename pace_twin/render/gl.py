@@ -13,9 +13,12 @@ process that made it, and each worker process makes its own.
 
 from __future__ import annotations
 
+import logging
 import os
 import subprocess
 import sys
+
+log = logging.getLogger(__name__)
 
 __all__ = ["BACKENDS", "PACKAGES", "GLUnavailableError", "configure", "probe"]
 
@@ -123,10 +126,7 @@ def configure(backend: str | None = None) -> str:
         ok, reason = probe(candidate)
         if ok:
             if i > 0:
-                print(
-                    f"pace-twin render: EGL could not start ({reasons[0]}); using OSMesa software rendering",
-                    file=sys.stderr,
-                )
+                log.warning("EGL could not start (%s); using OSMesa software rendering", reasons[0])
             os.environ["MUJOCO_GL"] = candidate
             os.environ[_PROBED_ENV] = candidate
             return candidate

@@ -4,7 +4,9 @@ Every duration is ``N(mean, std^2)`` in seconds: human-only actions (fitted from
 ``pace_twin.data.fit_human_durations``), joint actions, and per joint action the robot's preparatory and
 homing actions, and the robot-task (cube-sorting) actions. Defaults come from the task definitions; the
 twin measures the robot's durations (``pace-twin twin fit-durations``) and writes a file that
-``DurationModel.load`` reads.
+``DurationModel.load`` reads: the file named by ``$PACE_TWIN_DURATIONS``, else ``duration_model.json`` in
+the user data directory (where ``fit-durations`` writes without ``--out``) if it exists, else the packaged
+one (:func:`duration_model_path` says which).
 """
 
 from __future__ import annotations
@@ -20,10 +22,35 @@ from pace_twin.files import atomic_write_text
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 
-__all__ = ["Gaussian", "DurationModel", "DEFAULT_DURATION_FILE"]
+__all__ = ["Gaussian", "DurationModel", "DEFAULT_DURATION_FILE", "DURATIONS_ENV", "duration_model_path",
+           "user_duration_path"]
 
-#: Written by ``pace-twin twin fit-durations``; loaded by default when present.
+#: The packaged, twin-measured model (``fit-durations --out`` it to refresh); loaded when no user file is.
 DEFAULT_DURATION_FILE = Path(__file__).with_name("duration_model.json")
+#: Environment variable naming a duration model file to load instead.
+DURATIONS_ENV = "PACE_TWIN_DURATIONS"
+
+
+def user_duration_path() -> Path:
+    """``duration_model.json`` in the user data directory: where ``fit-durations`` writes by default."""
+    from pace_twin.userdata import user_data_dir
+
+    return user_data_dir() / "duration_model.json"
+
+
+def duration_model_path() -> Path | None:
+    """The file ``DurationModel.load()`` reads: ``$PACE_TWIN_DURATIONS``, else the user's, else the
+    packaged one where they exist; None: the task definitions' numbers."""
+    value = os.environ.get(DURATIONS_ENV, "").strip()
+    if value:
+        path = Path(value).expanduser()
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: duration model not found (set by ${DURATIONS_ENV})")
+        return path
+    for path in (user_duration_path(), DEFAULT_DURATION_FILE):
+        if path.exists():
+            return path
+    return None
 
 Gaussian = tuple[float, float]  # (mean, std), seconds
 
@@ -70,11 +97,11 @@ class DurationModel:
 
     @classmethod
     def load(cls, path: str | os.PathLike | None = None) -> "DurationModel":
-        """Read a model from JSON; ``None`` reads the twin-measured default file, or the task's numbers."""
+        """Read a model from JSON; ``None`` reads :func:`duration_model_path`'s file, or the task's numbers."""
         if path is None:
-            if not DEFAULT_DURATION_FILE.exists():
+            path = duration_model_path()
+            if path is None:
                 return cls.from_task()
-            path = DEFAULT_DURATION_FILE
         path = Path(path)
         try:
             doc = json.loads(path.read_text())

@@ -2,6 +2,15 @@
 
 from __future__ import annotations
 
+import logging
+
+from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, add_seeds, dataset_kwargs, write_json
+
+log = logging.getLogger(__name__)
+
+#: Fewer measured durations of an action than this and its fitted standard deviation means little.
+MIN_SPREAD_SAMPLES = 3
+
 __all__ = ["add_commands", "fit_durations"]
 
 
@@ -14,12 +23,13 @@ def add_commands(subparsers) -> None:
                                    "included) and write its summary: sim_time_s, wall_time_s, cubes_sorted, "
                                    "joint_actions_done, waits, cost, actions, ik_residuals.")
     r.add_argument("--policy", required=True, help="explicit, no-phase, pace-eu, pace or oracle")
-    r.add_argument("--seed", type=int, default=0)
+    add_seed(r, "episode seed (default 0)")
     r.add_argument("--split", default="test", help="demonstrations the human replays (default test)")
+    add_data(r)
     r.add_argument("--estimator", default=None, help="override the estimator the policy uses")
     r.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")
-    r.add_argument("--max-decisions", type=int, default=100)
-    r.add_argument("--json", required=True, help="output JSON file")
+    r.add_argument("--max-decisions", type=int, default=100, help="stop after this many decisions (default 100)")
+    add_json(r, "write the episode summary as JSON to PATH ('-': stdout)")
     r.set_defaults(func=_run)
 
     f = sub.add_parser("fit-durations", help="measure the robot's durations in the twin; write the duration model",
@@ -27,28 +37,30 @@ def add_commands(subparsers) -> None:
                                    "Gaussians of the sorting moves (per colour), the preparatory, joint and "
                                    "homing actions (per joint action); write the duration model that "
                                    "PaceAssembly-v0 loads (human durations kept from the current model).")
-    f.add_argument("--seeds", type=int, default=5, help="episodes (seeds 0..N-1), default 5")
+    add_seeds(f, 5, f"episodes (seeds 0..N-1), default 5; fewer than {MIN_SPREAD_SAMPLES} samples of an action "
+                    "make its spread meaningless (a warning says so)")
     f.add_argument("--policy", default="explicit", help="policy driving the episodes (default explicit)")
-    f.add_argument("--split", default="test")
-    f.add_argument("--out", default=None, help="output JSON (default pace_twin/tasks/duration_model.json)")
-    f.add_argument("--no-progress", action="store_true")
+    f.add_argument("--split", default="test", help="demonstrations the human replays (default test)")
+    add_data(f)
+    add_out(f, "output JSON (default: duration_model.json in the user data directory, which every command "
+               "then loads unless $PACE_TWIN_DURATIONS names another file)", metavar="FILE")
+    add_no_progress(f)
     f.set_defaults(func=_fit)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
 def _run(args) -> int:
-    import json
-
-    from pace_twin.files import atomic_write_text
     from pace_twin.twin.runner import run_episode
 
     summary = run_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
-                          max_decisions=args.max_decisions)
-    atomic_write_text(args.json, json.dumps(summary, indent=1) + "\n")
+                          max_decisions=args.max_decisions, **dataset_kwargs(args))
+    write_json(args.json, summary)
+    if args.json == "-":
+        return 0
     print(f"{summary['policy']} seed {summary['seed']}: {summary['sim_time_s']:.1f} s simulated in "
           f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor']:.0f}x real time), "
           f"{summary['cubes_sorted']} cubes sorted, {summary['joint_actions_done']} joint actions, "
-          f"cost {summary['cost']:.1f} -> {args.json}")
+          f"cost {summary['cost']:.1f}" + (f" -> {args.json}" if args.json else ""))
     return 0
 
 
@@ -84,25 +96,37 @@ def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test",
             elif a["actor"] == "joint":
                 samples.setdefault(f"joint_{a['id']}", []).append(a["duration"])
 
+    few: dict[str, int] = {}
+
     def gaussian(key: str) -> tuple[float, float]:
         x = samples.get(key)
         if not x and key in planned:  # the episode ends with the last joint action: its homing is planned only
             x = samples[key] = [planned[key]]
+        elif x and len(x) < MIN_SPREAD_SAMPLES:
+            few[key] = len(x)
         if not x:
             raise ValueError(f"fit-durations: no {key} action in {seeds} episode(s); run more seeds")
         std = float(np.std(x, ddof=1)) if len(x) > 1 else 0.0
         return round(float(np.mean(x)), 4), round(std, 4)  # physics time comes in 2 ms steps
 
     base = DurationModel.load()
+    fitted = {
+        "joint": [gaussian(f"joint_{j.id}") for j in JOINT_ACTIONS],
+        "prepare": [gaussian(f"prepare_{j.id}") for j in JOINT_ACTIONS],
+        "homing": [gaussian(f"homing_{j.id}") for j in JOINT_ACTIONS],
+        "robot_task": [gaussian(r.name) for r in ROBOT_TASK_ACTIONS],
+    }
+    if few:
+        log.warning("fit-durations: %s measured fewer than %d times in %d episode(s): their standard deviations "
+                    "are not meaningful (a single sample gives 0); run more seeds",
+                    ", ".join(f"{k} ({n}x)" for k, n in sorted(few.items())), MIN_SPREAD_SAMPLES, seeds)
     model = DurationModel(
         human=dict(base.human),
-        joint=[gaussian(f"joint_{j.id}") for j in JOINT_ACTIONS],
-        prepare=[gaussian(f"prepare_{j.id}") for j in JOINT_ACTIONS],
-        homing=[gaussian(f"homing_{j.id}") for j in JOINT_ACTIONS],
-        robot_task=[gaussian(r.name) for r in ROBOT_TASK_ACTIONS],
+        **fitted,
         source=f"pace-twin twin fit-durations --seeds {seeds} --policy {getattr(policy, 'name', policy)} "
                f"--split {split}",
         extra={"samples": {k: len(v) for k, v in sorted(samples.items())},
+               "few_samples": dict(sorted(few.items())),
                "human_source": base.source,
                "velocity_scaling": DEFAULT_VELOCITY_SCALING, "acceleration_scaling": DEFAULT_ACCELERATION_SCALING},
     )
@@ -110,14 +134,21 @@ def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test",
 
 
 def _fit(args) -> int:
-    from pace_twin.tasks.durations import DEFAULT_DURATION_FILE
+    from pace_twin.tasks.durations import DURATIONS_ENV, user_duration_path
 
-    model, _ = fit_durations(args.seeds, args.policy, args.split, progress=not args.no_progress)
-    out = args.out or DEFAULT_DURATION_FILE
+    model, _ = fit_durations(args.seeds, args.policy, args.split, progress=not args.no_progress,
+                             **dataset_kwargs(args))
+    out = args.out or user_duration_path()
     model.save(out)
     names = ("red", "green", "blue", "yellow")
     print("sorting moves: " + ", ".join(f"{n} {m:.2f} ± {s:.2f} s" for n, (m, s) in zip(names, model.robot_task)))
     for key in ("prepare", "joint", "homing"):
         print(f"{key}: " + ", ".join(f"A{i + 1} {m:.2f} ± {s:.2f} s" for i, (m, s) in enumerate(getattr(model, key))))
     print(f"-> {out}")
+    import os
+
+    if os.environ.get(DURATIONS_ENV, "").strip():
+        print(f"note: ${DURATIONS_ENV} names {os.environ[DURATIONS_ENV]}, which every command loads instead")
+    elif args.out:
+        print(f"use this model with: export {DURATIONS_ENV}={out}")
     return 0
