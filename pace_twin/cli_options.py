@@ -112,4 +112,3 @@ def configure_logging(verbose: int = 0) -> None:
     handler.setFormatter(_Formatter())
     handler._pace_twin_cli = True
     logger.addHandler(handler)
-    logger.propagate = False

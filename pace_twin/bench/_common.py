@@ -66,6 +66,17 @@ def inputs_fingerprint() -> str:
     return h.hexdigest()[:16]
 
 
+def input_files() -> dict:
+    """The parameter and duration files the numbers came from (packaged, user data directory or named by
+    ``$PACE_TWIN_PARAMS`` / ``$PACE_TWIN_DURATIONS``), as absolute paths, for the manifest."""
+    from pace_twin.estimators.parameters import params_files
+    from pace_twin.tasks.durations import duration_model_path
+
+    durations = duration_model_path()
+    return {"estimator_params": [str(p.resolve()) for p in params_files()],
+            "duration_model": str(durations.resolve()) if durations is not None else "task definitions"}
+
+
 def prepared_estimator(spec: str, action: str, dataset):
     """``pace_twin.estimators.make(spec, action=action)`` prepared on the action's reference and training split."""
     from pace_twin.estimators import make

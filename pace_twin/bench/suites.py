@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pace_twin.bench._common import PAPER_ESTIMATORS, data_fingerprint, inputs_fingerprint, load_data
+from pace_twin.bench._common import PAPER_ESTIMATORS, data_fingerprint, input_files, inputs_fingerprint, load_data
 from pace_twin.bench.cells import CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report, library_versions
@@ -247,6 +247,7 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
                  "inputs_fingerprint": config.data_key.split("-")[1], "meta": _jsonable(dataset.meta),
                  "actions": list(dataset.actions), "dt": dataset.dt,
                  "params_file": os.environ.get("PACE_TWIN_PARAMS") or None},
+        "input_files": input_files(),
         "executor": executor_info,
         "gl_backend": gl_backend,
         "timings": {"total_s": t_total, "plan_s": t_plan, "cells_s": t_cells,
