@@ -3,6 +3,7 @@
 Layout under a suite's output folder::
 
     report.md             tables, plots and a short reading of each table, computed from its numbers
+    report.html           the same as one self-contained page (figures and video inline, the manifest)
     tables/<name>.csv     every table, also as tables/<name>.json ({"title", "columns", "rows"})
     figures/<name>.png    every plot (matplotlib, Agg backend)
     raw/<part>.json       per-trajectory / per-episode results the tables aggregate
@@ -25,7 +26,7 @@ from typing import Any
 
 from pace_twin.files import atomic_path, atomic_write_text
 
-__all__ = ["Table", "Report", "library_versions", "fmt"]
+__all__ = ["Table", "Report", "library_versions", "fmt", "report_html"]
 
 #: Libraries whose versions every manifest records.
 KEY_LIBRARIES = ("pace-twin", "numpy", "numba", "scipy", "torch", "mujoco", "mink", "ruckig", "gymnasium",
@@ -139,15 +140,76 @@ class Report:
         atomic_write_text(path, json.dumps(records, indent=1, sort_keys=True, allow_nan=False))
         return path
 
-    def write(self) -> Path:
-        """Write ``report.md`` (title, intro, "In one minute": every table's reading, then the sections)."""
+    def markdown(self) -> str:
+        """The report as Markdown: title, intro, "In one minute" (every table's reading), the sections."""
         text = f"# {self.title}\n\n" + (self.intro.strip() + "\n\n" if self.intro else "")
         if self.readings:
             text += "## In one minute\n\n" + "".join(f"- **{t}**: {r}\n" for t, r in self.readings) + "\n"
-        text += "".join(self.blocks)
+        return text + "".join(self.blocks)
+
+    def write(self) -> Path:
+        """Write ``report.md`` (see :meth:`markdown`)."""
+        text = self.markdown()
         path = self.out / "report.md"
         atomic_write_text(path, text)
         return path
+
+    def write_html(self, manifest: dict | None = None) -> Path:
+        """Write ``report.html`` beside report.md: :func:`report_html` of :meth:`markdown`."""
+        path = self.out / "report.html"
+        atomic_write_text(path, report_html(self.markdown(), self.out, self.title, manifest))
+        return path
+
+
+_MEDIA = {".png": "image/png", ".jpg": "image/jpeg", ".svg": "image/svg+xml", ".mp4": "video/mp4",
+          ".webm": "video/webm"}
+_STYLE = """body{font:14px/1.45 system-ui,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+table{border-collapse:collapse;margin:.5em 0 1em;font-size:13px}th,td{border:1px solid #ccc;padding:2px 6px}
+th{background:#f3f3f3}td{text-align:right}td:first-child{text-align:left}img,video{max-width:100%}
+pre{background:#f7f7f7;padding:.6em;overflow:auto;font-size:12px}code{background:#f3f3f3}"""
+
+
+def _data_uri(path: Path) -> str:
+    import base64
+
+    return f"data:{_MEDIA[path.suffix.lower()]};base64,{base64.b64encode(path.read_bytes()).decode()}"
+
+
+def report_html(markdown_text: str, folder: Path, title: str, manifest: dict | None = None) -> str:
+    """``markdown_text`` (a report.md whose links are relative to ``folder``) as one self-contained HTML
+    page: every image inline as a data URI, every linked video as an inline ``<video>`` that plays on
+    opening, tables as HTML tables, and the ``manifest`` at the end. Links to other files (CSV, JSON)
+    stay relative: they work where the page lies beside its folder."""
+    import html
+    import re
+
+    import markdown
+
+    body = markdown.markdown(markdown_text, extensions=["tables"], output_format="html")
+
+    def image(m: re.Match) -> str:
+        path = folder / html.unescape(m.group(2))
+        return m.group(1) + (_data_uri(path) if path.suffix.lower() in _MEDIA and path.is_file() else m.group(2)) \
+            + m.group(3)
+
+    def video(m: re.Match) -> str:
+        path = folder / html.unescape(m.group(1))
+        if not path.is_file():
+            return m.group(0)
+        return (f'<video controls muted autoplay loop playsinline preload="auto" src="{_data_uri(path)}" '
+                f'onerror="this.insertAdjacentText(\'afterend\', \' (this browser cannot decode the video; open '
+                f'{html.escape(m.group(1))})\')"></video><br>{m.group(0)}')
+
+    body = re.sub(r'(<img [^>]*src=")([^"]+)(")', image, body)
+    body = re.sub(r'<a href="([^"]+\.(?:mp4|webm))">[^<]*</a>', video, body)
+    if manifest is not None:
+        import json
+
+        body += ("<h2>Manifest</h2><details><summary>versions, parameters, seeds, data, input files, timings"
+                 "</summary><pre>" + html.escape(json.dumps(manifest, indent=1, sort_keys=True, default=str))
+                 + "</pre></details>")
+    return (f'<!doctype html>\n<html lang="en"><head><meta charset="utf-8"><title>{html.escape(title)}</title>'
+            f"<style>{_STYLE}</style></head>\n<body>\n{body}\n</body></html>\n")
 
 
 def matplotlib_agg():

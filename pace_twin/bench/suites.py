@@ -256,6 +256,7 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
         "aggregate_failures": aggregate_errors,
     }
     atomic_write_text(out / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True, default=str))
+    report.write_html(manifest)
     return SuiteResult(out=out, report=report_path, manifest=manifest, run=run)
 
 

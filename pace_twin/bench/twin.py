@@ -16,12 +16,16 @@ import numpy as np
 from pace_twin.bench._common import load_data
 from pace_twin.bench.assembly import JOINTS, episode_table, paired_table, policy_variants, reading
 from pace_twin.bench.cells import Cell, CellRun
-from pace_twin.bench.report import Report, Table
+from pace_twin.bench.report import Report, Table, matplotlib_agg
+from pace_twin.bench.timeline import timeline_figure
 
 __all__ = ["plan", "run_cell", "aggregate"]
 
 #: Simulated seconds advanced per call when an episode is cut at ``twin_max_time_s``.
 STEP_S = 5.0
+#: The seed whose episode each policy's timeline figure shows, and its phase sampling period (s).
+TIMELINE_SEED = 0
+TRACE_S = 0.2
 
 
 def plan(config) -> list[Cell]:
@@ -57,12 +61,20 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     if p["estimator"] is not None:
         kwargs["estimator"] = p["estimator"]
     runner = TwinRunner(p["policy"], seed, split="test", **kwargs)
-    if p["max_time_s"] is None:
-        s = runner.run()
-    else:
-        while not runner.done and runner.time < p["max_time_s"]:
-            runner.advance(min(STEP_S, p["max_time_s"] - runner.time))
-        s = runner.summary()
+    trace = seed == TIMELINE_SEED
+    end = math.inf if p["max_time_s"] is None else p["max_time_s"]
+    step = TRACE_S if trace else (60.0 if p["max_time_s"] is None else STEP_S)
+    phases: dict[str, list] = {"time": [], "action": [], "estimate": [], "true": []}
+    while not runner.done and runner.time < end:  # chunking changes nothing: decisions fall on physics steps
+        runner.advance(min(step, end - runner.time))
+        if trace:
+            status = runner.status()
+            phases["time"].append(round(float(status["time"]), 3))
+            phases["action"].append(status["human_action"])
+            est = status["phase_estimate"]
+            phases["estimate"].append(None if est is None else round(float(est), 4))
+            phases["true"].append(round(float(status["phase_true"]), 4))
+    s = runner.summary()
     record = {"policy": p["label"], "seed": seed, "cost": float(s["cost"]),
               "truncated": bool(s["truncated"] or not s["done"]), "sim_time_s": float(s["sim_time_s"]),
               "wall_time_s": float(s["wall_time_s"]), "cubes_sorted": int(s["cubes_sorted"]),
@@ -70,7 +82,11 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
               "robot_durations": _robot_durations(s["actions"])}
     for j in JOINTS:
         record[j] = {k: float(s["waits"][j][k]) for k in ("human_wait", "robot_wait")}
-    return {"label": p["label"], "records": [record]}
+    out = {"label": p["label"], "records": [record]}
+    if trace:
+        out["timeline"] = {"policy": p["label"], "seed": seed, "phases": phases, "actions": s["actions"],
+                           "events": s["events"], "waits": s["waits"], "cost": float(s["cost"])}
+    return out
 
 
 def _durations_table(records: list[dict]) -> Table:
@@ -134,4 +150,15 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
     if paired is not None:
         report.table(paired)
     report.table(_durations_table(records))
+    timelines = {c["result"]["label"]: c["result"]["timeline"] for c in cells if "timeline" in c["result"]}
+    for label in [lab for lab in order if lab in timelines]:
+        t = timelines[label]
+        report.figure(f"timeline_{_slug(label)}", timeline_figure(matplotlib_agg(), t),
+                      f"Episode timeline of {label}, seed {t['seed']}: human, robot and joint actions (bars), "
+                      f"waits (hatched), decisions (ticks: C continue sorting, A assist), estimated and true "
+                      f"phase of the human's action.")
     return {"twin": summary}
+
+
+def _slug(label: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in label)
