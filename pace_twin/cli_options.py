@@ -13,12 +13,7 @@ import logging
 import sys
 
 __all__ = ["add_data", "add_seed", "add_seeds", "add_out", "add_json", "add_no_progress", "add_workers",
-           "deprecated_alias", "write_json", "dataset_kwargs", "configure_logging",
-           "SHARED_OPTIONS"]
-
-#: The shared options' flags (tests/test_cli.py checks each sub-command's spelling of them).
-SHARED_OPTIONS = ("--data", "--seed", "--seeds", "--out", "--json", "--no-progress", "--workers")
-
+           "deprecated_alias", "write_json", "dataset_kwargs", "configure_logging"]
 
 def add_data(parser: argparse.ArgumentParser, help: str = "dataset folder (default: the built-in dataset)"):
     return parser.add_argument("--data", default=None, metavar="DIR", help=help)
