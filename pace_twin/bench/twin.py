@@ -18,6 +18,7 @@ from pace_twin.bench.assembly import JOINTS, episode_table, paired_table, policy
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.bench.timeline import timeline_figure
+from pace_twin.stats import METHODS_NOTE
 
 __all__ = ["plan", "run_cell", "aggregate"]
 
@@ -132,7 +133,7 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
                    f"`pace_twin.twin.TwinRunner`: each policy decides inside physics on {config.twin_seeds} "
                    f"seed(s) of the test split; the robot's durations come from its planned motions."
                    + (f" Episodes stopped at {config.twin_max_time_s:g} s of simulated time are marked "
-                      "truncated." if config.twin_max_time_s else ""))
+                      "truncated." if config.twin_max_time_s else "") + " " + METHODS_NOTE)
     order = [label for label, _, _ in policy_variants(config)]
     records = [r for c in cells for r in c["result"]["records"]]
     if not records:
