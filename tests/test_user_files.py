@@ -61,9 +61,11 @@ def test_old_tune_spellings_still_work_with_a_warning(data_home, tmp_path, capsy
 
 def test_fit_durations_writes_the_user_file_and_warns_on_one_seed(data_home, capsys):
     before = DEFAULT_DURATION_FILE.read_bytes()
-    assert main(["twin", "fit-durations", "--seeds", "1", "--no-progress"]) == 0
+    assert main(["-v", "twin", "fit-durations", "--seeds", "1", "--no-progress"]) == 0
     assert DEFAULT_DURATION_FILE.read_bytes() == before
     doc = json.loads((data_home / "duration_model.json").read_text())
     assert doc["extra"]["few_samples"]["joint_A1"] == 1
-    assert "standard deviations are not meaningful" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "pace-twin: warning: fit-durations: " in err and "standard deviations are not meaningful" in err
+    assert "pace-twin: info: fit-durations: seed 0: " in err  # -v: what the library does
     assert DurationModel.load().source.startswith("pace-twin twin fit-durations --seeds 1")

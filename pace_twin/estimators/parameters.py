@@ -21,6 +21,7 @@ Layout::
 from __future__ import annotations
 
 import json
+import logging
 import math
 import os
 from pathlib import Path
@@ -46,6 +47,8 @@ FORMAT = "pace-twin-estimator-params/1"
 PACKAGED_PARAMS = Path(__file__).with_name("params.json")
 #: Environment variable naming a user's parameter file that overrides the packaged one.
 PARAMS_ENV = "PACE_TWIN_PARAMS"
+
+log = logging.getLogger(__name__)
 
 
 def user_params_path() -> Path | None:
@@ -111,6 +114,7 @@ def load_params() -> dict:
     """The packaged parameters overlaid with the user's file (see :func:`params_files`), if any."""
     doc = read_params_file(PACKAGED_PARAMS, missing_ok=True)
     user = _overlay_path()
+    log.debug("estimator parameters: %s%s", PACKAGED_PARAMS, f" overlaid with {user}" if user else "")
     if user is not None:
         mine = read_params_file(user)
         for name, params in mine["estimators"].items():

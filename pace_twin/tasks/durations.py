@@ -12,6 +12,7 @@ one (:func:`duration_model_path` says which).
 from __future__ import annotations
 
 import json
+import logging
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,6 +54,8 @@ def duration_model_path() -> Path | None:
     return None
 
 Gaussian = tuple[float, float]  # (mean, std), seconds
+
+log = logging.getLogger(__name__)
 
 
 def _check_gaussian(value, where: str) -> Gaussian:
@@ -101,7 +104,9 @@ class DurationModel:
         if path is None:
             path = duration_model_path()
             if path is None:
+                log.debug("duration model: the task definitions' numbers")
                 return cls.from_task()
+            log.debug("duration model: %s", path)
         path = Path(path)
         try:
             doc = json.loads(path.read_text())

@@ -89,6 +89,8 @@ def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test",
     planned: dict[str, float] = {}
     for seed in tqdm(range(seeds), desc="twin episodes", unit="ep", disable=not progress):
         summary = run_episode(policy, seed, split=split, **kwargs)
+        log.info("fit-durations: seed %d: %.1f s simulated, %d actions", seed, summary["sim_time_s"],
+                 len(summary["actions"]))
         for j, h in zip(JOINT_ACTIONS, summary["timeline"]["homing"]):
             planned[f"homing_{j.id}"] = h
         for a in summary["actions"]:
