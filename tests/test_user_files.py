@@ -54,9 +54,10 @@ def test_tune_write_defaults_goes_to_the_user_data_dir(data_home, capsys):
 def test_old_tune_spellings_still_work_with_a_warning(data_home, tmp_path, capsys):
     out = tmp_path / "p.json"
     assert main(["tune", "--task", "screwing", "--select-truth", "--dataset", str(tmp_path / "nothing"),
-                 "--out", str(out)]) == 2  # --dataset reaches --data: the missing folder is named
+                 "--out", str(out), "--quiet"]) == 2  # --dataset reaches --data: the missing folder is named
     err = capsys.readouterr().err
     assert "--dataset is deprecated; use --data" in err and "nothing" in err
+    assert "--quiet is deprecated; use --no-progress" in err
 
 
 def test_fit_durations_writes_the_user_file_and_warns_on_one_seed(data_home, capsys):
