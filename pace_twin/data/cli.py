@@ -41,8 +41,8 @@ def add_commands(subparsers) -> None:
 
     info = sub.add_parser("info", help="count and mean duration per action and split")
     _dataset_options(info)
-    json_opt = add_json(info, "write {action: {split: {count, mean_duration_s}}} as JSON to PATH ('-': stdout)",
-                        nargs="?", const="-")  # a bare --json (the old switch) prints to stdout
+    add_json(info, "write {action: {split: {count, mean_duration_s}}} as JSON to PATH ('-': stdout)",
+             nargs="?", const="-")  # a bare --json (the old switch) prints to stdout
     info.set_defaults(func=_info)
 
     plot = sub.add_parser("plot", help="the paper's Fig. 6: references and all trials overlaid (PNG)")
@@ -73,10 +73,9 @@ def _generate(args: argparse.Namespace) -> int:
     knobs = {}
     if args.blunder_probability is not None:
         knobs["blunder_probability"] = args.blunder_probability
-    seed = args.seed
-    ds = generate_dataset(seed, progress=not args.no_progress, **knobs)
+    ds = generate_dataset(args.seed, progress=not args.no_progress, **knobs)
     manifest = save_dataset(ds, args.out)
-    print(f"wrote {len(ds)} trajectories ({', '.join(ds.actions)}), seed {seed}, to {args.out} ({manifest.name})")
+    print(f"wrote {len(ds)} trajectories ({', '.join(ds.actions)}), seed {args.seed}, to {args.out} ({manifest.name})")
     return 0
 
 
