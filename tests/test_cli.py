@@ -79,3 +79,21 @@ def test_top_level_verbose_and_help_exit_cleanly(capsys):
         main(["tune", "--help"])
     assert exc.value.code == 0
     assert "``" not in capsys.readouterr().out
+
+
+def test_only_the_cli_prints():
+    """The library reports through ``logging``; ``print`` belongs to the command-line modules."""
+    import ast
+    from pathlib import Path
+
+    import pace_twin
+
+    root = Path(pace_twin.__file__).parent
+    printing = []
+    for path in sorted(root.rglob("*.py")):
+        if path.name in ("cli.py", "cli_options.py", "__main__.py"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "print":
+                printing.append(f"{path.relative_to(root)}:{node.lineno}")
+    assert not printing, f"print() outside the CLI (use logging): {printing}"
