@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 import re
 import shutil
-import sys
 import tempfile
 import time
 import traceback
@@ -27,6 +27,8 @@ from typing import Any, Callable
 
 from pace_twin.files import atomic_write_bytes, atomic_write_text, inside
 from pace_twin.plugins import load_attr
+
+_log = logging.getLogger(__name__)
 
 __all__ = ["Cell", "CellCache", "CellRun", "execute_cell", "resolve_callable", "run_cells",
            "CELL_SCHEMA"]
@@ -246,9 +248,9 @@ def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, 
     except KeyboardInterrupt:
         bar.close()
         done = sum(1 for v in status.values() if v["status"] == "ran")
-        print(f"interrupted: {done} cell(s) completed in this run and {len(cells) - len(todo)} were cached "
-              f"before, all kept under {cache.folder}; {len(cells) - len(results)} of {len(cells)} not done "
-              f"(a re-run resumes)", file=sys.stderr)
+        _log.warning("interrupted: %d cell(s) completed in this run and %d were cached before, all kept under "
+                     "%s; %d of %d not done (a re-run resumes)", done, len(cells) - len(todo), cache.folder,
+                     len(cells) - len(results), len(cells))
         raise
     finally:
         if hasattr(finished, "close"):
