@@ -15,7 +15,7 @@ from pace_twin.estimators.metrics import QUARTILES, nanmean, phase_mse
 from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import phase_truth
 
-__all__ = ["build_estimator", "estimate_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
+__all__ = ["build_estimator", "prepare_predictor", "estimate_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
 
 
 def build_estimator(estimator, action: str | None = None, params: dict | None = None):
@@ -68,6 +68,18 @@ def _prepared(estimator, dataset, action, params, training_split: str):
     return est, ref, training
 
 
+def prepare_predictor(estimator, dataset=None, action: str = "rail_placing", *, params: dict | None = None,
+                      training_split: str = "training") -> tuple[object, float, HybridPredictor]:
+    """``(estimator, t_bar, hybrid)`` for ``action``: the estimator prepared on the reference and
+    ``training_split``, their nominal duration (s) and the hybrid completion predictor fitted on the
+    estimator's phases over them (what Table 1 and the live pipeline use)."""
+    dataset = _load(dataset)
+    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
+    nominal = t_bar([ref.duration, *[t.duration for t in training]])
+    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training]), ref.dt, nominal)
+    return est, nominal, hybrid
+
+
 def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, truth: str = "exact",
                    split: str = "test", params: dict | None = None, training_split: str = "training") -> list[dict]:
     """Phase MSE of ``estimator`` on every trajectory of ``split``, one record per trajectory.
@@ -110,9 +122,8 @@ def evaluate_completion(estimator, dataset=None, action: str = "rail_placing", *
     "rows": {method: {"q1".."q4", "overall"}}}``.
     """
     dataset = _load(dataset)
-    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
-    nominal = t_bar([ref.duration, *[t.duration for t in training]])
-    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training]), ref.dt, nominal)
+    est, nominal, hybrid = prepare_predictor(estimator, dataset, action, params=params, training_split=training_split)
+    ref = dataset.reference(action)
     trajs = dataset.split(action, split)
     rows = completion_mae(estimate_phases(est, [t.positions for t in trajs]), ref.dt, nominal, hybrid)
     return {"action": action, "estimator": _name_of(estimator, est), "split": split, "t_bar": nominal,
