@@ -1,4 +1,4 @@
-"""The ``pace-twin`` command: ``pace-twin data | tune | train | eval | twin | render | bench ...``.
+"""The ``pace-twin`` command: ``pace-twin data | tune | train | eval | twin | render | bench | live ...``.
 
 Each area registers its own sub-commands in ``pace_twin/<area>/cli.py`` through
 ``add_commands(subparsers)``; those modules import their heavy dependencies inside the handlers so that
@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "pace_twin.twin.cli",  # twin run | fit-durations
     "pace_twin.render.cli",  # render
     "pace_twin.bench.cli",  # bench
+    "pace_twin.live.cli",  # live estimate | assist | send
 )
 
 

@@ -68,8 +68,15 @@ class ActionModel:
         return float(self.hybrid.predict(elapsed_s, phase))
 
 
+def _rounded(x: float) -> float | None:
+    return None if x != x else round(x, 4)  # NaN (a joint action has no prediction) -> null
+
+
 class ProgressRecord(NamedTuple):
-    """One estimator sample's output (the JSON line of ``live estimate``, see docs/live.md)."""
+    """One estimator sample's output (the JSON line of ``live estimate``, see docs/live.md).
+
+    During a joint action (``--actions auto``) the phase is 1 (the human's part is done) and
+    ``confidence``, ``completion_s`` and ``remaining_s`` are null (NaN here)."""
 
     t: float
     sample_counter: int
@@ -87,7 +94,7 @@ class ProgressRecord(NamedTuple):
         return {"t": round(self.t, 6), "sample_counter": self.sample_counter, "action": self.action,
                 "phase": round(self.phase, 6),
                 "confidence": None if self.confidence is None else round(self.confidence, 6),
-                "completion_s": round(self.completion_s, 4), "remaining_s": round(self.remaining_s, 4),
+                "completion_s": _rounded(self.completion_s), "remaining_s": _rounded(self.remaining_s),
                 "elapsed_s": round(self.elapsed_s, 4), "filled": self.filled}
 
 

@@ -2,10 +2,12 @@
 
 The estimators take one sample every ``dt`` seconds (10 Hz for the shipped ones); the suit streams at
 its own rate (60-240 Hz typically) and the network may lose samples. :class:`TimeCodeResampler` puts
-out the hand position at ``t0 + k * dt`` (``t0``: the first sample's time code), linearly interpolated
-between the two received samples around it, as soon as the later one arrives, the same rule as
-:func:`pace_twin.data.resample` for files. A received sample whose time is on the grid (to 1 us) is put
-out as it is, so a stream already at the estimator's rate passes through unchanged.
+out the hand position at the time codes ``k * dt`` (the MVN time code counts from the start of the
+recording, so the grid does not depend on which sample happened to arrive first), from the first grid
+time at or after the first sample received, linearly interpolated between the two received samples
+around it as soon as the later one arrives (the rule of :func:`pace_twin.data.resample` for files). A
+received sample whose time is on the grid (to 1 us) is put out as it is, so a stream already at the
+estimator's rate, with time codes on that grid, passes through unchanged.
 
 Gaps: the estimator's timeline follows the time code, so a grid point that falls inside a gap is still
 put out, interpolated across the gap (the estimator's contract is one finite sample per ``dt``); it is
@@ -45,25 +47,26 @@ class TimeCodeResampler:
     def __init__(self, dt: float):
         self.dt = check_dt(dt, "dt")
         self._prev: StreamSample | None = None
-        self._t0: float | None = None
         self._k = 0
         self.skipped = 0
 
     def reset(self) -> None:
-        """Start a new grid at the next sample."""
-        self._prev, self._t0, self._k = None, None, 0
+        """Start again at the next sample."""
+        self._prev, self._k = None, 0
 
     def _grid(self, k: int) -> float:
-        return self._t0 + k * self.dt
+        return k * self.dt
 
     def push(self, sample: StreamSample) -> list[GridSample]:
         """Consume one stream sample; return the grid samples now known (possibly none)."""
         out: list[GridSample] = []
         prev = self._prev
         if prev is None:
-            self._t0 = sample.t
-            out.append(GridSample(0, sample.t, sample.position, sample.sample_counter, sample.received_ns, False))
-            self._k = 1
+            self._k = int(np.ceil((sample.t - _ON_GRID_S) / self.dt))
+            if abs(self._grid(self._k) - sample.t) <= _ON_GRID_S:
+                out.append(GridSample(self._k, self._grid(self._k), sample.position, sample.sample_counter,
+                                      sample.received_ns, False))
+                self._k += 1
             self._prev = sample
             return out
         if sample.t <= prev.t:
