@@ -205,8 +205,9 @@ def _assist(args) -> int:
 
 def _send(args) -> int:
     from pace_twin.live.frames import WorkcellTransform
-    from pace_twin.live.sender import Impairments, load_recording, send
+    from pace_twin.live.sender import Impairments, check_speed, load_recording, send
 
+    check_speed(args.speed)
     impairments = Impairments(args.loss, args.duplicate, args.reorder, args.jitter, args.seed)
     recording = load_recording(args.file, args.rate, action=args.action, dataset=_dataset(args))
     print(f"pace-twin live send: {len(recording.positions)} samples at {recording.rate:g} Hz "

@@ -5,7 +5,8 @@ Three layers, each usable alone:
 * :class:`StreamAssembler` (no socket, no thread): datagram bytes in, :class:`StreamSample` out, in
   sample-counter order. It reassembles multi-datagram samples by sample counter, selects one segment,
   converts it to the project's frame (:mod:`pace_twin.live.frames`), holds a sample back while an
-  earlier one may still arrive (at most ``reorder_window`` samples), and counts what it skips:
+  earlier one may still arrive (until a sample ``reorder_window`` counters newer has come; at the
+  stream's start too, so a first sample overtaken by its successor is not lost), and counts what it skips:
   foreign traffic, malformed datagrams, other MVN message types, other characters, duplicates, late
   samples (older than one already released), incomplete samples and gaps (missing sample counters).
   Nothing a datagram holds can make it raise.
@@ -213,9 +214,11 @@ class StreamAssembler:
 
     # -- ordering -------------------------------------------------------------------------------------
     def _order(self, sample: StreamSample) -> list[StreamSample]:
-        if self._next is None:
-            self._next = sample.sample_counter
         self._pending[sample.sample_counter] = sample
+        if self._next is None:  # the stream's start: wait for the window, an earlier sample may still come
+            if max(self._pending) - min(self._pending) < self.reorder_window:
+                return []
+            self._next = min(self._pending)
         out: list[StreamSample] = []
         while self._pending:
             if self._next in self._pending:
@@ -248,6 +251,8 @@ class StreamAssembler:
     def flush(self) -> list[StreamSample]:
         """Release every held sample in order (end of stream), reporting the gaps between them."""
         out = []
+        if self._next is None and self._pending:
+            self._next = min(self._pending)
         for key in sorted(self._pending):
             if self._next is not None and key > self._next:
                 self._gap(self._next, key - 1)

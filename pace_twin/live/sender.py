@@ -30,7 +30,7 @@ import numpy as np
 from pace_twin.live.frames import WorkcellTransform, from_project
 from pace_twin.live.protocol import DEFAULT_PORT, POSE_TYPES, encode_sample, segment_id
 
-__all__ = ["Recording", "load_recording", "Impairments", "SendReport", "stream_datagrams", "send"]
+__all__ = ["Recording", "load_recording", "Impairments", "SendReport", "stream_datagrams", "check_speed", "send"]
 
 
 class Recording(NamedTuple):
@@ -184,13 +184,19 @@ def stream_datagrams(recording: Recording, *, message_type: int = 2, segment: st
         yield held
 
 
+def check_speed(speed) -> float:
+    """``speed`` as a finite factor > 0, or a ValueError naming ``--speed``."""
+    value = float(speed)
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"--speed: expected a factor > 0 (1 = real time), got {speed!r}")
+    return value
+
+
 def send(recording: Recording, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT, speed: float = 1.0,
          **options) -> SendReport:
     """Send ``recording`` over UDP to ``host:port``, sample ``i`` at ``i / (rate * speed)`` s after the
     start (``speed`` > 1 replays faster); ``options`` go to :func:`stream_datagrams`. Blocks until done."""
-    speed = float(speed)
-    if not (np.isfinite(speed) and speed > 0):
-        raise ValueError(f"--speed: expected a factor > 0, got {speed!r}")
+    speed = check_speed(speed)
     if not 0 < int(port) <= 65535:
         raise ValueError(f"--port: expected 1..65535, got {port}")
     report = SendReport()
