@@ -1,8 +1,9 @@
-"""``pace-twin live estimate | assist | send``: the estimators and PACE on a real-time Xsens MVN stream.
+"""``pace-twin live estimate | assist | twin | send``: the estimators and PACE on a real-time Xsens MVN stream.
 
     pace-twin live send demo --port 9763 --speed 1 --loss 0.05          # replay the built-in task
     pace-twin live estimate --action screwing --estimator os-dtw-wp --port 9763 --out phases.jsonl
     pace-twin live assist --policy pace --port 9763 --out udp://127.0.0.1:9800
+    pace-twin live twin --policy pace --port 9763 --out live.mp4 --fps 10
 
 Message layouts: docs/live.md.
 """
@@ -41,8 +42,11 @@ def _add_stream_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--data", default=None, metavar="DIR", help="dataset folder (default: the built-in dataset)")
     p.add_argument("--end-phase", type=float, default=None, metavar="TAU",
                    help="end-of-action rule: the human's part is done when the phase reaches TAU (default 0.95)")
-    p.add_argument("--out", default=None, metavar="PATH", help="JSON lines to PATH (.jsonl), udp://HOST:PORT or - (default: stdout)")
     p.add_argument("--json", default=None, metavar="PATH", help="also write the run's summary (counters, gaps) as JSON to PATH")
+
+
+def _add_jsonl_out(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", default=None, metavar="PATH", help="JSON lines to PATH (.jsonl), udp://HOST:PORT or - (default: stdout)")
 
 
 def add_commands(subparsers) -> None:
@@ -62,6 +66,7 @@ def add_commands(subparsers) -> None:
     e.add_argument("--estimator", default="os-dtw-wp", help="estimator name or module:attr (default os-dtw-wp)")
     e.add_argument("--samples", type=int, default=None, metavar="N", help="stop after N estimator samples")
     _add_stream_options(e)
+    _add_jsonl_out(e)
     e.set_defaults(func=_estimate)
 
     a = sub.add_parser("assist", help="the PACE loop on the stream: decisions as versioned JSON lines",
@@ -73,7 +78,26 @@ def add_commands(subparsers) -> None:
     a.add_argument("--seed", type=int, default=0, metavar="N", help="random seed of the robot's durations (default 0)")
     a.add_argument("--lam", type=float, default=3.0, help="weight of human idle time in the cost (default 3)")
     _add_stream_options(a)
+    _add_jsonl_out(a)
     a.set_defaults(func=_assist)
+
+    t = sub.add_parser("twin", help="the MuJoCo twin mirroring the stream, to a video and/or MuJoCo's viewer",
+                       description="Run the physics twin on the stream: the mocap hand follows it, the robot "
+                                   "runs its skills on the policy's live decisions; render off-screen to an "
+                                   "MP4 with the HUD (--out) or show MuJoCo's viewer (--viewer, needs a display).")
+    t.add_argument("--policy", default="pace", help="explicit, no-phase, pace-eu or pace (default pace)")
+    t.add_argument("--estimator", default=None, help="override the estimator the policy was trained with")
+    t.add_argument("--seed", type=int, default=0, metavar="N", help="random seed of the tray and the robot's first move (default 0)")
+    t.add_argument("--lam", type=float, default=3.0, help="weight of human idle time in the cost (default 3)")
+    t.add_argument("--out", default=None, metavar="VIDEO.mp4", help="render off-screen to this MP4 (contact sheet and manifest beside it)")
+    t.add_argument("--fps", type=float, default=10.0, help="video frames per second of stream time (default 10)")
+    t.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of the video (default 640x480)")
+    t.add_argument("--camera", default="overview", help="camera: overview, shoulder or assembly (default overview)")
+    t.add_argument("--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)")
+    t.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds of stream (default: its end)")
+    t.add_argument("--no-progress", action="store_true", help="no progress bars")
+    _add_stream_options(t)
+    t.set_defaults(func=_twin)
 
     s = sub.add_parser("send", help="replay a recording as an MVN stream (loss, reordering, duplicates, jitter)",
                        description="Send a recording (.mvnx, .csv, .npz, 'demo' for the whole task or "
@@ -222,4 +246,57 @@ def _send(args) -> int:
         from pace_twin.files import atomic_write_text
 
         atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
+    return 0
+
+
+def _twin(args) -> int:
+    import os
+
+    from pace_twin.live.pipeline import DEFAULT_END_PHASE
+    from pace_twin.render.cli import parse_size
+
+    size = parse_size(args.size)
+    if args.seconds is not None and not args.seconds > 0:
+        raise ValueError(f"--seconds: expected seconds > 0, got {args.seconds}")
+    if args.viewer and args.out:
+        raise ValueError("--viewer, --out: choose one (the viewer shows the twin, --out records it)")
+    if args.viewer:
+        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+            raise ValueError("--viewer: no display (DISPLAY is not set); record a video with --out instead")
+        if "mujoco" not in sys.modules:
+            os.environ["MUJOCO_GL"] = "glfw"
+    elif args.out:
+        from pace_twin.render.gl import configure
+
+        configure()
+    from pace_twin.live.twin import LiveTwinRunner
+
+    dataset = _dataset(args)
+    assembler = _assembler(args)
+    samples, _ = _samples(args, assembler, dataset)
+    try:
+        runner = LiveTwinRunner(args.policy, samples, args.seed, estimator=args.estimator, dataset=dataset,
+                                lam=args.lam, end_phase=DEFAULT_END_PHASE if args.end_phase is None else args.end_phase)
+        if args.viewer:
+            import mujoco.viewer
+
+            with mujoco.viewer.launch_passive(runner.model, runner.data) as viewer:
+                while not runner.done and viewer.is_running() and runner.time < (args.seconds or float("inf")):
+                    runner.advance(1.0 / args.fps)
+                    viewer.sync()
+        elif args.out:
+            from pace_twin.render.episode import render_runners
+
+            render_runners([runner], args.out, camera=args.camera, fps=args.fps, size=size, seed=args.seed,
+                           seconds=args.seconds,
+                           progress=not args.no_progress, extra={"live": {"receiver": assembler.counters.to_dict()}})
+        else:
+            runner.run(args.seconds)
+    finally:
+        samples.close()
+    summary = runner.summary()
+    print(f"pace-twin live twin: {summary['stream_seconds']:.1f} s of stream in {summary['wall_since_first_sample_s']:.1f} s, "
+          f"{summary['joint_actions_done']} joint actions, {summary['decisions']} decisions, "
+          f"{summary['cubes_sorted']} cubes sorted, cost {summary['cost']:.1f}", file=sys.stderr)
+    _summary(args, assembler, {"twin": summary})
     return 0

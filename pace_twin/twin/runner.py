@@ -297,18 +297,27 @@ class Twin:
             if self._robot_state == "prepared" and self._l == l:
                 self._start_joint(l)
             return
-        traj = self.trajectories[action.name]
         self._human_state = "replay"
-        self._hand_path = ReplayPath(traj.positions, traj.dt, self._n * TIMESTEP, TIMESTEP)
-        self._replay_end = self._n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE
+        self._hand_path, self._replay_end, meta = self._human_motion(action.name)
         self._placing = {"rail_placing": rail_placing_logic, "screw_placing": screw_placing_logic}.get(
             action.name, lambda: None)()
         if self._placing is not None:  # a blunder of the demonstration: a part falls and is placed again
-            self._placing.schedule_falls(traj.meta, float(self.data.time))
+            self._placing.schedule_falls(meta, float(self.data.time))
         self._phase = 0.0
         self._samples = 0
         if self.use_phase:
             self._estimators[action.name].start()
+
+    def _human_motion(self, action: str):
+        """The hand's path for human-only ``action`` starting now, the physics step it ends at, and the
+        demonstration's ``meta`` (its blunders): the drawn demonstration, replayed."""
+        traj = self.trajectories[action]
+        path = ReplayPath(traj.positions, traj.dt, self._n * TIMESTEP, TIMESTEP)
+        return path, self._n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE, traj.meta
+
+    def _next_start(self, j: int) -> np.ndarray:
+        """Where the hand goes after a joint action: the start of human action ``j``'s demonstration."""
+        return self.trajectories[HUMAN_ACTIONS[j].name].positions[0]
 
     def _end_human_action(self) -> None:
         j = self._human_j
@@ -394,7 +403,7 @@ class Twin:
         hand = self.data.mocap_pos[self.scene.hand_mocap].copy()
         next_j = _JOINT_HUMAN[l] + 1
         if next_j < len(HUMAN_ACTIONS):
-            target_after = self.trajectories[HUMAN_ACTIONS[next_j].name].positions[0]
+            target_after = self._next_start(next_j)
         else:
             target_after = wc.HUMAN_REST
         if l == 0:
@@ -632,8 +641,11 @@ class TwinRunner:
         demonstrations: ``{action: Trajectory}`` replayed instead of drawn ones.
 
     Attributes: ``model``, ``data`` (MjModel, MjData), ``time`` (s since the human started),
-    ``done``, ``camera_names``.
+    ``done``, ``camera_names``. ``twin_factory`` builds the :class:`Twin` (a subclass may drive the human
+    otherwise, as :mod:`pace_twin.live.twin` does from a live stream).
     """
+
+    twin_factory = Twin
 
     def __init__(self, policy, seed: int, *, dataset=None, split: str = "test", estimator: str | None = None,
                  estimator_params: dict | None = None, lam: float = 3.0, max_decisions: int = 100,
@@ -642,7 +654,7 @@ class TwinRunner:
         kwargs = dict(getattr(self.policy, "env_kwargs", {}) or {})
         est = estimator or kwargs.get("estimator")
         params = estimator_params if estimator_params is not None else kwargs.get("estimator_params")
-        self.twin = Twin(dataset=dataset, split=split, estimator=est, estimator_params=params,
+        self.twin = self.twin_factory(dataset=dataset, split=split, estimator=est, estimator_params=params,
                          phase=bool(kwargs.get("phase", True)), lam=lam, max_decisions=max_decisions,
                          demonstrations=demonstrations, robot_xml=robot_xml,
                          press_button=getattr(self.policy, "name", None) == "explicit")
