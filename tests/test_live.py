@@ -387,3 +387,47 @@ def test_live_estimate_on_the_network_matches_replay(tmp_path):
                    env=env, capture_output=True)
     net = (tmp_path / "net.jsonl").read_text()
     assert net == (tmp_path / "file.jsonl").read_text() and len(net.splitlines()) > 100
+
+
+# --- the live twin -----------------------------------------------------------------------------------------
+
+
+def _replay(source):
+    from pace_twin.live.sources import replay_samples
+
+    return replay_samples(source, StreamAssembler())
+
+
+def test_the_twins_hand_follows_the_stream():
+    from pace_twin.live.twin import LiveTwinRunner
+    from pace_twin.twin.scene import TIMESTEP
+
+    recording = load_recording("demo", 60)
+    sent = recording.positions.astype(np.float32).astype(np.float64)  # what the stream carries
+    codes = np.round(np.arange(len(sent)) * 1000 / 60) / 1000  # on its millisecond time code
+    runner = LiveTwinRunner("pace", _replay("demo"), seed=0)
+    hand = runner.twin.scene.hand_mocap
+    for _ in range(30):  # 3 s of stream in 0.1 s steps: the hand is where the stream is
+        runner.advance(0.1)
+        t = runner.time - TIMESTEP  # the hand was set for the last physics step taken
+        expected = [np.interp(t, codes, sent[:, k]) for k in range(3)]
+        np.testing.assert_allclose(runner.data.mocap_pos[hand], expected, atol=1e-9)
+    assert runner.time == pytest.approx(3.0, abs=0.003)
+    assert runner.status()["phase_true"] is None and 0 < runner.status()["phase_estimate"] < 0.5
+
+
+@pytest.mark.slow
+def test_live_twin_runs_the_task_on_the_stream_and_renders(tmp_path):
+    from pace_twin.cli import main
+
+    out = tmp_path / "live.mp4"
+    assert main(["live", "twin", "--replay", "demo", "--json", str(tmp_path / "twin.json")]) == 0
+    twin = json.loads((tmp_path / "twin.json").read_text())["twin"]
+    assert twin["done"] and twin["joint_actions_done"] == 3 and twin["decisions"] >= 3
+    # the human's actions end by the end-of-action rule, in task order, the stream driving them
+    human = [a["action"] for a in twin["actions"] if a["actor"] == "human"]
+    assert human == ["rail_placing", "screw_placing", "screwing"]
+    assert main(["live", "twin", "--replay", "demo", "--out", str(out), "--seconds", "2", "--fps", "10",
+                 "--size", "160x120", "--no-progress"]) == 0
+    manifest = json.loads(out.with_suffix(".json").read_text())
+    assert out.stat().st_size > 0 and manifest["frames"] == 20 and manifest["fps"] == 10
