@@ -322,6 +322,8 @@ class UdpReceiver:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mvn-receiver", daemon=True)
         self.last_datagram = time.monotonic()
+        #: the newest sample queued (None before the first)
+        self.newest: StreamSample | None = None
 
     @property
     def counters(self) -> Counters:
@@ -345,6 +347,7 @@ class UdpReceiver:
             self.last_datagram = time.monotonic()
             for sample in self.assembler.feed(bytes(view[:n]), now):
                 self.queue.put(sample)
+                self.newest = sample
 
     def get(self, timeout: float | None = None) -> StreamSample | None:
         """The next sample, or None after ``timeout`` seconds without one."""

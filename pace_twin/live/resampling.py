@@ -50,6 +50,11 @@ class TimeCodeResampler:
         self._k = 0
         self.skipped = 0
 
+    @property
+    def next_index(self) -> int:
+        """Grid index ``k`` of the next grid sample to put out (it counts the samples put out)."""
+        return self._k
+
     def reset(self) -> None:
         """Start again at the next sample."""
         self._prev, self._k = None, 0

@@ -117,7 +117,7 @@ class StreamTwin(Twin):
 
 class LiveTwinRunner(TwinRunner):
     """``live twin``: a twin episode whose human is ``samples`` (stream samples, e.g. from
-    :func:`pace_twin.live.sources.network_samples`). Blocks until the first sample arrives.
+    :func:`pace_twin.live.sources.network_samples`). Builds the twin, then blocks until the first sample.
 
     Args:
         policy, seed, estimator, dataset, lam: as for :class:`~pace_twin.twin.TwinRunner` (the seed draws the
@@ -133,18 +133,14 @@ class LiveTwinRunner(TwinRunner):
         self.stream_ended = False
         self.t0: float | None = None
         self.received = 0
-        first = self._pull()
-        if first is None:
-            raise ValueError("live twin: the stream ended before its first sample (check --port / --timeout)")
+        # the twin is built and reset first (the stream waits in the receiver's queue meanwhile); the
+        # first sample then becomes episode time 0, before any physics step of the human's action
         self.twin_factory = functools.partial(StreamTwin, stream=self.stream, end_phase=end_phase)
-        self._wall_start = time.perf_counter()
-        super().__init__(policy, seed, max_decisions=1000, **kwargs)
+        super().__init__(policy, seed, **kwargs)
         self._origin_s = self.twin._origin * TIMESTEP
-        # the first sample's physics time is the episode's time 0: re-stamp what was buffered
-        latest = self.stream.latest
-        self.stream._t.clear()
-        self.stream._p.clear()
-        self.stream.push(self._origin_s, latest[1])
+        if self._pull() is None:
+            raise ValueError("live twin: the stream ended before its first sample (check --port / --timeout)")
+        self._wall_start = time.perf_counter()
 
     def _pull(self) -> StreamSample | None:
         try:
@@ -155,8 +151,7 @@ class LiveTwinRunner(TwinRunner):
         if self.t0 is None:
             self.t0 = sample.t
         self.received += 1
-        origin = getattr(self, "_origin_s", 0.0)
-        self.stream.push(origin + sample.t - self.t0, sample.position)
+        self.stream.push(self._origin_s + sample.t - self.t0, sample.position)
         return sample
 
     @property
