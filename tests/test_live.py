@@ -431,3 +431,12 @@ def test_live_twin_runs_the_task_on_the_stream_and_renders(tmp_path):
                  "--size", "160x120", "--no-progress"]) == 0
     manifest = json.loads(out.with_suffix(".json").read_text())
     assert out.stat().st_size > 0 and manifest["frames"] == 20 and manifest["fps"] == 10
+
+
+def test_the_published_schema_file_is_the_code_s():
+    from pathlib import Path
+
+    from pace_twin.live.messages import SCHEMA, SCHEMA_VERSION
+
+    path = Path(__file__).resolve().parent.parent / "docs" / f"live-assist.schema.v{SCHEMA_VERSION}.json"
+    assert json.loads(path.read_text()) == SCHEMA
