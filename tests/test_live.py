@@ -168,15 +168,18 @@ def test_malformed_traffic_on_the_port_neither_crashes_nor_stalls_the_receiver()
     with UdpReceiver(StreamAssembler(), port=0) as rx:
         junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         rng = np.random.default_rng(1)
-        for i in range(2000):
+        for i in range(10_000):  # paced so that the kernel's socket buffer never overflows
             junk.sendto(rng.bytes(int(rng.integers(1, 100))) if i % 2 else b"MXTP02" + rng.bytes(40),
                         ("127.0.0.1", rx.port))
+            if i % 250 == 249:
+                time.sleep(0.01)
         junk.close()
         thread, result = _send_async(recording, rx.port)
         got = _receive_all(rx)
         thread.join()
     assert [s.sample_counter for s in got] == list(range(len(recording.positions)))
-    assert rx.counters.foreign + rx.counters.malformed <= 2000 and rx.counters.malformed > 0
+    c = rx.counters
+    assert c.foreign + c.malformed == 10_000 and c.malformed >= 5000 and c.datagrams == 10_000 + len(got)
 
 
 def test_a_slow_consumer_drops_the_oldest_and_memory_stays_bounded():
