@@ -49,6 +49,13 @@ def _add_jsonl_out(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default=None, metavar="PATH", help="JSON lines to PATH (.jsonl), udp://HOST:PORT or - (default: stdout)")
 
 
+def _add_policy_options(p: argparse.ArgumentParser, seed_help: str) -> None:
+    p.add_argument("--policy", default="pace", help="explicit, no-phase, pace-eu or pace (default pace)")
+    p.add_argument("--estimator", default=None, help="override the estimator the policy was trained with")
+    p.add_argument("--seed", type=int, default=0, metavar="N", help=seed_help)
+    p.add_argument("--lam", type=float, default=3.0, help="weight of human idle time in the cost (default 3)")
+
+
 def add_commands(subparsers) -> None:
     p = subparsers.add_parser("live", help="the estimators and PACE on a real-time Xsens MVN network stream",
                               description="Receive an Xsens MVN real-time network stream (UDP) and run the "
@@ -73,10 +80,7 @@ def add_commands(subparsers) -> None:
                        description="Run a policy on the stream: the human's action, elapsed time and phase from "
                                    "the stream, the robot's state from a robot driven by the duration model; "
                                    "publish decisions, events and a summary (schema in docs/live.md).")
-    a.add_argument("--policy", default="pace", help="explicit, no-phase, pace-eu or pace (default pace)")
-    a.add_argument("--estimator", default=None, help="override the estimator the policy was trained with")
-    a.add_argument("--seed", type=int, default=0, metavar="N", help="random seed of the robot's durations (default 0)")
-    a.add_argument("--lam", type=float, default=3.0, help="weight of human idle time in the cost (default 3)")
+    _add_policy_options(a, "random seed of the robot's durations (default 0)")
     _add_stream_options(a)
     _add_jsonl_out(a)
     a.set_defaults(func=_assist)
@@ -85,10 +89,7 @@ def add_commands(subparsers) -> None:
                        description="Run the physics twin on the stream: the mocap hand follows it, the robot "
                                    "runs its skills on the policy's live decisions; render off-screen to an "
                                    "MP4 with the HUD (--out) or show MuJoCo's viewer (--viewer, needs a display).")
-    t.add_argument("--policy", default="pace", help="explicit, no-phase, pace-eu or pace (default pace)")
-    t.add_argument("--estimator", default=None, help="override the estimator the policy was trained with")
-    t.add_argument("--seed", type=int, default=0, metavar="N", help="random seed of the tray and the robot's first move (default 0)")
-    t.add_argument("--lam", type=float, default=3.0, help="weight of human idle time in the cost (default 3)")
+    _add_policy_options(t, "random seed of the tray and the robot's first move (default 0)")
     t.add_argument("--out", default=None, metavar="VIDEO.mp4", help="render off-screen to this MP4 (contact sheet and manifest beside it)")
     t.add_argument("--fps", type=float, default=10.0, help="video frames per second of stream time (default 10)")
     t.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of the video (default 640x480)")
@@ -174,29 +175,43 @@ def _summary(args, assembler, extra: dict) -> dict:
     return doc
 
 
+def _end_phase(args) -> float:
+    from pace_twin.live.pipeline import DEFAULT_END_PHASE
+
+    return DEFAULT_END_PHASE if args.end_phase is None else args.end_phase
+
+
+def _follow(args, assembler, dataset, handle) -> None:
+    """Feed the stream's samples to ``handle(sample)`` until it returns True or the stream ends."""
+    samples, _ = _samples(args, assembler, dataset)
+    try:
+        for sample in samples:
+            if handle(sample):
+                break
+    finally:
+        samples.close()
+
+
 def _estimate(args) -> int:
-    from pace_twin.live.pipeline import DEFAULT_END_PHASE, EstimatePipeline, parse_actions
+    from pace_twin.live.pipeline import EstimatePipeline, parse_actions
     from pace_twin.live.publish import Publisher
 
     actions = parse_actions(args.actions, args.action)
     if args.samples is not None and args.samples < 1:
         raise ValueError(f"--samples: expected N >= 1, got {args.samples}")
     dataset = _dataset(args)
-    pipeline = EstimatePipeline(args.estimator, actions, dataset,
-                                end_phase=DEFAULT_END_PHASE if args.end_phase is None else args.end_phase)
+    pipeline = EstimatePipeline(args.estimator, actions, dataset, end_phase=_end_phase(args))
     assembler = _assembler(args)
+    limit = args.samples if args.samples is not None else float("inf")
     with Publisher(args.out) as out:
-        samples, _ = _samples(args, assembler, dataset)
-        try:
-            for sample in samples:
-                for record in pipeline.push(sample):
-                    out.publish(record.to_json())
-                    if args.samples is not None and out.lines >= args.samples:
-                        break
-                if pipeline.done or (args.samples is not None and out.lines >= args.samples):
-                    break
-        finally:
-            samples.close()
+        def handle(sample) -> bool:
+            for record in pipeline.push(sample):
+                out.publish(record.to_json())
+                if out.lines >= limit:
+                    return True
+            return pipeline.done
+
+        _follow(args, assembler, dataset, handle)
         _summary(args, assembler, {"records": out.lines, "estimator": args.estimator,
                                    "resampler_skipped": pipeline.resampler.skipped})
     return 0
@@ -204,23 +219,19 @@ def _estimate(args) -> int:
 
 def _assist(args) -> int:
     from pace_twin.live.assist import AssistLoop
-    from pace_twin.live.pipeline import DEFAULT_END_PHASE
     from pace_twin.live.publish import Publisher
 
     dataset = _dataset(args)
     loop = AssistLoop(args.policy, estimator=args.estimator, dataset=dataset, seed=args.seed, lam=args.lam,
-                      end_phase=DEFAULT_END_PHASE if args.end_phase is None else args.end_phase)
+                      end_phase=_end_phase(args))
     assembler = _assembler(args)
     with Publisher(args.out) as out:
-        samples, _ = _samples(args, assembler, dataset)
-        try:
-            for sample in samples:
-                for message in loop.push(sample):
-                    out.publish(message)
-                if loop.complete:
-                    break
-        finally:
-            samples.close()
+        def handle(sample) -> bool:
+            for message in loop.push(sample):
+                out.publish(message)
+            return loop.complete
+
+        _follow(args, assembler, dataset, handle)
         summary = loop.summary(assembler.counters.to_dict())
         out.publish(summary)
         _summary(args, assembler, {"messages": out.lines, "policy": args.policy, "assist": summary})
@@ -252,7 +263,6 @@ def _send(args) -> int:
 def _twin(args) -> int:
     import os
 
-    from pace_twin.live.pipeline import DEFAULT_END_PHASE
     from pace_twin.render.cli import parse_size
 
     size = parse_size(args.size)
@@ -276,7 +286,7 @@ def _twin(args) -> int:
     samples, _ = _samples(args, assembler, dataset)
     try:
         runner = LiveTwinRunner(args.policy, samples, args.seed, estimator=args.estimator, dataset=dataset,
-                                lam=args.lam, end_phase=DEFAULT_END_PHASE if args.end_phase is None else args.end_phase)
+                                lam=args.lam, end_phase=_end_phase(args))
         if args.viewer:
             import mujoco.viewer
 
