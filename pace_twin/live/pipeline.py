@@ -7,7 +7,8 @@ on its training phases (:func:`pace_twin.estimators.evaluation.prepare_predictor
 
 :class:`HumanProgress` follows the task's action sequence (``--actions auto``): the end-of-action rule
 is that the human has finished its part when the estimated phase reaches ``end_phase`` (default 0.95).
-The paper gives no automatic rule (its user study annotated the ends from video afterwards); this one
+The paper gives no automatic rule (its demonstrations were segmented by the human pressing the
+assistance button, its user study's action ends annotated from video afterwards); this one
 is the natural reading of "the phase is the fraction of the action done", and the threshold stays
 below 1 because an open-end alignment rarely reaches the reference's last sample exactly. After a
 human-only action the human is in the following joint action; who ends it depends on the caller:
