@@ -145,8 +145,9 @@ def _assembler(args):
                            reorder_window=args.reorder_window)
 
 
-def _samples(args, assembler, dataset):
-    """The stream's samples (network or --replay) and a function giving the receiver's state."""
+def _samples(args, assembler, dataset, *, threaded: bool = False):
+    """The stream's samples (network or --replay) and the receiver (None for --replay). ``threaded``: a
+    receiver thread (for a consumer busy for long stretches, the twin), else read on demand (lower latency)."""
     from pace_twin.live.sources import network_samples, replay_samples
 
     if args.replay is not None:
@@ -154,7 +155,7 @@ def _samples(args, assembler, dataset):
                               units=args.position_units, dataset=dataset), None
     from pace_twin.live.receiver import UdpReceiver
 
-    receiver = UdpReceiver(assembler, host=args.host, port=args.port, queue_size=args.queue).start()
+    receiver = UdpReceiver(assembler, host=args.host, port=args.port, queue_size=args.queue, threaded=threaded).start()
     print(f"pace-twin live: listening on {receiver.host}:{receiver.port} (udp)", file=sys.stderr)
     return network_samples(receiver, args.timeout), receiver
 
@@ -283,7 +284,7 @@ def _twin(args) -> int:
 
     dataset = _dataset(args)
     assembler = _assembler(args)
-    samples, _ = _samples(args, assembler, dataset)
+    samples, _ = _samples(args, assembler, dataset, threaded=True)
     try:
         runner = LiveTwinRunner(args.policy, samples, args.seed, estimator=args.estimator, dataset=dataset,
                                 lam=args.lam, end_phase=_end_phase(args))
