@@ -6,8 +6,7 @@ A ``pace-twin live send`` subprocess replays the built-in demonstration in real 
 (``--speed 1``) at 60 Hz and at 240 Hz; this process (pinned to one CPU when the machine has two or
 more, the sender to another) receives it with :class:`pace_twin.live.receiver.UdpReceiver` and runs
 
-- ``estimate``: :class:`pace_twin.live.pipeline.EstimatePipeline` (os-dtw-wp, ``--actions auto``), with
-  the receiver reading the socket on demand (what ``live estimate`` does) and on its own thread, each
+- ``estimate``: :class:`pace_twin.live.pipeline.EstimatePipeline` (os-dtw-wp, ``--actions auto``), each
   record serialised and written as a JSON line (to /dev/null). Latency: from the arrival of the
   datagram that completes an estimator sample (its ``received_ns``, taken in the receiver thread right
   after ``recv``) to the line written; one estimator sample per 100 ms, i.e. per 6 (60 Hz) or 24
@@ -72,12 +71,12 @@ def _stats(ms: list[float], skip: int = 0) -> dict:
             "p99_ms": round(float(np.percentile(a, 99)), 3), "max_ms": round(float(a.max()), 3)}
 
 
-def _stream(rate: float, seconds: float, cpu_sender, threaded: bool):
+def _stream(rate: float, seconds: float, cpu_sender):
     """A started receiver and its sample iterator (stops ``seconds`` after the first sample)."""
     from pace_twin.live.receiver import StreamAssembler, UdpReceiver
     from pace_twin.live.sources import network_samples
 
-    receiver = UdpReceiver(StreamAssembler(), port=0, threaded=threaded).start()
+    receiver = UdpReceiver(StreamAssembler(), port=0).start()
 
     def samples():  # the sender starts when the consumer asks for the first sample (it is built by then)
         proc = _sender(receiver.port, rate, cpu_sender)
@@ -95,8 +94,8 @@ def _stream(rate: float, seconds: float, cpu_sender, threaded: bool):
     return receiver, samples()
 
 
-def bench_estimate(rate, seconds, cpu_sender, pipeline, threaded=False) -> dict:
-    receiver, samples = _stream(rate, seconds, cpu_sender, threaded)
+def bench_estimate(rate, seconds, cpu_sender, pipeline) -> dict:
+    receiver, samples = _stream(rate, seconds, cpu_sender)
     lat = []
     with open(os.devnull, "w") as sink:
         for sample in samples:
@@ -108,8 +107,8 @@ def bench_estimate(rate, seconds, cpu_sender, pipeline, threaded=False) -> dict:
     return {**_stats(lat, STEADY), "all": _stats(lat), "counters": receiver.counters.to_dict()}
 
 
-def bench_assist(rate, seconds, cpu_sender, loop, threaded=False) -> dict:
-    receiver, samples = _stream(rate, seconds, cpu_sender, threaded)
+def bench_assist(rate, seconds, cpu_sender, loop) -> dict:
+    receiver, samples = _stream(rate, seconds, cpu_sender)
     per_sample, decisions = [], []
     with open(os.devnull, "w") as sink:
         for sample in samples:
@@ -132,7 +131,7 @@ def bench_twin(seconds, cpu_sender) -> dict:
     from pace_twin.live.twin import LiveTwinRunner
     from pace_twin.render.episode import render_runners
 
-    receiver, samples = _stream(60.0, seconds + 1.0, cpu_sender, True)
+    receiver, samples = _stream(60.0, seconds + 1.0, cpu_sender)
     waited = [0.0]
 
     def timed_samples():  # time spent blocked on the stream = the twin's idle time
@@ -184,13 +183,10 @@ def main() -> int:
                        "cpus": os.cpu_count(), "receiver_cpu": cpu_main, "sender_cpu": cpu_sender},
            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "seconds": args.seconds}
     for rate in (60.0, 240.0):
-        for threaded in (False, True):
-            pipeline = EstimatePipeline("os-dtw-wp", None)
-            key = f"estimate_{rate:g}hz" + ("_threaded" if threaded else "")
-            out[key] = r = bench_estimate(rate, args.seconds, cpu_sender, pipeline, threaded)
-            print(f"estimate {rate:g} Hz ({'receiver thread' if threaded else 'read on demand'}): p50 {r.get('p50_ms')} ms, "
-                  f"p99 {r.get('p99_ms')} ms, max {r.get('max_ms')} ms (n={r['n']}, queue drops "
-                  f"{r['counters']['queue_dropped']})", flush=True)
+        pipeline = EstimatePipeline("os-dtw-wp", None)
+        out[f"estimate_{rate:g}hz"] = r = bench_estimate(rate, args.seconds, cpu_sender, pipeline)
+        print(f"estimate {rate:g} Hz: p50 {r.get('p50_ms')} ms, p99 {r.get('p99_ms')} ms, max {r.get('max_ms')} ms "
+              f"(n={r['n']}, queue drops {r['counters']['queue_dropped']})", flush=True)
         loop = AssistLoop("pace", seed=0)
         out[f"assist_{rate:g}hz"] = r = bench_assist(rate, args.seconds, cpu_sender, loop)
         s, d = r["per_estimator_sample"], r["per_decision"]

@@ -182,19 +182,16 @@ def test_malformed_traffic_on_the_port_neither_crashes_nor_stalls_the_receiver()
     assert c.foreign + c.malformed == 10_000 and c.malformed >= 5000 and c.datagrams == 10_000 + len(got)
 
 
-@pytest.mark.parametrize("threaded", [True, False])
-def test_a_slow_consumer_drops_the_oldest_and_memory_stays_bounded(threaded):
-    recording = load_recording("demo:screwing", 20)  # 800 samples: they all fit in the socket's buffer
-    rx = UdpReceiver(StreamAssembler(), port=0, queue_size=32, threaded=threaded).start()
+def test_a_slow_consumer_drops_the_oldest_and_memory_stays_bounded():
+    recording = load_recording("demo:screwing", 60)
+    rx = UdpReceiver(StreamAssembler(), port=0, queue_size=32).start()
     thread, _ = _send_async(recording, rx.port)
     thread.join()
     time.sleep(0.2)
     assert len(rx.queue) <= 32
-    rx.get(timeout=0)  # read on demand: this drains the socket into the queue
-    assert len(rx.queue) <= 32
     got = _receive_all(rx)
     c = rx.counters
-    assert len(got) <= 32 and c.queue_dropped == c.samples - len(got) - 1 and c.queue_dropped > 0
+    assert len(got) <= 32 and c.queue_dropped == c.samples - len(got) and c.queue_dropped > 0
     assert got[-1].sample_counter == len(recording.positions) - 1  # the newest are kept
 
 
@@ -208,10 +205,10 @@ def test_sample_queue_bound():
 # --- sender -> receiver on the loopback interface -------------------------------------------------------
 
 
-@pytest.mark.parametrize("message_type,threaded", [(1, True), (2, True), (3, True), (2, False)])
-def test_round_trip_reproduces_the_recording(message_type, threaded):
+@pytest.mark.parametrize("message_type", [1, 2, 3])
+def test_round_trip_reproduces_the_recording(message_type):
     recording = load_recording("demo:rail_placing", 60)
-    with UdpReceiver(StreamAssembler(message_type=message_type), port=0, threaded=threaded) as rx:
+    with UdpReceiver(StreamAssembler(message_type=message_type), port=0) as rx:
         thread, result = _send_async(recording, rx.port, message_type=message_type)
         got = _receive_all(rx)
         thread.join()

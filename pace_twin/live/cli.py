@@ -145,9 +145,8 @@ def _assembler(args):
                            reorder_window=args.reorder_window)
 
 
-def _samples(args, assembler, dataset, *, threaded: bool = False):
-    """The stream's samples (network or --replay) and the receiver (None for --replay). ``threaded``: a
-    receiver thread (for a consumer busy for long stretches, the twin), else read on demand (lower latency)."""
+def _samples(args, assembler, dataset):
+    """The stream's samples (network or --replay) and a function giving the receiver's state."""
     from pace_twin.live.sources import network_samples, replay_samples
 
     if args.replay is not None:
@@ -155,7 +154,7 @@ def _samples(args, assembler, dataset, *, threaded: bool = False):
                               units=args.position_units, dataset=dataset), None
     from pace_twin.live.receiver import UdpReceiver
 
-    receiver = UdpReceiver(assembler, host=args.host, port=args.port, queue_size=args.queue, threaded=threaded).start()
+    receiver = UdpReceiver(assembler, host=args.host, port=args.port, queue_size=args.queue).start()
     print(f"pace-twin live: listening on {receiver.host}:{receiver.port} (udp)", file=sys.stderr)
     return network_samples(receiver, args.timeout), receiver
 
@@ -284,7 +283,7 @@ def _twin(args) -> int:
 
     dataset = _dataset(args)
     assembler = _assembler(args)
-    samples, _ = _samples(args, assembler, dataset, threaded=True)
+    samples, _ = _samples(args, assembler, dataset)
     try:
         runner = LiveTwinRunner(args.policy, samples, args.seed, estimator=args.estimator, dataset=dataset,
                                 lam=args.lam, end_phase=_end_phase(args))

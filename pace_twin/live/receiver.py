@@ -18,7 +18,6 @@ Three layers, each usable alone:
 from __future__ import annotations
 
 import collections
-import select
 import socket
 import threading
 import time
@@ -299,27 +298,18 @@ class SampleQueue:
 
 
 class UdpReceiver:
-    """Reads MVN datagrams from a UDP socket into a :class:`StreamAssembler` and a bounded queue.
-
-    Two ways to read the socket, with the same queue and counters:
-
-    - ``threaded=True`` (default): a thread reads every datagram as it arrives, so a consumer that is
-      busy for a while (rendering a frame) loses the oldest samples, counted, never the newest;
-    - ``threaded=False``: :meth:`get` itself drains whatever the socket holds, then waits on it. One
-      thread wake-up less per datagram (the lower latency ``live estimate`` and ``live assist`` use);
-      a consumer must then call :meth:`get` at least as often as the socket buffer (1 MiB asked) fills.
+    """Reads MVN datagrams from a UDP socket on a thread into a :class:`StreamAssembler` and a queue.
 
     Use as a context manager (or call :meth:`start` / :meth:`stop`); read samples with :meth:`get`.
     ``port=0`` picks a free port (see :attr:`port`). Listens on ``host`` (default 127.0.0.1).
     """
 
     def __init__(self, assembler: StreamAssembler, *, host: str = "127.0.0.1", port: int = DEFAULT_PORT,
-                 queue_size: int = 1024, threaded: bool = True):
+                 queue_size: int = 1024):
         if not 0 <= int(port) <= 65535:
             raise ValueError(f"--port: expected 0..65535, got {port}")
         self.assembler = assembler
         self.queue = SampleQueue(queue_size, assembler.counters)
-        self.threaded = bool(threaded)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         try:
@@ -327,12 +317,10 @@ class UdpReceiver:
         except OSError as exc:
             self._sock.close()
             raise ValueError(f"--host/--port: cannot listen on {host}:{port} ({exc.strerror})") from None
-        self._sock.settimeout(0.05 if self.threaded else 0.0)
+        self._sock.settimeout(0.05)
         self.host, self.port = self._sock.getsockname()[:2]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="mvn-receiver", daemon=True)
-        self._buffer = bytearray(65536)
-        self._closed = False
         self.last_datagram = time.monotonic()
         #: the newest sample queued (None before the first)
         self.newest: StreamSample | None = None
@@ -342,58 +330,34 @@ class UdpReceiver:
         return self.assembler.counters
 
     def start(self) -> "UdpReceiver":
-        if self.threaded:
-            self._thread.start()
+        self._thread.start()
         return self
 
-    def _take(self, n: int) -> None:
-        now = time.perf_counter_ns()
-        self.last_datagram = time.monotonic()
-        for sample in self.assembler.feed(bytes(self._buffer[:n]), now):
-            self.queue.put(sample)
-            self.newest = sample
-
     def _run(self) -> None:
+        buffer = bytearray(65536)
+        view = memoryview(buffer)
         while not self._stop.is_set():
             try:
-                n = self._sock.recv_into(self._buffer)
+                n = self._sock.recv_into(buffer)
             except socket.timeout:
                 continue
             except OSError:
                 break
-            self._take(n)
-
-    def _drain(self) -> None:
-        """Take every datagram the socket holds now (``threaded=False``)."""
-        while not self._closed:
-            try:
-                n = self._sock.recv_into(self._buffer)
-            except (BlockingIOError, socket.timeout):
-                return
-            self._take(n)
+            now = time.perf_counter_ns()
+            self.last_datagram = time.monotonic()
+            for sample in self.assembler.feed(bytes(view[:n]), now):
+                self.queue.put(sample)
+                self.newest = sample
 
     def get(self, timeout: float | None = None) -> StreamSample | None:
         """The next sample, or None after ``timeout`` seconds without one."""
-        if self.threaded or self._closed:
-            return self.queue.get(timeout if not self._closed else 0)
-        self._drain()
-        sample = self.queue.get(0)
-        if sample is None and timeout != 0:
-            if select.select([self._sock], [], [], timeout)[0]:
-                self._drain()
-                sample = self.queue.get(0)
-        return sample
+        return self.queue.get(timeout)
 
     def stop(self) -> None:
-        """Stop reading, close the socket, and queue the samples still held for reordering."""
-        if self._closed:
-            return
+        """Stop the thread, close the socket, and queue the samples still held for reordering."""
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join()
-        elif not self.threaded:
-            self._drain()
-        self._closed = True
         self._sock.close()
         for sample in self.assembler.flush():
             self.queue.put(sample)
