@@ -443,3 +443,31 @@ def test_the_published_schema_file_is_the_code_s():
 
     path = Path(__file__).resolve().parent.parent / "docs" / f"live-assist.schema.v{SCHEMA_VERSION}.json"
     assert json.loads(path.read_text()) == SCHEMA
+
+
+def test_actions_auto_follows_the_task_with_the_end_of_action_rule(tmp_path):
+    from pace_twin.cli import main
+
+    out = tmp_path / "auto.jsonl"
+    assert main(["live", "estimate", "--actions", "auto", "--replay", "demo", "--out", str(out)]) == 0
+    lines = [json.loads(x) for x in out.read_text().splitlines()]
+    order = [a for i, a in enumerate(r["action"] for r in lines) if i == 0 or lines[i - 1]["action"] != a]
+    assert order == ["rail_placing", "co_transport", "screw_placing", "key_handover_1", "screwing", "key_handover_2"]
+    for i, r in enumerate(lines[1:], start=1):
+        if r["action"] != lines[i - 1]["action"] and lines[i - 1]["action"] in ("rail_placing", "screw_placing", "screwing"):
+            assert lines[i - 1]["phase"] >= 0.95 > lines[i - 2]["phase"]  # the rule ends the action there
+    joint = [r for r in lines if r["action"] == "co_transport"]
+    assert all(r["phase"] == 1.0 and r["completion_s"] is None and r["confidence"] is None for r in joint)
+
+
+def test_publisher_to_a_udp_address():
+    from pace_twin.live.publish import Publisher
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.settimeout(2)
+        with Publisher(f"udp://127.0.0.1:{listener.getsockname()[1]}") as pub:
+            pub.publish({"schema_version": 1, "t": 0.5})
+        assert json.loads(listener.recv(65536)) == {"schema_version": 1, "t": 0.5}
+    with pytest.raises(ValueError, match="--out"):
+        Publisher("udp://nowhere")

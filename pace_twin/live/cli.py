@@ -160,9 +160,12 @@ def _samples(args, assembler, dataset):
 
 
 def _summary(args, assembler, extra: dict) -> dict:
+    from pace_twin import __version__
     from pace_twin.live.protocol import SPEC
 
-    doc = {"protocol": SPEC, "counters": assembler.counters.to_dict(),
+    options = {k: v for k, v in vars(args).items() if k not in ("func", "command", "live_command")}
+    doc = {"command": f"live {args.live_command}", "options": options, "pace_twin_version": __version__,
+           "protocol": SPEC, "counters": assembler.counters.to_dict(),
            "gaps": [[g.first, g.last] for g in assembler.gaps], **extra}
     c = doc["counters"]
     print(f"pace-twin live: {c['samples']} samples from {c['datagrams']} datagrams; skipped {c['foreign']} foreign, "
