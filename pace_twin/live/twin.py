@@ -24,6 +24,7 @@ import functools
 import time
 from typing import Iterator
 
+import mujoco
 import numpy as np
 
 from pace_twin.live.pipeline import DEFAULT_END_PHASE
@@ -138,8 +139,13 @@ class LiveTwinRunner(TwinRunner):
         self.twin_factory = functools.partial(StreamTwin, stream=self.stream, end_phase=end_phase)
         super().__init__(policy, seed, **kwargs)
         self._origin_s = self.twin._origin * TIMESTEP
-        if self._pull() is None:
+        first = self._pull()
+        if first is None:
             raise ValueError("live twin: the stream ended before its first sample (check --port / --timeout)")
+        # before time 0 the hand held the drawn demonstration's start; the hand is visual only (no
+        # contacts), so showing it where the stream is changes nothing physical
+        self.twin.data.mocap_pos[self.twin.scene.hand_mocap] = first.position
+        mujoco.mj_kinematics(self.twin.model, self.twin.data)
         self._wall_start = time.perf_counter()
 
     def _pull(self) -> StreamSample | None:
