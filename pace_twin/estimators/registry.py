@@ -13,14 +13,17 @@ an object with ``prepare``, ``start`` and ``update`` (see :class:`~pace_twin.est
 
 from __future__ import annotations
 
-import importlib
+import functools
+import inspect
 from importlib import metadata
 from typing import Callable
 
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
+from pace_twin.exceptions import EstimatorError
+from pace_twin.plugins import load_attr
 
-__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make"]
+__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory"]
 
 ENTRY_POINT_GROUP = "pace_twin.estimators"
 
@@ -30,11 +33,11 @@ _REGISTRY: dict[str, Callable[..., ProgressEstimator]] = {}
 def register(name: str, factory: Callable[..., ProgressEstimator], *, overwrite: bool = False) -> None:
     """Make ``factory`` (class or function taking keyword parameters) available as ``name``."""
     if not isinstance(name, str) or not name or ":" in name:
-        raise ValueError(f"name: expected a non-empty estimator name without ':', got {name!r}")
+        raise EstimatorError(f"name: expected a non-empty estimator name without ':', got {name!r}")
     if not callable(factory):
-        raise ValueError(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
+        raise EstimatorError(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
     if name in _REGISTRY and not overwrite and _REGISTRY[name] is not factory:
-        raise ValueError(f"name: estimator {name!r} is already registered (pass overwrite=True to replace it)")
+        raise EstimatorError(f"name: estimator {name!r} is already registered (pass overwrite=True to replace it)")
     _REGISTRY[name] = factory
 
 
@@ -53,32 +56,43 @@ def available() -> list[str]:
 def resolve(name: str) -> Callable[..., ProgressEstimator]:
     """The factory behind ``name`` (registered name, entry point, or ``module:attr``)."""
     if not isinstance(name, str):
-        raise ValueError(f"estimator: expected a name or 'module:attr' string, got {type(name).__name__}")
+        raise EstimatorError(f"estimator: expected a name or 'module:attr' string, got {type(name).__name__}")
     if name in _REGISTRY:
         return _REGISTRY[name]
     eps = _entry_points()
     if name in eps:
         try:
-            return eps[name].load()
+            obj = eps[name].load()
         except Exception as exc:
-            raise ValueError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
-                             f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
-    if ":" in name:
-        module_name, _, attr = name.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ImportError as exc:
-            raise ValueError(f"estimator {name!r}: cannot import module {module_name!r} ({exc})") from exc
-        obj = module
-        for part in attr.split("."):
-            if not hasattr(obj, part):
-                raise ValueError(f"estimator {name!r}: module {module_name!r} has no attribute {attr!r}")
-            obj = getattr(obj, part)
-        if not callable(obj):
-            raise ValueError(f"estimator {name!r}: {attr!r} is not a class or function")
+            raise EstimatorError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
+                                 f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
+        check_factory(obj, name)
         return obj
-    raise ValueError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
-                     "or a 'module:attr' path")
+    if ":" in name:
+        obj = load_attr(name, what="estimator", error=EstimatorError)
+        check_factory(obj, name)
+        return obj
+    raise EstimatorError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
+                         "or a 'module:attr' path")
+
+
+def check_factory(obj, name: str) -> None:
+    """Check, without calling it, that ``obj`` can be an estimator factory: a class with ``prepare``,
+    ``start`` and ``update``, or a Python function (built-ins such as ``print`` are refused).
+
+    Raises:
+        EstimatorError: naming ``name`` and what ``obj`` is.
+    """
+    if inspect.isclass(obj):
+        missing = [m for m in ("prepare", "start", "update") if not callable(getattr(obj, m, None))]
+        if missing:
+            raise EstimatorError(f"estimator {name!r}: class {obj.__name__} lacks {', '.join(missing)} "
+                                 "(expected the ProgressEstimator interface)")
+        return
+    if inspect.isfunction(obj) or inspect.ismethod(obj) or isinstance(obj, functools.partial):
+        return
+    kind = "a built-in function" if inspect.isbuiltin(obj) else f"a {type(obj).__name__}"
+    raise EstimatorError(f"estimator {name!r}: is {kind}, not an estimator class or factory function")
 
 
 def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator:
@@ -98,9 +112,9 @@ def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator
     except TypeError as exc:  # an unknown or missing keyword parameter
         if "argument" not in str(exc):
             raise
-        raise ValueError(f"estimator {name!r}: bad parameters {sorted(merged)}: {exc}") from None
+        raise EstimatorError(f"estimator {name!r}: bad parameters {sorted(merged)}: {exc}") from None
     missing = [m for m in ("prepare", "start", "update") if not callable(getattr(estimator, m, None))]
     if missing:
-        raise ValueError(f"estimator {name!r}: the factory returned {type(estimator).__name__}, which lacks "
-                         f"{', '.join(missing)} (expected the ProgressEstimator interface)")
+        raise EstimatorError(f"estimator {name!r}: the factory returned {type(estimator).__name__}, which lacks "
+                             f"{', '.join(missing)} (expected the ProgressEstimator interface)")
     return estimator

@@ -14,6 +14,8 @@ import argparse
 import json
 import sys
 
+from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, dataset_kwargs, write_json
+
 __all__ = ["add_commands"]
 
 
@@ -39,20 +41,20 @@ def _add_stream_options(p: argparse.ArgumentParser) -> None:
                    help="samples a sample waits for a missing earlier one (default 3)")
     p.add_argument("--queue", type=int, default=1024, metavar="N",
                    help="samples buffered for a slow consumer; the oldest is dropped beyond (default 1024)")
-    p.add_argument("--data", default=None, metavar="DIR", help="dataset folder (default: the built-in dataset)")
+    add_data(p)
     p.add_argument("--end-phase", type=float, default=None, metavar="TAU",
                    help="end-of-action rule: the human's part is done when the phase reaches TAU (default 0.95)")
-    p.add_argument("--json", default=None, metavar="PATH", help="also write the run's summary (counters, gaps) as JSON to PATH")
+    add_json(p, "also write the run's summary (counters, gaps) as JSON to PATH ('-': stdout)")
 
 
 def _add_jsonl_out(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", default=None, metavar="PATH", help="JSON lines to PATH (.jsonl), udp://HOST:PORT or - (default: stdout)")
+    add_out(p, "JSON lines to PATH (.jsonl), udp://HOST:PORT or - (default: stdout)")
 
 
 def _add_policy_options(p: argparse.ArgumentParser, seed_help: str) -> None:
     p.add_argument("--policy", default="pace", help="explicit, no-phase, pace-eu or pace (default pace)")
     p.add_argument("--estimator", default=None, help="override the estimator the policy was trained with")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help=seed_help)
+    add_seed(p, seed_help)
     p.add_argument("--lam", type=float, default=3.0, help="weight of human idle time in the cost (default 3)")
 
 
@@ -90,13 +92,13 @@ def add_commands(subparsers) -> None:
                                    "runs its skills on the policy's live decisions; render off-screen to an "
                                    "MP4 with the HUD (--out) or show MuJoCo's viewer (--viewer, needs a display).")
     _add_policy_options(t, "random seed of the tray and the robot's first move (default 0)")
-    t.add_argument("--out", default=None, metavar="VIDEO.mp4", help="render off-screen to this MP4 (contact sheet and manifest beside it)")
+    add_out(t, "render off-screen to this MP4 (contact sheet and manifest beside it)", metavar="VIDEO.mp4")
     t.add_argument("--fps", type=float, default=10.0, help="video frames per second of stream time (default 10)")
     t.add_argument("--size", default="640x480", help="WIDTHxHEIGHT of the video (default 640x480)")
     t.add_argument("--camera", default="overview", help="camera: overview, shoulder or assembly (default overview)")
     t.add_argument("--viewer", action="store_true", help="show MuJoCo's interactive viewer (needs a display)")
     t.add_argument("--seconds", type=float, default=None, metavar="S", help="stop after S seconds of stream (default: its end)")
-    t.add_argument("--no-progress", action="store_true", help="no progress bars")
+    add_no_progress(t)
     _add_stream_options(t)
     t.set_defaults(func=_twin)
 
@@ -113,7 +115,7 @@ def add_commands(subparsers) -> None:
     s.add_argument("--reorder", type=float, default=0.0, metavar="P",
                    help="probability a datagram is held back behind the next one (default 0)")
     s.add_argument("--jitter", type=float, default=0.0, metavar="S", help="uniform extra delay per datagram, up to S seconds (default 0)")
-    s.add_argument("--seed", type=int, default=0, metavar="N", help="random seed of the impairments (default 0)")
+    add_seed(s, "random seed of the impairments (default 0)")
     s.add_argument("--position-units", choices=("m", "cm"), default=None,
                    help="units of the positions sent (default: the message type's, see docs/live.md)")
     s.add_argument("--message-type", type=int, choices=(1, 2, 3), default=2,
@@ -122,18 +124,14 @@ def add_commands(subparsers) -> None:
     s.add_argument("--to-workcell", default=None, metavar="X,Y,Z,YAW",
                    help="the receiver's workcell transform, inverted before sending (default identity)")
     s.add_argument("--action", default="rail_placing", help="labels a file's trajectory when read (default rail_placing)")
-    s.add_argument("--data", default=None, metavar="DIR", help="dataset folder for demo (default: the built-in dataset)")
-    s.add_argument("--json", default=None, metavar="PATH", help="write what was sent (counts) as JSON to PATH")
+    add_data(s, "dataset folder for demo (default: the built-in dataset)")
+    add_json(s, "write what was sent (counts) as JSON to PATH ('-': stdout)")
     s.set_defaults(func=_send)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
 
 
 def _dataset(args):
-    if args.data is None:
-        return None
-    from pace_twin.data import load_dataset
-
-    return load_dataset(args.data)
+    return dataset_kwargs(args).get("dataset")
 
 
 def _assembler(args):
@@ -171,10 +169,7 @@ def _summary(args, assembler, extra: dict) -> dict:
     print(f"pace-twin live: {c['samples']} samples from {c['datagrams']} datagrams; skipped {c['foreign']} foreign, "
           f"{c['malformed']} malformed, {c['duplicates']} duplicate, {c['late']} late; {c['gaps']} gaps "
           f"({c['missing_samples']} samples missing), {c['queue_dropped']} dropped by the queue", file=sys.stderr)
-    if args.json:
-        from pace_twin.files import atomic_write_text
-
-        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
+    write_json(args.json, doc)
     return doc
 
 
@@ -256,10 +251,7 @@ def _send(args) -> int:
                   transform=WorkcellTransform.parse(args.to_workcell), impairments=impairments)
     doc = {"source": recording.source, "rate_hz": recording.rate, **report.to_dict()}
     print(json.dumps(doc), file=sys.stderr)
-    if args.json:
-        from pace_twin.files import atomic_write_text
-
-        atomic_write_text(args.json, json.dumps(doc, indent=2) + "\n")
+    write_json(args.json, doc)
     return 0
 
 

@@ -39,6 +39,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from pace_twin.exceptions import DataError
+
 __all__ = [
     "SPEC",
     "DEFAULT_PORT",
@@ -100,11 +102,11 @@ def point_segment(point_id: int) -> int:
     return int(point_id) >> 8
 
 
-class ProtocolError(ValueError):
+class ProtocolError(DataError):
     """A datagram that claims to be MVN but is not well formed (truncated, wrong sizes, bad counts)."""
 
 
-class ForeignDatagram(ValueError):
+class ForeignDatagram(DataError):
     """A datagram that is not MVN traffic at all (no ``MXTP`` magic)."""
 
 
