@@ -13,8 +13,9 @@ DEPRECATED = {("tune", "--dataset"), ("tune", "--quiet"), ("data info", "dataset
 
 #: Sub-commands that run episodes or read demonstrations take --data; those that show progress take
 #: --no-progress. (``train`` builds its own environments from the built-in dataset: no --data yet.)
-NEEDS_DATA = {"data info", "data plot", "tune", "eval", "twin run", "twin fit-durations", "render", "bench"}
-NEEDS_NO_PROGRESS = {"data generate", "tune", "train", "eval", "twin fit-durations", "render", "bench"}
+NEEDS_DATA = {"data info", "data plot", "tune", "eval", "twin run", "twin fit-durations", "render", "bench",
+              "live estimate", "live assist", "live twin", "live send"}
+NEEDS_NO_PROGRESS = {"data generate", "tune", "train", "eval", "twin fit-durations", "render", "bench", "live twin"}
 
 
 def _commands(parser: argparse.ArgumentParser, prefix: str = ""):

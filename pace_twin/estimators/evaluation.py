@@ -16,7 +16,8 @@ from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import phase_truth
 from pace_twin.exceptions import EstimatorError
 
-__all__ = ["build_estimator", "estimate_phases", "check_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
+__all__ = ["build_estimator", "prepare_predictor", "estimate_phases", "check_phases", "evaluate_phase",
+           "evaluate_completion", "mean_phase_mse"]
 
 
 def build_estimator(estimator, action: str | None = None, params: dict | None = None):
@@ -96,6 +97,20 @@ def _prepared(estimator, dataset, action, params, training_split: str):
     return est, ref, training
 
 
+def prepare_predictor(estimator, dataset=None, action: str = "rail_placing", *, params: dict | None = None,
+                      training_split: str = "training") -> tuple[object, float, HybridPredictor]:
+    """``(estimator, t_bar, hybrid)`` for ``action``: the estimator prepared on the reference and
+    ``training_split``, their nominal duration (s) and the hybrid completion predictor fitted on the
+    estimator's phases over them (what Table 1 and the live pipeline use)."""
+    dataset = _load(dataset)
+    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
+    nominal = t_bar([ref.duration, *[t.duration for t in training]])
+    phases = estimate_phases(est, [t.positions for t in training], names=[t.name for t in training],
+                             label=_name_of(estimator, est))
+    hybrid = HybridPredictor.fit(phases, ref.dt, nominal)
+    return est, nominal, hybrid
+
+
 def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, truth: str = "exact",
                    split: str = "test", params: dict | None = None, training_split: str = "training") -> list[dict]:
     """Phase MSE of ``estimator`` on every trajectory of ``split``, one record per trajectory.
@@ -138,11 +153,9 @@ def evaluate_completion(estimator, dataset=None, action: str = "rail_placing", *
     "rows": {method: {"q1".."q4", "overall"}}}``.
     """
     dataset = _load(dataset)
-    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
-    nominal = t_bar([ref.duration, *[t.duration for t in training]])
+    est, nominal, hybrid = prepare_predictor(estimator, dataset, action, params=params, training_split=training_split)
+    ref = dataset.reference(action)
     name = _name_of(estimator, est)
-    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training],
-                                                 names=[t.name for t in training], label=name), ref.dt, nominal)
     trajs = dataset.split(action, split)
     rows = completion_mae(estimate_phases(est, [t.positions for t in trajs], names=[t.name for t in trajs],
                                           label=name), ref.dt, nominal, hybrid)
