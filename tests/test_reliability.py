@@ -118,10 +118,10 @@ CLI_ERRORS = [
      ["--units", "furlong"]),
     ("import-missing-file", lambda t: [*IMPORT, str(t / "nope.csv"), "--out", str(t / "ds")], ["nope.csv"]),
     ("import-out-is-a-file", lambda t: [*IMPORT, str(HOSTILE / "ok.csv"), "--out", str(_file(t))], ["a_file"]),
-    ("manifest-dotdot", lambda t: ["data", "info", str(HOSTILE / "escape_dotdot")], ["'file'", "../ok.csv"]),
-    ("manifest-absolute", lambda t: ["data", "info", str(HOSTILE / "escape_absolute")], ["'file'", "/etc/passwd"]),
-    ("manifest-subject-type", lambda t: ["data", "info", str(HOSTILE / "subject_abc")], ["'subject'", "'abc'"]),
-    ("manifest-actions-type", lambda t: ["data", "info", str(HOSTILE / "actions_list")], ["'actions'"]),
+    ("manifest-dotdot", lambda t: ["data", "info", "--data", str(HOSTILE / "escape_dotdot")], ["'file'", "../ok.csv"]),
+    ("manifest-absolute", lambda t: ["data", "info", "--data", str(HOSTILE / "escape_absolute")], ["'file'", "/etc/passwd"]),
+    ("manifest-subject-type", lambda t: ["data", "info", "--data", str(HOSTILE / "subject_abc")], ["'subject'", "'abc'"]),
+    ("manifest-actions-type", lambda t: ["data", "info", "--data", str(HOSTILE / "actions_list")], ["'actions'"]),
     ("plot-out-under-a-file", lambda t: ["data", "plot", "--out", str(_file(t) / "fig.png")], ["a_file"]),
     ("bench-out-is-a-file", lambda t: ["bench", "phase", "--out", str(_file(t))], ["--out", "a_file"]),
     ("bench-cell-timeout", lambda t: ["bench", "phase", "--cell-timeout", "-1", "--out", str(t / "b")],
@@ -210,6 +210,10 @@ def test_import_into_an_existing_dataset_that_fails_midway_leaves_it_as_it_was(t
     ds = tmp_path / "ds"
     import_files([HOSTILE / "ok.csv"], "rail_placing", ds)
     before = {p: p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()}
+    other = tmp_path / "other.csv"  # another recording: the same one again would be refused as a duplicate
+    lines = (HOSTILE / "ok.csv").read_text().splitlines()
+    other.write_text("\n".join([lines[0]] + [",".join([t, str(float(x) + 0.01), y, z])
+                                             for t, x, y, z in (row.split(",") for row in lines[1:])]) + "\n")
     real = io.csv_text
     calls = []
 
@@ -221,7 +225,7 @@ def test_import_into_an_existing_dataset_that_fails_midway_leaves_it_as_it_was(t
 
     monkeypatch.setattr(io, "csv_text", fails_on_the_second_file)
     with pytest.raises(OSError):
-        import_files([HOSTILE / "ok.csv"], "rail_placing", ds)
+        import_files([other], "rail_placing", ds)
     assert {p: p.read_bytes() for p in sorted(ds.rglob("*")) if p.is_file()} == before
     assert not list(ds.glob(".staging-*"))
     assert len(load_dataset(ds)) == 1
