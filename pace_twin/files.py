@@ -1,17 +1,25 @@
 """Output files that appear whole or not at all: write to a temporary file beside the target, rename.
 
 A command that fails leaves no half-written output behind, and a reader never sees a partial file.
+Several files that belong together (a dataset, a report and its tables) are staged in a temporary folder
+inside the destination and moved into place together (:func:`staged_folder`); folders a failed write
+created are removed again when they are empty. Writes never follow a directory symlink out of their
+destination (:func:`inside`).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text"]
+from pace_twin.exceptions import ConfigurationError
+
+__all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_folder", "inside",
+           "output_folder", "staged_folder"]
 
 
 def _umask() -> int:
@@ -29,17 +37,20 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
     permissions an ordinary ``open()`` would give (not ``mkstemp``'s 0600).
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix if suffix is None else suffix,
-                               dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        yield tmp
-        os.chmod(tmp, 0o666 & ~_umask())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with output_folder(path.parent):
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix if suffix is None else suffix,
+                                       dir=path.parent)
+        except OSError as exc:  # name the file the caller asked for, not the temporary one
+            raise type(exc)(exc.errno, exc.strerror, str(path)) from None
+        os.close(fd)
+        tmp = Path(tmp)
+        try:
+            yield tmp
+            os.chmod(tmp, 0o666 & ~_umask())
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -52,3 +63,108 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file in the same folder, then rename."""
     with atomic_path(path) as tmp:
         tmp.write_text(text, encoding="utf-8")
+
+
+def check_output_folder(folder: str | os.PathLike, option: str = "--out") -> Path:
+    """Check, before any work, that ``folder`` is or can become a writable folder.
+
+    Raises:
+        ConfigurationError: naming ``option`` and the path: it (or a parent) is a file, or the nearest
+            existing folder is not writable.
+    """
+    folder = Path(folder)
+    for candidate in (folder, *folder.parents):
+        if candidate.exists():
+            if not candidate.is_dir():
+                raise ConfigurationError(f"{option} {folder}: {candidate} exists and is not a folder")
+            if not os.access(candidate, os.W_OK | os.X_OK):
+                raise ConfigurationError(f"{option} {folder}: {candidate} is not writable")
+            break
+    return folder
+
+
+@contextlib.contextmanager
+def output_folder(folder: str | os.PathLike) -> Iterator[Path]:
+    """Create ``folder`` (and its missing parents) for the block; if the block fails, remove the folders
+    it created that are still empty, so a failed command leaves no empty output folders behind.
+
+    Raises:
+        ConfigurationError: ``folder`` (or a parent) exists and is not a folder.
+    """
+    folder = Path(folder)
+    created = []
+    for candidate in (folder, *folder.parents):
+        if candidate.exists() or candidate.is_symlink():
+            if not candidate.is_dir():
+                raise ConfigurationError(f"{candidate}: exists and is not a folder")
+            break
+        created.append(candidate)
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        yield folder
+    except BaseException:
+        for made in created:  # deepest first
+            try:
+                made.rmdir()
+            except OSError:  # not empty (or gone): keep it
+                break
+        raise
+
+
+def inside(root: str | os.PathLike, relative: str | os.PathLike, *, what: str = "path") -> Path:
+    """``root / relative``, checked to stay inside ``root`` once symlinks are resolved.
+
+    Raises:
+        ConfigurationError: ``relative`` is absolute, climbs out with ``..``, or passes through a
+            symlink that leads out of ``root``.
+    """
+    root = Path(root)
+    path = root / relative
+    real_root = root.resolve()
+    real = path.resolve()
+    if Path(relative).is_absolute() or (real != real_root and real_root not in real.parents):
+        raise ConfigurationError(f"{what} {str(relative)!r}: leads outside {root} (to {real})")
+    return path
+
+
+@contextlib.contextmanager
+def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = (),
+                  last: Iterable[str] = ()) -> Iterator[Path]:
+    """Stage a multi-file write: yield a temporary folder inside ``destination``; when the block succeeds,
+    move every file written there to the same relative path under ``destination``, the ``last`` ones
+    (e.g. a manifest, a report: the files that claim the others) after all others. The sub-folders named
+    in ``replace`` are replaced as a whole: files of the destination's copy that the stage does not hold
+    are removed (before the ``last`` files move in). If the block fails, the
+    stage is deleted and ``destination`` is as it was (folders it created while empty are removed too).
+
+    Raises:
+        ConfigurationError: a file would land outside ``destination`` (through a directory symlink).
+    """
+    destination = Path(destination)
+    last = tuple(last)
+    with output_folder(destination):
+        try:
+            stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=destination))
+        except OSError as exc:  # name the destination, not the temporary folder
+            raise type(exc)(exc.errno, f"{exc.strerror} (cannot write in this folder)", str(destination)) from None
+        try:
+            yield stage
+            files = sorted(p.relative_to(stage) for p in stage.rglob("*") if p.is_file() and not p.is_symlink())
+            targets = [(stage / rel, inside(destination, rel, what="output file")) for rel in files]
+            for src, dst in targets:  # everything but the files that claim the others
+                if str(src.relative_to(stage)) not in last:
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+            keep = {str(rel) for rel in files}
+            for sub in replace:  # then the stale files of the replaced folders go
+                old = destination / sub
+                if old.is_dir() and not old.is_symlink():
+                    for p in sorted(old.rglob("*")):
+                        if (p.is_file() or p.is_symlink()) and str(p.relative_to(destination)) not in keep:
+                            p.unlink()
+            for src, dst in targets:  # and the claiming files (a manifest, a report) come last
+                if str(src.relative_to(stage)) in last:
+                    dst.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dst)
+        finally:
+            shutil.rmtree(stage, ignore_errors=True)

@@ -14,8 +14,10 @@ from pace_twin.estimators.completion import HybridPredictor, completion_mae, t_b
 from pace_twin.estimators.metrics import QUARTILES, nanmean, phase_mse
 from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import phase_truth
+from pace_twin.exceptions import EstimatorError
 
-__all__ = ["build_estimator", "estimate_phases", "evaluate_phase", "evaluate_completion", "mean_phase_mse"]
+__all__ = ["build_estimator", "prepare_predictor", "estimate_phases", "check_phases", "evaluate_phase",
+           "evaluate_completion", "mean_phase_mse"]
 
 
 def build_estimator(estimator, action: str | None = None, params: dict | None = None):
@@ -39,15 +41,28 @@ def _name_of(estimator, built) -> str:
     return estimator if isinstance(estimator, str) else getattr(built, "name", type(built).__name__)
 
 
-def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray]:
+def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence[str] | None = None,
+                    label: str | None = None) -> list[np.ndarray]:
     """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)].
 
-    Built-in DTW estimators read and fill the on-disk phase-stream cache (:mod:`~pace_twin.estimators.
-    phase_cache`, keyed by estimator, parameters, data, code and stream): a stream found there is not run
-    through the estimator. Single-reference DTW estimators compute several missing streams at once, in
-    parallel across streams (numba ``prange``), with the same results as one ``update_many`` each.
+    Every output is checked: one finite phase in [0, 1] per sample. Built-in DTW estimators read and fill
+    the on-disk phase-stream cache (:mod:`~pace_twin.estimators.phase_cache`, keyed by estimator,
+    parameters, data, code and stream): a stream found there is not run through the estimator.
+    Single-reference DTW estimators compute several missing streams at once, in parallel across streams
+    (numba ``prange``), with the same results as one ``update_many`` each.
+
+    Raises:
+        EstimatorError: an output is not a phase; the message names the estimator (``label``), the
+            trajectory (``names[k]``, default "stream k") and the step.
     """
+    from pace_twin.estimators.base import _real
     from pace_twin.estimators.phase_cache import cached_phases, estimator_fingerprint, store_phases
+
+    many = getattr(estimator, "update_many", None)
+    label = label or getattr(estimator, "name", None) or type(estimator).__name__
+
+    def where(k: int) -> str:
+        return f"estimator {label!r} on trajectory {names[k] if names is not None else f'stream {k}'}"
 
     fingerprint = estimator_fingerprint(estimator)
     streams = list(streams)
@@ -55,9 +70,9 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray
     if fingerprint is not None:
         for k, s in enumerate(streams):
             try:
-                streams[k] = s = np.ascontiguousarray(s, dtype=np.float64)
+                streams[k] = s = np.ascontiguousarray(_real(s), dtype=np.float64)
             except (TypeError, ValueError):
-                continue  # not numeric: update_many below gives the estimator's own error
+                continue  # not real numbers: update_many below gives the estimator's own error
             out[k] = cached_phases(fingerprint, s)
     todo = [k for k, phases in enumerate(out) if phases is None]
     batch = getattr(estimator, "_batch_phases", None) if fingerprint is not None else None  # built-ins only
@@ -68,20 +83,36 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray]) -> list[np.ndarray
             computed = None  # a bad stream: the loop below raises the estimator's own message
         if computed is not None:
             for k, phases in zip(todo, computed):
-                out[k] = phases
-                store_phases(fingerprint, streams[k], phases)
+                out[k] = check_phases(np.asarray(phases, dtype=np.float64), len(streams[k]), where(k))
+                store_phases(fingerprint, streams[k], out[k])
             todo = []
-    many = getattr(estimator, "update_many", None)
     for k in todo:
+        s = streams[k]
         estimator.start()
-        if callable(many):
-            phases = np.asarray(many(streams[k]), dtype=np.float64)
-        else:
-            phases = np.array([float(estimator.update(x)) for x in streams[k]])
+        try:
+            if callable(many):
+                phases = np.asarray(many(s), dtype=np.float64)
+            else:
+                phases = np.array([float(estimator.update(x)) for x in s])
+        except (TypeError, ValueError) as exc:
+            if isinstance(exc, EstimatorError):
+                raise
+            raise EstimatorError(f"{where(k)}: returned something that is not a phase ({exc})") from exc
+        out[k] = check_phases(phases, len(s), where(k))
         if fingerprint is not None:
-            store_phases(fingerprint, streams[k], phases)
-        out[k] = phases
+            store_phases(fingerprint, s, out[k])
     return out
+
+
+def check_phases(phases: np.ndarray, n: int, where: str) -> np.ndarray:
+    """``phases`` if it is ``n`` finite values in [0, 1], else an EstimatorError naming ``where`` and the step."""
+    if phases.shape != (n,):
+        raise EstimatorError(f"{where}: returned {phases.shape} phases for {n} samples")
+    bad = ~(np.isfinite(phases) & (phases >= 0.0) & (phases <= 1.0))
+    if bad.any():
+        step = int(np.argmax(bad))
+        raise EstimatorError(f"{where}: step {step}: phase {float(phases[step])!r}; expected a finite value in [0, 1]")
+    return phases
 
 
 def _load(dataset):
@@ -100,6 +131,20 @@ def _prepared(estimator, dataset, action, params, training_split: str):
     return est, ref, training
 
 
+def prepare_predictor(estimator, dataset=None, action: str = "rail_placing", *, params: dict | None = None,
+                      training_split: str = "training") -> tuple[object, float, HybridPredictor]:
+    """``(estimator, t_bar, hybrid)`` for ``action``: the estimator prepared on the reference and
+    ``training_split``, their nominal duration (s) and the hybrid completion predictor fitted on the
+    estimator's phases over them (what Table 1 and the live pipeline use)."""
+    dataset = _load(dataset)
+    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
+    nominal = t_bar([ref.duration, *[t.duration for t in training]])
+    phases = estimate_phases(est, [t.positions for t in training], names=[t.name for t in training],
+                             label=_name_of(estimator, est))
+    hybrid = HybridPredictor.fit(phases, ref.dt, nominal)
+    return est, nominal, hybrid
+
+
 def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, truth: str = "exact",
                    split: str = "test", params: dict | None = None, training_split: str = "training") -> list[dict]:
     """Phase MSE of ``estimator`` on every trajectory of ``split``, one record per trajectory.
@@ -113,9 +158,9 @@ def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, tru
     dataset = _load(dataset)
     est, ref, _ = _prepared(estimator, dataset, action, params, training_split)
     trajs = dataset.split(action, split)
-    phases = estimate_phases(est, [t.positions for t in trajs])
-    tp = truth_params(action) if truth == "soft-dtw" else {}
     name = _name_of(estimator, est)
+    phases = estimate_phases(est, [t.positions for t in trajs], names=[t.name for t in trajs], label=name)
+    tp = truth_params(action) if truth == "soft-dtw" else {}
     records = []
     for traj, est_phase in zip(trajs, phases):
         errors = phase_mse(est_phase, phase_truth(traj, ref, truth, **tp))
@@ -142,10 +187,11 @@ def evaluate_completion(estimator, dataset=None, action: str = "rail_placing", *
     "rows": {method: {"q1".."q4", "overall"}}}``.
     """
     dataset = _load(dataset)
-    est, ref, training = _prepared(estimator, dataset, action, params, training_split)
-    nominal = t_bar([ref.duration, *[t.duration for t in training]])
-    hybrid = HybridPredictor.fit(estimate_phases(est, [t.positions for t in training]), ref.dt, nominal)
+    est, nominal, hybrid = prepare_predictor(estimator, dataset, action, params=params, training_split=training_split)
+    ref = dataset.reference(action)
+    name = _name_of(estimator, est)
     trajs = dataset.split(action, split)
-    rows = completion_mae(estimate_phases(est, [t.positions for t in trajs]), ref.dt, nominal, hybrid)
-    return {"action": action, "estimator": _name_of(estimator, est), "split": split, "t_bar": nominal,
+    rows = completion_mae(estimate_phases(est, [t.positions for t in trajs], names=[t.name for t in trajs],
+                                          label=name), ref.dt, nominal, hybrid)
+    return {"action": action, "estimator": name, "split": split, "t_bar": nominal,
             "t_star": hybrid.t_star, "tau_star": hybrid.tau_star, "n_trajectories": len(trajs), "rows": rows}

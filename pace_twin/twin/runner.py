@@ -297,18 +297,27 @@ class Twin:
             if self._robot_state == "prepared" and self._l == l:
                 self._start_joint(l)
             return
-        traj = self.trajectories[action.name]
         self._human_state = "replay"
-        self._hand_path = ReplayPath(traj.positions, traj.dt, self._n * TIMESTEP, TIMESTEP)
-        self._replay_end = self._n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE
+        self._hand_path, self._replay_end, meta = self._human_motion(action.name)
         self._placing = {"rail_placing": rail_placing_logic, "screw_placing": screw_placing_logic}.get(
             action.name, lambda: None)()
         if self._placing is not None:  # a blunder of the demonstration: a part falls and is placed again
-            self._placing.schedule_falls(traj.meta, float(self.data.time))
+            self._placing.schedule_falls(meta, float(self.data.time))
         self._phase = 0.0
         self._samples = 0
         if self.use_phase:
             self._estimators[action.name].start()
+
+    def _human_motion(self, action: str):
+        """The hand's path for human-only ``action`` starting now, the physics step it ends at, and the
+        demonstration's ``meta`` (its blunders): the drawn demonstration, replayed."""
+        traj = self.trajectories[action]
+        path = ReplayPath(traj.positions, traj.dt, self._n * TIMESTEP, TIMESTEP)
+        return path, self._n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE, traj.meta
+
+    def _next_start(self, j: int) -> np.ndarray:
+        """Where the hand goes after a joint action: the start of human action ``j``'s demonstration."""
+        return self.trajectories[HUMAN_ACTIONS[j].name].positions[0]
 
     def _end_human_action(self) -> None:
         j = self._human_j
@@ -394,7 +403,7 @@ class Twin:
         hand = self.data.mocap_pos[self.scene.hand_mocap].copy()
         next_j = _JOINT_HUMAN[l] + 1
         if next_j < len(HUMAN_ACTIONS):
-            target_after = self.trajectories[HUMAN_ACTIONS[next_j].name].positions[0]
+            target_after = self._next_start(next_j)
         else:
             target_after = wc.HUMAN_REST
         if l == 0:
@@ -594,6 +603,27 @@ class Twin:
             return f"sorting {self._moves[self._move_k].colour}"
         return s
 
+    def status(self, policy: str) -> dict:
+        """The HUD's numbers: time, ``policy``, human action, phases, prediction, robot state, waits, cubes.
+
+        ``phase_estimate`` (in [0, 1]) is None for a policy whose observation has no phase (its
+        ``env_kwargs`` say ``phase=False``: explicit, oracle, no-phase): no estimator runs for it.
+        ``predicted_completion_s`` is None then too, and during joint actions.
+        """
+        j, _, _ = self.human_state()
+        return {
+            "time": self.time,
+            "policy": policy,
+            "human_action": HUMAN_ACTIONS[j].name,
+            "phase_estimate": self.phase_estimate() if self.use_phase else None,
+            "phase_true": self.phase_true(),
+            "predicted_completion_s": self.predicted_completion(),
+            "robot_state": self.robot_state,
+            "last_decision": self.last_decision,
+            "waits": self.ledger.waits(self.time),
+            "cubes_sorted": self.cubes_sorted,
+        }
+
     def predicted_completion(self) -> float | None:
         """Predicted duration of the current human-only action (s), nominal predictor ``t + (1 - tau) t_bar``."""
         j, elapsed, _ = self.human_state()
@@ -632,8 +662,11 @@ class TwinRunner:
         demonstrations: ``{action: Trajectory}`` replayed instead of drawn ones.
 
     Attributes: ``model``, ``data`` (MjModel, MjData), ``time`` (s since the human started),
-    ``done``, ``camera_names``.
+    ``done``, ``camera_names``. ``twin_factory`` builds the :class:`Twin` (a subclass may drive the human
+    otherwise, as :mod:`pace_twin.live.twin` does from a live stream).
     """
+
+    twin_factory = Twin
 
     def __init__(self, policy, seed: int, *, dataset=None, split: str = "test", estimator: str | None = None,
                  estimator_params: dict | None = None, lam: float = 3.0, max_decisions: int = 100,
@@ -642,7 +675,7 @@ class TwinRunner:
         kwargs = dict(getattr(self.policy, "env_kwargs", {}) or {})
         est = estimator or kwargs.get("estimator")
         params = estimator_params if estimator_params is not None else kwargs.get("estimator_params")
-        self.twin = Twin(dataset=dataset, split=split, estimator=est, estimator_params=params,
+        self.twin = self.twin_factory(dataset=dataset, split=split, estimator=est, estimator_params=params,
                          phase=bool(kwargs.get("phase", True)), lam=lam, max_decisions=max_decisions,
                          demonstrations=demonstrations, robot_xml=robot_xml,
                          press_button=getattr(self.policy, "name", None) == "explicit")
@@ -706,26 +739,8 @@ class TwinRunner:
         return self.summary()
 
     def status(self) -> dict:
-        """The HUD's numbers: time, policy, human action, phases, prediction, robot state, waits, cubes.
-
-        ``phase_estimate`` (in [0, 1]) is None for a policy whose observation has no phase (its
-        ``env_kwargs`` say ``phase=False``: explicit, oracle, no-phase): no estimator runs for it.
-        ``predicted_completion_s`` is None then too, and during joint actions.
-        """
-        twin = self.twin
-        j, _, _ = twin.human_state()
-        return {
-            "time": twin.time,
-            "policy": getattr(self.policy, "name", type(self.policy).__name__),
-            "human_action": HUMAN_ACTIONS[j].name,
-            "phase_estimate": twin.phase_estimate() if twin.use_phase else None,
-            "phase_true": twin.phase_true(),
-            "predicted_completion_s": twin.predicted_completion(),
-            "robot_state": twin.robot_state,
-            "last_decision": twin.last_decision,
-            "waits": twin.ledger.waits(twin.time),
-            "cubes_sorted": twin.cubes_sorted,
-        }
+        """The HUD's numbers (:meth:`Twin.status`) with the policy's name."""
+        return self.twin.status(getattr(self.policy, "name", type(self.policy).__name__))
 
     def summary(self) -> dict:
         """The ``pace-twin twin run`` JSON: times, cubes, joint actions, waits, cost, actions, IK residuals."""
