@@ -167,3 +167,5 @@ def test_a_batch_of_streams_equals_one_update_many_each(name, monkeypatch):
         estimate_phases(est, [streams[0], np.vstack([streams[1][:2], [[np.nan, 0.0, 0.0]]])])
     with pytest.raises(ValueError, match=rf"{name}.update_many: samples: expected shape"):
         estimate_phases(est, [streams[0], streams[1][:, :2]])
+    with pytest.raises(ValueError, match=rf"{name}.update_many: samples: expected a .* array of real numbers"):
+        estimate_phases(est, [streams[0], streams[1] + 1e-3j])

@@ -67,15 +67,17 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence
     fingerprint = estimator_fingerprint(estimator)
     streams = list(streams)
     out: list = [None] * len(streams)
+    all_real = fingerprint is not None
     if fingerprint is not None:
         for k, s in enumerate(streams):
             try:
                 streams[k] = s = np.ascontiguousarray(_real(s), dtype=np.float64)
             except (TypeError, ValueError):
-                continue  # not real numbers: update_many below gives the estimator's own error
+                all_real = False  # not real numbers: update_many below gives the estimator's own error
+                continue
             out[k] = cached_phases(fingerprint, s)
     todo = [k for k, phases in enumerate(out) if phases is None]
-    batch = getattr(estimator, "_batch_phases", None) if fingerprint is not None else None  # built-ins only
+    batch = getattr(estimator, "_batch_phases", None) if all_real else None  # built-ins, real streams
     if callable(batch) and len(todo) >= 2:
         try:
             computed = batch([streams[k] for k in todo])

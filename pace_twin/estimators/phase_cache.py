@@ -143,6 +143,7 @@ def store_phases(fingerprint: str, stream: np.ndarray, phases: np.ndarray) -> No
     process (a warning naming it and ``$PACE_TWIN_CACHE``) and otherwise skipped: the phases are still
     returned, only not kept."""
     global _WARNED
+    from pace_twin.exceptions import ConfigurationError
     from pace_twin.files import atomic_write_bytes
 
     path = _entry(fingerprint, stream)
@@ -150,10 +151,11 @@ def store_phases(fingerprint: str, stream: np.ndarray, phases: np.ndarray) -> No
         return
     try:
         atomic_write_bytes(path, np.ascontiguousarray(phases, dtype=np.float64).tobytes())
-    except OSError as exc:
+    except (OSError, ConfigurationError) as exc:  # (ConfigurationError: a parent is not a folder)
         if not _WARNED:
             _WARNED = True
-            warnings.warn(f"phase-stream cache {path.parent.parent}: not writable ({exc.strerror or exc}); "
+            warnings.warn(f"phase-stream cache {path.parent.parent}: not writable "
+                          f"({getattr(exc, 'strerror', None) or exc}); "
                           f"phases are recomputed (set {CACHE_ENV} to another folder, or to 'off')", stacklevel=2)
 
 
