@@ -464,3 +464,16 @@ def test_a_bad_parameter_file_or_duration_model_is_a_model_error_in_one_line(tmp
     assert str(params) in line and "'actions'" in line and not (tmp_path / "b").exists()
     with pytest.raises(ModelError, match="field 'joint' must be a list"):
         DurationModel.from_dict({**DurationModel.from_task().to_dict(), "joint": 3})
+
+
+def test_a_builtin_replaced_by_a_python_wrapper_is_still_refused_without_being_called(monkeypatch):
+    """Ray, for one, replaces ``builtins.print`` with a Python wrapper in a driver process."""
+    import builtins
+
+    from pace_twin.estimators import make
+
+    calls = []
+    monkeypatch.setattr(builtins, "print", lambda *a, **k: calls.append(a))
+    with pytest.raises(ValueError, match="built-in function, not an estimator"):
+        make("builtins:print")
+    assert calls == []

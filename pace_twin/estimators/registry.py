@@ -89,9 +89,12 @@ def check_factory(obj, name: str) -> None:
             raise EstimatorError(f"estimator {name!r}: class {obj.__name__} lacks {', '.join(missing)} "
                                  "(expected the ProgressEstimator interface)")
         return
-    if inspect.isfunction(obj) or inspect.ismethod(obj) or isinstance(obj, functools.partial):
+    # A name in the builtins module is refused by its name too: others may have replaced it by a Python
+    # wrapper (Ray wraps builtins.print in a driver, for instance).
+    from_builtins = name.split(":", 1)[0].strip() == "builtins"
+    if not from_builtins and (inspect.isfunction(obj) or inspect.ismethod(obj) or isinstance(obj, functools.partial)):
         return
-    kind = "a built-in function" if inspect.isbuiltin(obj) else f"a {type(obj).__name__}"
+    kind = "a built-in function" if from_builtins or inspect.isbuiltin(obj) else f"a {type(obj).__name__}"
     raise EstimatorError(f"estimator {name!r}: is {kind}, not an estimator class or factory function")
 
 
