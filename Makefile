@@ -3,10 +3,13 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 
-.PHONY: setup test test-fast bench clean
+.PHONY: setup lint test test-fast bench clean
 
 setup:
 	@bash scripts/setup.sh
+
+lint: setup
+	$(PY) -m ruff check .
 
 test: setup
 	$(PY) -m pytest -q

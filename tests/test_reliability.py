@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pace_twin.bench.cells import CELL_SCHEMA, Cell, CellCache, run_cells
+from pace_twin.bench.cells import CELL_SCHEMA, Cell, run_cells
 from pace_twin.bench.executors import LocalExecutor
 
 HOSTILE = Path(__file__).parent / "data" / "hostile"

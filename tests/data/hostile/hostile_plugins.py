@@ -6,7 +6,6 @@ Importable by spawned workers once this folder is on ``sys.path`` (the tests pre
 import os
 import time
 
-import numpy as np
 
 
 def ok(cell, scratch):
