@@ -18,8 +18,8 @@ def task_estimator_cells(config, part: str) -> list:
     from pace_twin.bench.cells import Cell
 
     return [Cell(config.name, part, f"pace_twin.bench.{part}:run_cell",
-                 {"action": action, "estimator": est, "test_limit": config.test_limit, "data": config.data,
-                  "data_key": config.data_key},
+                 {"action": action, "estimator": est, "estimator_key": config.estimator_keys.get(est, ""),
+                  "test_limit": config.test_limit, "data": config.data, "data_key": config.data_key},
                  None, f"{action}-{est}")
             for action in config.actions for est in config.estimators]
 

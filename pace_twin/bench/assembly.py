@@ -37,7 +37,8 @@ def _chunks(n: int, size: int) -> list[tuple[int, int]]:
 
 def plan(config) -> list[Cell]:
     return [Cell(config.name, "assembly", "pace_twin.bench.assembly:run_cell",
-                 {"split": split, "label": label, "policy": policy, "estimator": est, "data": config.data,
+                 {"split": split, "label": label, "policy": policy, "estimator": est,
+                  "estimator_key": config.estimator_keys.get(est, ""), "data": config.data,
                   "data_key": config.data_key},
                  seeds, f"{split}-{label}")
             for split in config.assembly_splits for label, policy, est in policy_variants(config)

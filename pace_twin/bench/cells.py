@@ -196,8 +196,10 @@ class CellRun:
         return [self.results[i] for i in sorted(self.results) if self.results[i]["cell"]["kind"] == kind]
 
 
-def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, desc: str = "cells") -> CellRun:
-    """Run every cell not already cached under ``out`` on ``executor``; cache each success.
+def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, desc: str = "cells",
+              force: bool = False) -> CellRun:
+    """Run every cell not already cached under ``out`` (every cell with ``force``) on ``executor``; cache
+    each success.
 
     Raises:
         ValueError: two cells share an id.
@@ -215,7 +217,7 @@ def run_cells(cells: list[Cell], out: Path, executor, *, progress: bool = True, 
     failures: list[dict] = []
     todo = []
     for cell in cells:
-        record = cache.load(cell)
+        record = None if force else cache.load(cell)
         if record is None:
             todo.append(cell)
         else:

@@ -1,5 +1,5 @@
 """``pace-twin bench SUITE [--estimator NAME|module:attr ...] [--data DIR] [--seeds N] [--executor local|ray]
-[--address ADDR] [--workers N] [--cell-timeout S] [--out DIR]``."""
+[--address ADDR] [--workers N] [--cell-timeout S] [--out DIR] [--force]``."""
 
 from __future__ import annotations
 
@@ -36,7 +36,25 @@ def add_commands(subparsers) -> None:
                         "(default 14400; 0: no limit)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: results/SUITE/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--force", action="store_true",
+                   help="recompute every cell, ignoring the cache under OUT/cells (which is then refreshed)")
     p.set_defaults(func=_bench)
+
+
+def split_specs(args: list[str]) -> list[str]:
+    """``--estimator`` values as specs: ``"a,b"`` is two estimators, but the commas of a parameter list
+    (``"os-dtw-wp:gamma=0.3,window=12"``) stay in their spec: a piece holding ``=`` and no ``:`` continues
+    the previous spec."""
+    specs: list[str] = []
+    for arg in args:
+        for piece in (s.strip() for s in arg.split(",")):
+            if not piece:
+                continue
+            if specs and "=" in piece and ":" not in piece and "=" in specs[-1]:
+                specs[-1] += "," + piece
+            else:
+                specs.append(piece)
+    return specs
 
 
 def _bench(args) -> int:
@@ -47,21 +65,22 @@ def _bench(args) -> int:
     from pace_twin.bench.suites import prepare_gl, run_suite, suite_config
     from pace_twin.files import check_output_folder
 
-    # "--estimator a,b" works too (no estimator name or module:attr path holds a comma)
-    specs = [s.strip() for arg in args.estimator for s in arg.split(",") if s.strip()]
+    specs = split_specs(args.estimator)
     if args.data is not None and not Path(args.data).is_dir():
         raise FileNotFoundError(f"--data {args.data}: no such dataset folder")
     config = suite_config(args.suite, estimators=specs, seeds=args.seeds,
                           data=str(Path(args.data).resolve()) if args.data else None)
     out = check_output_folder(Path(args.out) if args.out else Path("results") / args.suite)
-    command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs]]
+    command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs],
+               *(["--force"] if args.force else [])]
     for flag in ("data", "seeds", "executor", "address", "workers", "cell_timeout", "out"):
         if getattr(args, flag) is not None:
             command.append(f"--{flag.replace('_', '-')}={getattr(args, flag)}")
     prepare_gl(config)  # before Ray starts its workers with this environment
     timeout = DEFAULT_CELL_TIMEOUT_S if args.cell_timeout is None else (args.cell_timeout or None)
     with make_executor(args.executor, workers=args.workers, address=args.address, cell_timeout=timeout) as executor:
-        result = run_suite(config, out, executor=executor, progress=not args.no_progress, command=command)
+        result = run_suite(config, out, executor=executor, progress=not args.no_progress, command=command,
+                           force=args.force)
     t = result.manifest["timings"]
     print(f"wrote {result.report} ({t['cells']['ran']} cells run, {t['cells']['cached']} cached, "
           f"{t['cells']['failed']} failed; {t['total_s']:.1f} s)")

@@ -68,6 +68,8 @@ class SuiteConfig:
         data: dataset folder, or None for the built-in data. data_key: fingerprint of the data and of the
             other inputs (estimator parameters, duration model, trained policies; set by the runner).
         plugins: the estimators given on the command line (they also get a PACE variant).
+        estimator_keys: spec -> :func:`pace_twin.estimators.registry.fingerprint` of each estimator
+            (its code, distribution version and parameters; set by the runner, part of the cells' ids).
     """
 
     name: str
@@ -86,6 +88,7 @@ class SuiteConfig:
     data: str | None = None
     data_key: str = ""
     plugins: tuple[str, ...] = ()
+    estimator_keys: dict = field(default_factory=dict)
 
     def replace(self, **changes) -> "SuiteConfig":
         return dataclasses.replace(self, **changes)
@@ -190,19 +193,49 @@ def _module(part: str):
 
 
 def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor | None = None,
-              progress: bool = True, command: list[str] | None = None) -> SuiteResult:
-    """Plan ``config``'s cells, run the ones not cached under ``out``, aggregate and write the report.
+              progress: bool = True, command: list[str] | None = None, force: bool = False) -> SuiteResult:
+    """Check the estimators, plan ``config``'s cells, run the ones not cached under ``out`` (all of them
+    with ``force``), aggregate and write the report.
 
-    ``executor`` defaults to a local pool of ``os.cpu_count()`` workers (closed afterwards; a given one
-    is left open). Failing cells are listed in the report and manifest; the rest still aggregate.
+    Every estimator goes through :func:`~pace_twin.estimators.check_estimator` first; one that fails is
+    left out of every part and listed with its failed checks in the report and manifest. ``executor``
+    defaults to a local pool of ``os.cpu_count()`` workers (closed afterwards; a given one is left open).
+    Failing cells are listed in the report and manifest; the rest still aggregate.
     """
     out = Path(out)
     with output_folder(out):  # a suite that fails before its first cell leaves no empty folder behind
-        return _run_suite(config, out, executor, progress, command)
+        return _run_suite(config, out, executor, progress, command, force)
+
+
+def check_estimators(specs) -> dict[str, dict]:
+    """``{spec: {"passed", "failures", "update_us"}}``: :func:`~pace_twin.estimators.check_estimator` of
+    each spec (one that cannot even be made fails with that reason)."""
+    from pace_twin.estimators import check_estimator, make
+
+    out = {}
+    for spec in specs:
+        try:
+            report = check_estimator(make(spec), raise_on_error=False)
+        except ValueError as exc:  # cannot be made with these parameters
+            out[spec] = {"passed": False, "failures": [f"make: {exc}"], "update_us": None}
+            continue
+        out[spec] = {"passed": report.passed, "failures": list(report.failures),
+                     "update_us": None if report.update_s is None else report.update_s * 1e6}
+    return out
+
+
+def _checked(config: SuiteConfig, checks: dict[str, dict]) -> SuiteConfig:
+    """``config`` without the estimators that failed their check, with every estimator's fingerprint."""
+    from pace_twin.estimators.registry import fingerprint
+
+    bad = {s for s, c in checks.items() if not c["passed"]}
+    estimators = tuple(e for e in config.estimators if e not in bad)
+    return config.replace(estimators=estimators, plugins=tuple(p for p in config.plugins if p not in bad),
+                          estimator_keys={e: fingerprint(e) for e in estimators})
 
 
 def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progress: bool,
-               command: list[str] | None) -> SuiteResult:
+               command: list[str] | None, force: bool = False) -> SuiteResult:
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
     dataset = load_data(config.data)
@@ -211,13 +244,15 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
         raise ValueError(f"--data {config.data or '(built-in)'}: no demonstrations of {', '.join(missing)}")
     # the data's and the other inputs' fingerprints go into every cell's parameters, hence its id
     config = config.replace(data_key=f"{data_fingerprint(dataset)}-{inputs_fingerprint()}")
+    checks = check_estimators(config.estimators)
+    config = _checked(config, checks)
     cells = [cell for part in config.parts for cell in _module(part).plan(config)]
     gl_backend = prepare_gl(config)
     t_plan = time.perf_counter() - t0
     own = executor is None
     executor = executor or make_executor("local")
     try:
-        run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}")
+        run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}", force=force)
         executor_info = executor.describe()
     finally:
         if own:
@@ -228,7 +263,7 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
     # of this run only (a part whose aggregation fails leaves none of its old tables behind)
     with staged_folder(out, replace=REPORT_FOLDERS, last=("report.md", "manifest.json")) as stage:
         return _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0,
-                          t_plan, t_cells)
+                          t_plan, t_cells, checks)
 
 
 #: Sub-folders of a suite's output that hold one run's report files (replaced as a whole by each run).
@@ -236,8 +271,9 @@ REPORT_FOLDERS = ("tables", "figures", "raw")
 
 
 def _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0, t_plan,
-               t_cells) -> SuiteResult:
+               t_cells, checks) -> SuiteResult:
     report = Report(stage, f"pace-twin benchmark: `{config.name}` suite", _intro(config, dataset))
+    _skipped_section(report, checks)
     aggregate_errors = []
     for part in config.parts:
         try:
@@ -271,6 +307,7 @@ def _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, comm
                     "aggregate_s": t_total - t_plan - t_cells, "cells": counts, "per_cell": run.status},
         "failures": run.failures,
         "aggregate_failures": aggregate_errors,
+        "estimator_checks": checks,
     }
     atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True, default=str))
     return SuiteResult(out=out, report=report_path, manifest=manifest, run=run)
@@ -292,6 +329,17 @@ def _intro(config: SuiteConfig, dataset) -> str:
     lines.append("Versions, parameters, seeds and timings: [manifest.json](manifest.json); per-episode and "
                  "per-trajectory results: `raw/`; every table also as CSV and JSON under `tables/`.")
     return "\n\n".join(lines)
+
+
+def _skipped_section(report: Report, checks: dict[str, dict]) -> None:
+    bad = {s: c for s, c in checks.items() if not c["passed"]}
+    if not bad:
+        return
+    text = [f"{len(bad)} estimator(s) failed `check_estimator` and were left out of every part "
+            "(`pace-twin check-estimator NAME` runs the check alone):"]
+    for spec, c in bad.items():
+        text.append(f"- `{spec}`: " + "; ".join(c["failures"]))
+    report.section("Estimators skipped", "\n".join(text))
 
 
 def _failures_section(report: Report, run: CellRun, aggregate_errors: list[dict]) -> None:

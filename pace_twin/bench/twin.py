@@ -26,7 +26,8 @@ STEP_S = 5.0
 
 def plan(config) -> list[Cell]:
     return [Cell(config.name, "twin", "pace_twin.bench.twin:run_cell",
-                 {"label": label, "policy": policy, "estimator": est, "max_time_s": config.twin_max_time_s,
+                 {"label": label, "policy": policy, "estimator": est,
+                  "estimator_key": config.estimator_keys.get(est, ""), "max_time_s": config.twin_max_time_s,
                   "data": config.data, "data_key": config.data_key},
                  (seed, seed + 1), label)
             for label, policy, est in policy_variants(config) for seed in range(config.twin_seeds)]

@@ -1,4 +1,4 @@
-"""``pace-twin tune``: Bayesian tuning of estimator parameters into a parameter file.
+"""``pace-twin tune`` and ``pace-twin check-estimator``: Bayesian tuning of estimator parameters into a parameter file.
 
     pace-twin tune --task screwing --estimator os-dtw-wp --trials 25 --truth exact --seed 0
     pace-twin tune --task all --estimator all --write-defaults      # refresh the packaged params.json
@@ -29,7 +29,8 @@ def add_commands(subparsers) -> None:
         formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     p.add_argument("--task", required=True, help="action id (rail_placing, screw_placing, screwing) or 'all'")
     p.add_argument("--estimator", default=None,
-                   help="oe-dtw-eu, oe-dtw-wp, os-dtw-eu, os-dtw-wp, os-dtw-multi, or 'all'")
+                   help="an estimator with a search space (the DTW built-ins, or any plug-in whose class "
+                        "declares search_space = {param: (kind, low, high)}), or 'all'")
     p.add_argument("--select-truth", action="store_true",
                    help="instead of tuning an estimator, pick each task's soft-DTW ground-truth gamma (squared "
                         "Euclidean) on a grid as the one that best matches the exact phase of the training split")
@@ -47,10 +48,37 @@ def add_commands(subparsers) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run_tune)
 
+    c = subparsers.add_parser(
+        "check-estimator", help="run check_estimator on one estimator (the check every suite runs first)",
+        description="Run pace_twin.estimators.check_estimator on an estimator: interface, outputs in [0, 1], "
+                    "determinism, reset, long streams, bad samples raising ValueError with the state "
+                    "unchanged, update_many and confidence; prints every check and the per-step cost. Exit "
+                    "status 1 when a check fails.")
+    c.add_argument("name", metavar="NAME",
+                   help="registered name, entry point, or module:attr, optionally with parameters "
+                        "(NAME:key=value,... or NAME:FILE.json|FILE.toml)")
+    c.add_argument("--json", default=None, metavar="PATH", help="also write the report as JSON to PATH")
+    c.set_defaults(func=run_check)
+
+
+def run_check(args) -> int:
+    import dataclasses
+    import json
+
+    from pace_twin.estimators import check_estimator, make
+    from pace_twin.files import atomic_write_text
+
+    report = check_estimator(make(args.name), raise_on_error=False)
+    print(str(report).replace(f"check_estimator({report.estimator})", f"check_estimator({args.name})", 1))
+    if args.json:
+        atomic_write_text(Path(args.json), json.dumps({"spec": args.name, "passed": report.passed,
+                                                       **dataclasses.asdict(report)}, indent=1))
+    return 0 if report.passed else 1
+
 
 def run_tune(args) -> int:
     from pace_twin.estimators.parameters import user_params_path, write_tuned_entry
-    from pace_twin.estimators.tuning import SEARCH_SPACES, trials_csv, tune
+    from pace_twin.estimators.tuning import search_space, trials_csv, tunable, tune
     from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
     from pace_twin.files import atomic_write_text
 
@@ -60,11 +88,13 @@ def run_tune(args) -> int:
     if args.estimator is None:
         raise ValueError("--estimator: required (a tunable estimator or 'all') unless --select-truth is given")
     if args.estimator == "all":
-        names = list(SEARCH_SPACES)
-    elif args.estimator in SEARCH_SPACES:
-        names = [args.estimator]
+        names = tunable()
     else:
-        raise ValueError(f"--estimator: expected one of {', '.join(SEARCH_SPACES)} or 'all', got {args.estimator!r}")
+        try:
+            search_space(args.estimator)
+        except ValueError as exc:
+            raise ValueError(f"--estimator: {exc} (tunable here: {', '.join(tunable())}, or 'all')") from None
+        names = [args.estimator]
     if args.trials < 1:
         raise ValueError(f"--trials: expected an integer >= 1, got {args.trials}")
     out = _output(args)

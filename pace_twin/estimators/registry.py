@@ -7,6 +7,10 @@ A name resolves, in this order, to
    ``pyproject.toml``: ``[project.entry-points."pace_twin.estimators"] my-est = "my_pkg.est:MyEstimator"``,
 3. a ``module:attr`` path (``"my_pkg.est:MyEstimator"``), imported on demand.
 
+A spec may carry constructor parameters after a last colon: ``"os-dtw-wp:gamma=0.3,window=12"``,
+``"my_pkg.est:MyEstimator:speed=2"`` (values parsed as JSON, else kept as strings), or the path of a JSON
+or TOML file of them: ``"os-dtw-wp:params.toml"`` (see :func:`parse_spec`).
+
 The object found is a factory: a class or function called with the keyword parameters that returns
 an object with ``prepare``, ``start`` and ``update`` (see :class:`~pace_twin.estimators.base.ProgressEstimator`).
 """
@@ -14,7 +18,11 @@ an object with ``prepare``, ``start`` and ``update`` (see :class:`~pace_twin.est
 from __future__ import annotations
 
 import functools
+import hashlib
 import inspect
+import json
+import sys
+from pathlib import Path
 from importlib import metadata
 from typing import Callable
 
@@ -23,7 +31,8 @@ from pace_twin.estimators.parameters import tuned_params
 from pace_twin.exceptions import EstimatorError
 from pace_twin.plugins import load_attr
 
-__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory"]
+__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
+           "fingerprint"]
 
 ENTRY_POINT_GROUP = "pace_twin.estimators"
 
@@ -53,10 +62,79 @@ def available() -> list[str]:
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
+def _value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def _params_file(path: Path, spec: str) -> dict:
+    try:
+        if path.suffix == ".toml":
+            import tomllib
+
+            doc = tomllib.loads(path.read_text())
+        else:
+            doc = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise EstimatorError(f"--estimator {spec!r}: parameter file {path}: cannot read it ({exc})") from None
+    if not isinstance(doc, dict):
+        raise EstimatorError(f"--estimator {spec!r}: parameter file {path}: expected a table of parameters")
+    return doc
+
+
+def parse_spec(spec: str) -> tuple[str, dict]:
+    """Split an estimator spec into (name, parameters); nothing is imported.
+
+    ``"name"`` and ``"module:attr"`` have no parameters; ``"NAME:key=value,key=value"`` gives them inline
+    (each value read as JSON: ``0.3``, ``true``, ``"wp"``, ``[1, 2]``; anything else is a string);
+    ``"NAME:FILE.json"`` or ``"NAME:FILE.toml"`` reads them from a file (one table of key = value).
+
+    Raises:
+        EstimatorError: a malformed ``key=value`` list or an unreadable parameter file.
+    """
+    if not isinstance(spec, str):
+        raise EstimatorError(f"estimator: expected a name or 'module:attr' string, got {type(spec).__name__}")
+    head, sep, tail = spec.rpartition(":")
+    if not sep or not head:
+        return spec, {}
+    if tail.endswith((".json", ".toml")):
+        return head, _params_file(Path(tail), spec)
+    if "=" not in tail:
+        return spec, {}
+    params = {}
+    for item in tail.split(","):
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip().isidentifier():
+            raise EstimatorError(f"--estimator {spec!r}: parameters: expected key=value[,key=value...], got {item!r}")
+        params[key.strip()] = _value(value.strip())
+    return head, params
+
+
+def fingerprint(spec: str) -> str:
+    """16 hex digits identifying what an estimator spec computes: the spec and its parameters, the
+    source file of the module defining its factory (a plug-in edited on disk changes it), the version of
+    the distribution providing its entry point, and any files the factory lists in ``fingerprint_files``
+    (e.g. shipped weights). Part of every benchmark cell's id that uses the estimator."""
+    name, params = parse_spec(spec)
+    factory = resolve(name)
+    h = hashlib.sha256(json.dumps([name, params], sort_keys=True, default=repr).encode())
+    module = sys.modules.get(getattr(factory, "__module__", ""), None) or inspect.getmodule(factory)
+    files = [getattr(module, "__file__", None), *getattr(factory, "fingerprint_files", ())]
+    for file in files:
+        if file and Path(file).is_file():
+            h.update(Path(file).read_bytes())
+    ep = _entry_points().get(name)
+    if ep is not None and ep.dist is not None:
+        h.update(f"{ep.dist.name}=={ep.dist.version}".encode())
+    return h.hexdigest()[:16]
+
+
 def resolve(name: str) -> Callable[..., ProgressEstimator]:
-    """The factory behind ``name`` (registered name, entry point, or ``module:attr``)."""
-    if not isinstance(name, str):
-        raise EstimatorError(f"estimator: expected a name or 'module:attr' string, got {type(name).__name__}")
+    """The factory behind ``name`` (registered name, entry point, or ``module:attr``; parameters after a
+    last colon are ignored here, see :func:`parse_spec`)."""
+    name = parse_spec(name)[0]
     if name in _REGISTRY:
         return _REGISTRY[name]
     eps = _entry_points()
@@ -96,7 +174,8 @@ def check_factory(obj, name: str) -> None:
 
 
 def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator:
-    """A new estimator ``name`` with the tuned parameters for ``action``; keyword ``params`` override.
+    """A new estimator ``name`` with the tuned parameters for ``action``; parameters in the spec
+    (``"name:key=value,..."``, see :func:`parse_spec`) override them, and keyword ``params`` override both.
 
     Tuned parameters come from the packaged ``params.json`` overlaid with ``$PACE_TWIN_PARAMS`` (see
     :mod:`pace_twin.estimators.parameters`); without ``action``, the estimator's action-free defaults.
@@ -105,8 +184,9 @@ def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator
         from pace_twin.tasks.chair_assembly import check_action
 
         check_action(action, where="make(action=...)")
+    name, spec_params = parse_spec(name)
     factory = resolve(name)
-    merged = {**tuned_params(name, action), **params}
+    merged = {**tuned_params(name, action), **spec_params, **params}
     try:
         estimator = factory(**merged)
     except TypeError as exc:  # an unknown or missing keyword parameter

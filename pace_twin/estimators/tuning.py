@@ -8,8 +8,10 @@ an estimator prepared with the reference and the *other subjects'* training traj
 medoids come from it) are not scored on the trajectories they learnt from. For single-reference DTW
 estimators the training set plays no part and this equals scoring all trajectories at once.
 
-Search spaces (:data:`SEARCH_SPACES`): ``gamma`` on a log scale, ``window`` integer. The same seed gives
-the same trials. The trials are returned (and saved by the CLI) as a table.
+Search spaces (:data:`SEARCH_SPACES`): ``gamma`` on a log scale, ``window`` integer. Any other
+estimator (a plug-in, a newer built-in) is tunable when its factory declares a class attribute
+``search_space = {"param": ("log" | "float" | "int", low, high), ...}`` (see :func:`search_space`). The
+same seed gives the same trials. The trials are returned (and saved by the CLI) as a table.
 """
 
 from __future__ import annotations
@@ -29,12 +31,12 @@ from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import TRUTHS, phase_truth
 
-__all__ = ["SEARCH_SPACES", "Space", "optimise", "TuneResult", "tune", "tuning_objective", "trials_csv"]
+__all__ = ["SEARCH_SPACES", "Space", "search_space", "tunable", "optimise", "TuneResult", "tune", "tuning_objective", "trials_csv"]
 
 
 @dataclass(frozen=True)
 class Space:
-    """One tuned parameter: ``kind`` "log" (float, log scale) or "int", in [low, high]."""
+    """One tuned parameter: ``kind`` "log" (float, log scale), "float" (linear) or "int", in [low, high]."""
 
     kind: str
     low: float
@@ -49,6 +51,47 @@ SEARCH_SPACES: dict[str, dict[str, Space]] = {
     "os-dtw-wp": {"gamma": Space("log", 1e-3, 10.0), "window": Space("int", 2, 50)},
     "os-dtw-multi": {"gamma": Space("log", 1e-4, 1.0), "temperature": Space("log", 1e-4, 10.0)},
 }
+
+
+def search_space(estimator: str) -> dict[str, Space]:
+    """The search space of ``estimator``: :data:`SEARCH_SPACES` for the paper's DTW estimators, else
+    the ``search_space`` class attribute of its factory (``{"param": (kind, low, high)}`` or Spaces).
+
+    Raises:
+        ValueError: the estimator declares no search space, or a malformed one.
+    """
+    from pace_twin.estimators.registry import parse_spec, resolve
+
+    name = parse_spec(estimator)[0]
+    if name in SEARCH_SPACES:
+        return SEARCH_SPACES[name]
+    declared = getattr(resolve(name), "search_space", None)
+    if not isinstance(declared, dict):
+        raise ValueError(f"estimator {estimator!r}: declares no search space; expected a class attribute "
+                         "search_space = {'param': ('log' | 'float' | 'int', low, high)}")
+    space = {}
+    for key, sp in declared.items():
+        sp = sp if isinstance(sp, Space) else Space(*sp) if isinstance(sp, (tuple, list)) and len(sp) == 3 else None
+        if sp is None or sp.kind not in ("log", "float", "int") or not float(sp.low) < float(sp.high) \
+                or (sp.kind == "log" and float(sp.low) <= 0):
+            raise ValueError(f"estimator {estimator!r}: search_space[{key!r}]: expected (kind, low, high) with "
+                             f"kind 'log' (low > 0), 'float' or 'int' and low < high, got {declared[key]!r}")
+        space[key] = sp
+    return space
+
+
+def tunable() -> list[str]:
+    """Available estimators that :func:`tune` accepts (a search space in SEARCH_SPACES or declared)."""
+    from pace_twin.estimators.registry import available
+
+    out = []
+    for name in available():
+        try:
+            search_space(name)
+        except ValueError:
+            continue
+        out.append(name)
+    return out
 
 
 def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials: int, seed: int = 0, *,
@@ -76,10 +119,12 @@ def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials
         for key, sp in space.items():
             if sp.kind == "log":
                 params[key] = trial.suggest_float(key, sp.low, sp.high, log=True)
+            elif sp.kind == "float":
+                params[key] = trial.suggest_float(key, sp.low, sp.high)
             elif sp.kind == "int":
                 params[key] = trial.suggest_int(key, int(sp.low), int(sp.high))
             else:
-                raise ValueError(f"space[{key!r}].kind: expected 'log' or 'int', got {sp.kind!r}")
+                raise ValueError(f"space[{key!r}].kind: expected 'log', 'float' or 'int', got {sp.kind!r}")
         t0 = time.perf_counter()
         value = float(objective(params))
         table.append({"trial": trial.number, **params, "value": value, "seconds": time.perf_counter() - t0})
@@ -174,7 +219,7 @@ def _dataset_provenance(dataset) -> dict:
 
 def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: str = "exact", seed: int = 0,
          progress: bool = True, command: str | None = None) -> TuneResult:
-    """Tune a built-in estimator for ``action`` on the training split (see the module docstring).
+    """Tune an estimator with a search space (:func:`search_space`) for ``action`` on the training split (see the module docstring).
 
     ``dataset`` defaults to the built-in one. Returns a :class:`TuneResult` whose ``params`` include the
     estimator's fixed parameters as tuned (e.g. ``k`` and ``metric`` of ``os-dtw-multi``).
@@ -183,18 +228,15 @@ def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: 
     from pace_twin.tasks.chair_assembly import check_action
 
     check_action(action, where="tune(action=...)")
-    if estimator not in SEARCH_SPACES:
-        raise ValueError(f"estimator: expected one of {', '.join(SEARCH_SPACES)} (the tunable built-ins), "
-                         f"got {estimator!r}")
+    space = search_space(estimator)
     if dataset is None:
         from pace_twin.data import builtin_dataset
 
         dataset = builtin_dataset()
-    space = SEARCH_SPACES[estimator]
     # the untuned parameters stay as the estimator's own defaults (not the tuned file's: reproducible)
     from pace_twin.estimators.registry import resolve
 
-    base = dict(resolve(estimator)().params)
+    base = dict(getattr(resolve(estimator)(), "params", None) or {})
     fixed = {k: v for k, v in base.items() if k not in space}
     objective = tuning_objective(estimator, dataset, action, truth, fixed=fixed)
     quartiles: dict[tuple, dict] = {}
@@ -208,7 +250,7 @@ def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: 
     best, value, table = optimise(scalar, space, trials, seed, progress=progress,
                                   description=f"tune {estimator} {action}")
     params = {**fixed, **best}
-    params = dict(build_estimator(estimator, None, params).params) if params else {}
+    params = dict(getattr(build_estimator(estimator, None, params), "params", None) or params) if params else {}
     provenance = {
         "command": command or f"pace_twin.estimators.tune({action!r}, {estimator!r}, trials={trials}, "
                               f"truth={truth!r}, seed={seed})",
