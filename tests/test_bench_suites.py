@@ -31,19 +31,28 @@ class NearestSampleEstimator:
         self.best = 0
 
     def update(self, sample):
-        j = int(np.argmin(np.linalg.norm(self.reference - np.asarray(sample, dtype=float), axis=1)))
+        x = np.asarray(sample, dtype=float)
+        if x.shape != (3,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"sample: expected 3 finite numbers, got {x!r}")
+        j = int(np.argmin(np.linalg.norm(self.reference - x, axis=1)))
         self.best = max(self.best, j)
         return self.best / (len(self.reference) - 1)
 
 
 class RaisingEstimator(NearestSampleEstimator):
-    """Breaks on the sixth sample of every stream."""
+    """Passes check_estimator (its references have 60 samples), but breaks on the sixth sample of every
+    stream against a longer reference (the built-in data's)."""
+
+    def start(self):
+        super().start()
+        self.count = 0
 
     def update(self, sample):
-        self.count = getattr(self, "count", 0) + 1
-        if self.count > 5:
+        phase = super().update(sample)
+        self.count += 1
+        if self.count > 5 and len(self.reference) > 100:
             raise RuntimeError("RaisingEstimator: deliberate failure")
-        return 0.0
+        return phase
 
 
 def tiny(name="quick", *, estimators=(PLUGIN,), **changes):

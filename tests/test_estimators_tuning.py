@@ -69,7 +69,7 @@ def test_tune_on_a_dataset_beats_a_poor_setting():
     assert result.mse < poor
     assert result.provenance["seed"] == 0 and result.provenance["truth"] == "exact"
     assert set(result.mse_quartiles) == {"q1", "q2", "q3", "q4", "overall"}
-    with pytest.raises(ValueError, match="tunable built-ins"):
+    with pytest.raises(ValueError, match="declares no search space"):
         E.tune("screwing", "nominal", dataset=ds)
     again = E.tune("screwing", "os-dtw-eu", dataset=ds, trials=8, seed=0, progress=False)
     assert (again.params, again.mse) == (result.params, result.mse)  # same seed, same trials
