@@ -31,6 +31,15 @@ def policy_variants(config) -> list[tuple[str, str, str | None]]:
     return out
 
 
+def _policy_key(policy: str) -> dict:
+    """``{"policy_key": fingerprint}`` for a policy given as a trained folder (its files decide its cells'
+    numbers), else ``{}`` (so the ids of the named policies' cells are as before)."""
+    from pace_twin.policies import policy_fingerprint
+
+    key = policy_fingerprint(policy)
+    return {"policy_key": key} if key else {}
+
+
 def _chunks(n: int, size: int) -> list[tuple[int, int]]:
     return [(start, min(start + size, n)) for start in range(0, n, max(1, size))]
 
@@ -39,7 +48,7 @@ def plan(config) -> list[Cell]:
     return [Cell(config.name, "assembly", "pace_twin.bench.assembly:run_cell",
                  {"split": split, "label": label, "policy": policy, "estimator": est,
                   "estimator_key": config.estimator_keys.get(est, ""), "data": config.data,
-                  "data_key": config.data_key},
+                  "data_key": config.data_key} | _policy_key(policy),
                  seeds, f"{split}-{label}")
             for split in config.assembly_splits for label, policy, est in policy_variants(config)
             for seeds in _chunks(config.assembly_seeds, config.assembly_chunk)]

@@ -22,6 +22,9 @@ def add_commands(subparsers) -> None:
     p.add_argument("--estimator", action="append", default=[], metavar="NAME|module:attr",
                    help="add an estimator (registered name, entry point of group pace_twin.estimators, or "
                         "module:attr); scored in every part beside the paper's; repeatable")
+    p.add_argument("--policy", action="append", default=[], metavar="NAME|DIR",
+                   help="add a policy to the assembly and twin parts: a name or a trained policy folder (e.g. "
+                        "one `pace-twin train --estimator PLUGIN` wrote); repeatable")
     p.add_argument("--data", default=None, metavar="DIR", help="dataset folder (default: the built-in data)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="evaluation seeds per policy (assembly; twin: its episode count, at most the suite's "
@@ -62,17 +65,18 @@ def _bench(args) -> int:
     from pathlib import Path
 
     from pace_twin.bench.executors import DEFAULT_CELL_TIMEOUT_S, make_executor
-    from pace_twin.bench.suites import prepare_gl, run_suite, suite_config
+    from pace_twin.bench.suites import SUITES, prepare_gl, run_suite, suite_config
     from pace_twin.files import check_output_folder
 
     specs = split_specs(args.estimator)
     if args.data is not None and not Path(args.data).is_dir():
         raise FileNotFoundError(f"--data {args.data}: no such dataset folder")
-    config = suite_config(args.suite, estimators=specs, seeds=args.seeds,
+    extra = {"policies": (*SUITES[args.suite].policies, *args.policy)} if args.policy else {}
+    config = suite_config(args.suite, estimators=specs, seeds=args.seeds, **extra,
                           data=str(Path(args.data).resolve()) if args.data else None)
     out = check_output_folder(Path(args.out) if args.out else Path("results") / args.suite)
     command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs],
-               *(["--force"] if args.force else [])]
+               *[f"--policy={p}" for p in args.policy], *(["--force"] if args.force else [])]
     for flag in ("data", "seeds", "executor", "address", "workers", "cell_timeout", "out"):
         if getattr(args, flag) is not None:
             command.append(f"--{flag.replace('_', '-')}={getattr(args, flag)}")

@@ -141,10 +141,20 @@ def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: st
         changes["assembly_seeds"] = int(seeds)
         changes["twin_seeds"] = int(seeds) if name == "twin" else min(int(seeds), config.twin_seeds)
     changes.update(overrides)
+    _check_policies(changes.get("policies", config.policies))
     unknown = set(changes.get("parts", config.parts)) - set(PARTS)
     if unknown:
         raise ValueError(f"parts: unknown part(s) {sorted(unknown)}; expected {', '.join(PARTS)}")
     return config.replace(**changes)
+
+
+def _check_policies(policies) -> None:
+    from pace_twin.policies import available, is_policy_folder
+
+    for p in policies:
+        if p not in available() and not is_policy_folder(p):
+            raise ValueError(f"--policy {p}: expected one of {', '.join(available())} or a trained policy folder "
+                             "(with model.zip and config.json)")
 
 
 def _check_estimator_spec(spec: str) -> None:

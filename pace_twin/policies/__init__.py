@@ -15,7 +15,8 @@ from pace_twin.policies.baselines import ExplicitQuery, Oracle
 from pace_twin.policies.evaluation import Evaluation, aggregate, evaluate, run_episode
 
 __all__ = ["Policy", "ExplicitQuery", "Oracle", "PPOPolicy", "make", "available", "evaluate", "aggregate",
-           "run_episode", "Evaluation", "train", "TRAINED_POLICIES"]
+           "run_episode", "Evaluation", "train", "TRAINED_POLICIES", "is_policy_folder",
+           "policy_fingerprint"]
 
 #: The shipped PPO policies: name -> (estimator, uses the phase).
 TRAINED_POLICIES = {"no-phase": ("os-dtw-wp", False), "pace-eu": ("os-dtw-eu", True), "pace": ("os-dtw-wp", True)}
@@ -31,6 +32,9 @@ def make(name: str, **params) -> Policy:
 
     ``explicit`` and ``oracle`` (``lam=``) need nothing else; ``no-phase``, ``pace-eu`` and ``pace`` load
     the shipped PPO policy from ``pace_twin/policies/trained/<name>/``, or the folder given as ``path=``.
+    Any other ``name`` that is a trained policy folder (``model.zip`` and ``config.json``, as written by
+    ``pace-twin train``, e.g. on a plug-in estimator's phase) loads that folder: it runs with the
+    estimator recorded in its ``config.json``.
     """
     if name == "explicit":
         if params:
@@ -45,7 +49,33 @@ def make(name: str, **params) -> Policy:
         if params:
             raise ValueError(f"policy {name!r}: unknown parameters {sorted(params)}; expected 'path'")
         return PPOPolicy(path, name=name)
-    raise ValueError(f"policy: unknown name {name!r}; expected one of {', '.join(available())}")
+    if is_policy_folder(name):
+        from pace_twin.policies.ppo import PPOPolicy
+
+        if params:
+            raise ValueError(f"policy {name!r}: a policy folder takes no parameters, got {sorted(params)}")
+        return PPOPolicy(Path(name))
+    raise ValueError(f"policy: unknown name {name!r}; expected one of {', '.join(available())} or a trained "
+                     "policy folder (with model.zip and config.json)")
+
+
+def policy_fingerprint(name) -> str:
+    """16 hex digits of a policy folder's ``model.zip`` and ``config.json`` ("" for a named policy: the
+    shipped ones are part of the benchmark's inputs fingerprint)."""
+    if not is_policy_folder(name):
+        return ""
+    import hashlib
+
+    h = hashlib.sha256()
+    for f in ("model.zip", "config.json"):
+        h.update((Path(str(name)) / f).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def is_policy_folder(name) -> bool:
+    """Whether ``name`` is a path to a trained policy folder (``model.zip`` and ``config.json``)."""
+    path = Path(str(name))
+    return path.is_dir() and (path / "model.zip").is_file() and (path / "config.json").is_file()
 
 
 def __getattr__(name):  # the SB3-backed pieces load lazily

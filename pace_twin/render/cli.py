@@ -27,7 +27,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         description="Render a twin episode off-screen (EGL, OSMesa fallback) to an MP4 file with the "
         "progress HUD; writes a contact sheet (.png) and a manifest (.json) beside it.",
     )
-    p.add_argument("--policy", required=True, help="policy name (explicit, no-phase, pace-eu, pace, oracle)")
+    p.add_argument("--policy", required=True,
+                   help="policy name (explicit, no-phase, pace-eu, pace, oracle) or a trained policy folder")
+    p.add_argument("--estimator", default=None, metavar="NAME",
+                   help="the progress estimator the policy is fed (name, entry point or module:attr, optionally "
+                        "NAME:key=value,...; default: the policy's own); the HUD names it")
     p.add_argument("--seed", type=int, required=True, help="episode seed")
     p.add_argument("--camera", default="overview", help="camera: overview, shoulder or assembly (default overview)")
     p.add_argument("--fps", type=float, default=30.0, help="frames per second of video and of simulated time")
@@ -69,6 +73,7 @@ def _handle(args: argparse.Namespace) -> int:
             settings=RenderSettings(shadows=args.shadows, reflections=args.reflections, multisamples=args.multisamples),
             hud=args.hud,
             backend=args.gl,
+            **({"estimator": args.estimator} if args.estimator else {}),
         )
     except GLUnavailableError as exc:  # a setup problem, not a bug: one line, like bad input
         print(f"pace-twin render: error: {exc}", file=sys.stderr)

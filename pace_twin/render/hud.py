@@ -54,7 +54,8 @@ def draw_hud(frame: np.ndarray, status: Mapping[str, Any]) -> np.ndarray:
 
     Args:
         frame: RGB image ``(H, W, 3) uint8``, at least 16x16.
-        status: keys ``time`` (s), ``policy``, ``human_action`` (name or None), ``phase_estimate`` and
+        status: keys ``time`` (s), ``policy``, ``estimator`` (name or None: shown beside the policy),
+            ``human_action`` (name or None), ``phase_estimate`` and
             ``phase_true`` (in [0, 1] or None), ``predicted_completion_s`` (s or None), ``robot_state``,
             ``last_decision`` (0 continue / 1 assist / None), ``waits`` (``{"A1": {"human_wait": s,
             "robot_wait": s}, ...}``), ``cubes_sorted``. Missing values are shown as ``--``.
@@ -93,7 +94,9 @@ def draw_hud(frame: np.ndarray, status: Mapping[str, Any]) -> np.ndarray:
         text(row, _fmt_phase(value), colour, x=bx1 + round(5 * s))
 
     policy = status.get("policy") or "--"
-    text(0, f"{policy}", (255, 255, 255))
+    estimator = status.get("estimator")
+    title = f"{policy} / {estimator}" if estimator else f"{policy}"
+    text(0, title if len(title) <= 34 else title[:33] + "~", (255, 255, 255))
     text(0, f"t = {_fmt_seconds(status.get('time'))}", _TEXT, x=x1 - pad - round(95 * s))
     action = status.get("human_action")
     text(1, f"human: {str(action).replace('_', ' ') if action else '--'}")

@@ -13,7 +13,7 @@ def add_commands(subparsers) -> None:
                        description="Run one episode of a policy in the twin (physics, IK and planning "
                                    "included) and write its summary: sim_time_s, wall_time_s, cubes_sorted, "
                                    "joint_actions_done, waits, cost, actions, ik_residuals.")
-    r.add_argument("--policy", required=True, help="explicit, no-phase, pace-eu, pace or oracle")
+    r.add_argument("--policy", required=True, help="explicit, no-phase, pace-eu, pace, oracle, or a trained policy folder")
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--split", default="test", help="demonstrations the human replays (default test)")
     r.add_argument("--estimator", default=None, help="override the estimator the policy uses")
