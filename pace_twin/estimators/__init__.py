@@ -3,7 +3,10 @@
 - Interface: :class:`ProgressEstimator` (``prepare``, ``start``, ``update``; optional ``confidence`` and
   ``update_many``), :class:`BaseEstimator`.
 - Registry: :func:`make`, :func:`available`, :func:`register`; built-ins ``nominal``, ``oe-dtw-eu``,
-  ``oe-dtw-wp``, ``os-dtw-eu``, ``os-dtw-wp``, ``os-dtw-multi``; plug-ins via the entry-point group
+  ``oe-dtw-wp``, ``os-dtw-eu``, ``os-dtw-wp``, ``os-dtw-multi``; families beyond the paper
+  (:data:`FAMILIES`): ``hmm-phase`` (Bayesian tracker, :mod:`~pace_twin.estimators.bayes`),
+  ``promp-phase`` (ProMP phase estimation after Maeda et al. 2017, :mod:`~pace_twin.estimators.promp`);
+  plug-ins via the entry-point group
   ``pace_twin.estimators`` or ``module:attr``. Tuned defaults from ``params.json`` (override with a
   file named by ``$PACE_TWIN_PARAMS``).
 - :func:`check_estimator`: the conformance check for third-party estimators.
@@ -26,6 +29,7 @@ A third-party estimator is any class with ``prepare``, ``start`` and ``update``:
 """
 
 from pace_twin.estimators.base import BaseEstimator, ProgressEstimator
+from pace_twin.estimators.bayes import HMMPhaseEstimator
 from pace_twin.estimators.builtin import BUILTIN_ESTIMATORS
 from pace_twin.estimators.check import CheckReport, EstimatorCheckError, check_estimator
 from pace_twin.estimators.completion import (
@@ -41,17 +45,24 @@ from pace_twin.estimators.completion import (
 from pace_twin.estimators.evaluation import estimate_phases, evaluate_completion, evaluate_phase, mean_phase_mse
 from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import PARAMS_ENV, load_params, tuned_params
+from pace_twin.estimators.promp import ProMPPhaseEstimator
 from pace_twin.estimators.registry import ENTRY_POINT_GROUP, available, make, register, resolve
 from pace_twin.estimators.truth import TRUTHS, phase_truth
 from pace_twin.estimators.tuning import TuneResult, tune
 
-for _name, _cls in BUILTIN_ESTIMATORS.items():
+#: Estimator families beyond the paper, built on the public API (:class:`BaseEstimator`, :func:`register`).
+FAMILIES = {cls.name: cls for cls in (HMMPhaseEstimator, ProMPPhaseEstimator)}
+
+for _name, _cls in {**BUILTIN_ESTIMATORS, **FAMILIES}.items():
     register(_name, _cls)
 del _name, _cls
 
 __all__ = [
     "ProgressEstimator",
     "BaseEstimator",
+    "FAMILIES",
+    "HMMPhaseEstimator",
+    "ProMPPhaseEstimator",
     "make",
     "available",
     "register",
@@ -82,3 +93,4 @@ __all__ = [
     "tuned_params",
     "PARAMS_ENV",
 ]
+

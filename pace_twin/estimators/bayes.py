@@ -1,0 +1,178 @@
+"""``hmm-phase``: a Bayesian tracker, a discretised hidden Markov model over phase and phase rate.
+
+The hidden state is (phase bin i of ``bins`` in [0, 1], rate level r of ``rates``). Between samples the
+phase advances by ``rate_r * dt / t_bar`` (split linearly between the two nearest bins; the last bin
+absorbs, the action is then done); the rate keeps its level except with probability ``switch`` per step,
+when it is drawn again from its prior. The rate levels are spaced geometrically over the speeds of the
+reference and training demonstrations (``t_bar / T_k``), widened by 25 % either side.
+
+The observation model is a Gaussian per phase bin: mean and per-axis variance of the hand position over
+the reference and the training demonstrations, each mapped onto the reference's phase by its offline
+Soft-DTW alignment (:func:`pace_twin.dtw.soft_dtw_alignment`); the variance has a floor of
+``(noise_floor)^2``. Consecutive samples are far from independent given the state, so each likelihood is
+tempered by ``1 / temperature``.
+
+``update`` returns the posterior mean phase (the estimate minimising the expected squared error);
+``confidence`` is ``1 - sd / sd_uniform``, the posterior's phase spread against a uniform posterior's
+(1 / sqrt(12)): 1 for a point mass, 0 for knowing nothing. ``posterior`` gives the marginals.
+
+Per-step cost: one likelihood over ``bins`` (O(bins * d)), one sparse shift over ``bins * len(rates)``
+states (O(bins * rates)), a rate mixing and two reductions; about 20-40 us at the defaults
+(``benchmarks/bench_estimators.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from pace_twin.estimators.base import BaseEstimator
+from pace_twin.estimators.completion import t_bar as nominal_duration
+
+__all__ = ["HMMPhaseEstimator", "aligned_phases"]
+
+
+def aligned_phases(demonstrations, reference, gamma: float = 0.01) -> list[np.ndarray]:
+    """The phase of each demonstration's samples on the reference's time axis: its offline Soft-DTW
+    alignment to the reference (squared Euclidean), made non-decreasing, in [0, 1]. [(m_k,)]."""
+    from pace_twin.dtw import alignment_phase, soft_dtw_alignment
+
+    out = []
+    for demo in demonstrations:
+        if demo is reference:
+            out.append(np.linspace(0.0, 1.0, len(demo)))
+            continue
+        expected, _ = soft_dtw_alignment(demo, reference, gamma, "sqeuclidean")
+        out.append(np.maximum.accumulate(np.clip(alignment_phase(expected), 0.0, 1.0)))
+    return out
+
+
+def _positive(value, what: str, name: str) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name}: {what}: expected a number > 0, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise ValueError(f"{name}: {what}: expected a number > 0, got {value!r}")
+    return v
+
+
+class HMMPhaseEstimator(BaseEstimator):
+    """``hmm-phase``: discretised HMM over (phase, phase rate); posterior-mean phase, posterior confidence.
+
+    Args:
+        bins: phase bins (>= 10). n_rates: rate levels (>= 1). switch: per-step probability of redrawing
+        the rate (in [0, 1)). temperature: likelihood tempering (> 0; larger trusts the samples less).
+        noise_floor: floor of the observation model's per-axis standard deviation (m, > 0).
+    """
+
+    name = "hmm-phase"
+    search_space = {"temperature": ("log", 1.0, 1000.0), "switch": ("log", 1e-4, 0.2),
+                    "noise_floor": ("log", 1e-3, 0.05)}
+
+    def __init__(self, bins: int = 200, n_rates: int = 9, switch: float = 0.01, temperature: float = 100.0,
+                 noise_floor: float = 0.01) -> None:
+        super().__init__()
+        for key, v, low in (("bins", bins, 10), ("n_rates", n_rates, 1)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
+                raise ValueError(f"{self.name}: {key}: expected an integer >= {low}, got {v!r}")
+        self.bins, self.n_rates = int(bins), int(n_rates)
+        try:
+            self.switch = float(switch)
+        except (TypeError, ValueError):
+            raise ValueError(f"{self.name}: switch: expected a probability in [0, 1), got {switch!r}") from None
+        if not 0.0 <= self.switch < 1.0:
+            raise ValueError(f"{self.name}: switch: expected a probability in [0, 1), got {switch!r}")
+        self.temperature = _positive(temperature, "temperature", self.name)
+        self.noise_floor = _positive(noise_floor, "noise_floor", self.name)
+        self.params = {"bins": self.bins, "n_rates": self.n_rates, "switch": self.switch,
+                       "temperature": self.temperature, "noise_floor": self.noise_floor}
+        self.phases = np.linspace(0.0, 1.0, self.bins)
+        self._p = np.zeros((self.n_rates, self.bins))
+
+    def _prepare(self, reference, training, dt):
+        from scipy import sparse
+
+        demos = [reference, *training]
+        t_bar = nominal_duration([(len(y) - 1) * dt for y in demos])
+        speeds = np.array([t_bar / ((len(y) - 1) * dt) for y in demos])
+        lo, hi = speeds.min() / 1.25, speeds.max() * 1.25
+        self.rates = np.geomspace(lo, hi, self.n_rates) if self.n_rates > 1 else np.array([1.0])
+        # observation model per phase bin from the aligned demonstrations
+        phases = aligned_phases(demos, reference)
+        idx = np.concatenate([np.clip(np.rint(p * (self.bins - 1)).astype(int), 0, self.bins - 1) for p in phases])
+        xs = np.concatenate(demos)
+        counts = np.bincount(idx, minlength=self.bins).astype(float)
+        mean = np.stack([np.bincount(idx, xs[:, k], self.bins) for k in range(xs.shape[1])], axis=1)
+        ref_on_bins = np.stack([np.interp(self.phases, np.linspace(0, 1, len(reference)), reference[:, k])
+                                for k in range(reference.shape[1])], axis=1)
+        # a bin no demonstration reached takes the reference's position there (counted once)
+        mean = (mean + ref_on_bins) / (counts[:, None] + 1.0)
+        sq = np.stack([np.bincount(idx, (xs[:, k] - mean[idx, k]) ** 2, self.bins) for k in range(xs.shape[1])], 1)
+        var = sq / np.maximum(counts[:, None], 1.0)
+        self._mean = mean
+        self._inv_var = 1.0 / (np.maximum(var, self.noise_floor ** 2) * self.temperature)
+        self._log_norm = -0.5 * np.log(var.clip(self.noise_floor ** 2)).sum(axis=1) / self.temperature
+        # the phase shift of each rate level, as one sparse (R*B, R*B) matrix
+        rows, cols, vals = [], [], []
+        for r, rate in enumerate(self.rates):
+            step = rate * dt / t_bar * (self.bins - 1)
+            k0 = int(math.floor(step))
+            f = step - k0
+            src = np.arange(self.bins)
+            for shift, w in ((k0, 1.0 - f), (k0 + 1, f)):
+                if w <= 0:
+                    continue
+                dst = np.minimum(src + shift, self.bins - 1)
+                rows.append(r * self.bins + dst)
+                cols.append(r * self.bins + src)
+                vals.append(np.full(self.bins, w))
+        n = self.n_rates * self.bins
+        self._shift = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                        shape=(n, n))
+        # prior over the rate levels: a log-normal fitted to the demonstrations' speeds
+        log_s = np.log(speeds)
+        sd = max(float(np.std(log_s)), 0.05)
+        prior = np.exp(-0.5 * ((np.log(self.rates) - log_s.mean()) / sd) ** 2)
+        self._rate_prior = prior / prior.sum()
+        self.t_bar = t_bar
+
+    def _start(self):
+        self._p = np.zeros((self.n_rates, self.bins))
+        self._p[:, 0] = self._rate_prior
+        self._first = True
+        self._conf = None
+
+    def _update(self, sample):
+        p = self._p
+        if not self._first:
+            p = (self._shift @ p.ravel()).reshape(self.n_rates, self.bins)
+            if self.switch > 0:
+                p = (1.0 - self.switch) * p + self.switch * self._rate_prior[:, None] * p.sum(axis=0)
+        d = sample - self._mean
+        loglik = self._log_norm - 0.5 * np.einsum("bk,bk->b", d * d, self._inv_var)
+        lik = np.exp(loglik - loglik.max())
+        post = p * lik
+        total = post.sum()
+        if not total > 0 or not math.isfinite(total):  # the sample is impossible under every state: keep the prior
+            post, total = p, p.sum()
+        post = post / total
+        self._p = post
+        self._first = False
+        marginal = post.sum(axis=0)
+        mean = float(marginal @ self.phases)
+        var = max(float(marginal @ (self.phases - mean) ** 2), 0.0)
+        self._conf = float(np.clip(1.0 - math.sqrt(var) * math.sqrt(12.0), 0.0, 1.0))
+        return min(1.0, max(0.0, mean))
+
+    @property
+    def confidence(self) -> float | None:
+        return self._conf if self._started else None
+
+    @property
+    def posterior(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(phase marginal (bins,), rate marginal (n_rates,)) after the last sample, or None."""
+        if not self._started or self._first:
+            return None
+        return self._p.sum(axis=0), self._p.sum(axis=1)

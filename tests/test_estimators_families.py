@@ -1,0 +1,65 @@
+"""The estimator families beyond the paper (``hmm-phase``, ``promp-phase``): the checker, determinism,
+confidence, and a real margin over the time-only baseline on the default test split.
+
+Margin: on every task of the built-in data, each new estimator's mean phase MSE (exact truth, test
+split) is at most 0.75 x that of ``nominal`` (measured 2026-12-16: hmm-phase 0.09-0.34 x, promp-phase
+0.16-0.61 x).
+"""
+
+import numpy as np
+import pytest
+
+import pace_twin.estimators as E
+from pace_twin.data import builtin_dataset
+
+FAMILIES = ["hmm-phase", "promp-phase"]
+MARGIN = 0.75
+
+
+@pytest.fixture(scope="module")
+def nominal_mse():
+    ds = builtin_dataset()
+    return {a: E.mean_phase_mse(E.evaluate_phase("nominal", ds, a))["overall"] for a in ds.actions}
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_passes_the_checker_and_is_listed(name):
+    assert name in E.available()
+    report = E.check_estimator(name, raise_on_error=False)
+    assert report.passed, str(report)
+
+
+@pytest.mark.parametrize("name", FAMILIES)
+def test_beats_the_time_only_baseline_on_the_test_split(name, nominal_mse):
+    ds = builtin_dataset()
+    for action, base in nominal_mse.items():
+        mse = E.mean_phase_mse(E.evaluate_phase(name, ds, action))["overall"]
+        assert mse <= MARGIN * base, f"{name} on {action}: MSE {mse:.4g} vs nominal {base:.4g}"
+
+
+def test_hmm_confidence_is_meaningful_its_confident_steps_are_the_accurate_ones():
+    ds = builtin_dataset()
+    for action in ds.actions:
+        est = E.make("hmm-phase", action=action)
+        est.prepare(ds.reference(action).positions, [t.positions for t in ds.split(action, "training")], ds.dt)
+        conf, err = [], []
+        for traj in ds.split(action, "test"):
+            est.start()
+            for x, truth in zip(traj.positions, traj.phase):
+                err.append((est.update(x) - truth) ** 2)
+                conf.append(est.confidence)
+        conf, err = np.array(conf), np.array(err)
+        high = conf > np.median(conf)
+        assert err[high].mean() < 0.9 * err[~high].mean(), action
+
+
+def test_hmm_posterior_is_a_distribution():
+    est = E.make("hmm-phase")
+    ref, training, a, _, _ = E.check.synthetic_streams()
+    est.prepare(ref, training, 0.1)
+    est.start()
+    assert est.posterior is None
+    tau = [est.update(x) for x in a[:20]]
+    phase, rate = est.posterior
+    assert phase.sum() == pytest.approx(1.0) and rate.sum() == pytest.approx(1.0)
+    assert tau[-1] == pytest.approx(float(phase @ est.phases))
