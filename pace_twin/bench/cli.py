@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-SUITE_NAMES = ("phase", "completion", "assembly", "twin", "quick", "paper")
+SUITE_NAMES = ("phase", "completion", "assembly", "twin", "leaderboard", "quick", "paper")
 
 
 def add_commands(subparsers) -> None:
@@ -16,7 +16,7 @@ def add_commands(subparsers) -> None:
                     "re-run (which also re-aggregates); failing cells are reported and retried next time.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="suites: phase (Fig. 9, Figs. 7-8), completion (Table 1, Fig. 10), assembly (Tables 3-4), "
-               "twin (policies in physics), quick (all, small, with one video: `make bench`), paper (all, "
+               "twin (policies in physics), leaderboard (one row per estimator), quick (all, small, with one video: `make bench`), paper (all, "
                "paper sizes)")
     p.add_argument("suite", choices=SUITE_NAMES, help="which suite to run")
     p.add_argument("--estimator", action="append", default=[], metavar="NAME|module:attr",
@@ -39,6 +39,12 @@ def add_commands(subparsers) -> None:
                         "(default 14400; 0: no limit)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: results/SUITE/)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--retrain-policies", action=argparse.BooleanOptionalAction, default=None,
+                   help="for the leaderboard, train a PACE policy on each estimator's phase (a PACE policy is "
+                        "specific to its estimator's error profile) instead of feeding it to the shipped one; "
+                        "default: on in paper, off elsewhere")
+    p.add_argument("--retrain-timesteps", type=int, default=None, metavar="N",
+                   help="PPO steps of each retrained policy (default 200000)")
     p.add_argument("--force", action="store_true",
                    help="recompute every cell, ignoring the cache under OUT/cells (which is then refreshed)")
     p.set_defaults(func=_bench)
@@ -72,11 +78,21 @@ def _bench(args) -> int:
     if args.data is not None and not Path(args.data).is_dir():
         raise FileNotFoundError(f"--data {args.data}: no such dataset folder")
     extra = {"policies": (*SUITES[args.suite].policies, *args.policy)} if args.policy else {}
+    if args.retrain_policies is not None:
+        extra["retrain_policies"] = args.retrain_policies
+    if args.retrain_timesteps is not None:
+        if args.retrain_timesteps < 1:
+            raise ValueError(f"--retrain-timesteps: expected an integer >= 1, got {args.retrain_timesteps}")
+        extra["retrain_timesteps"] = args.retrain_timesteps
     config = suite_config(args.suite, estimators=specs, seeds=args.seeds, **extra,
                           data=str(Path(args.data).resolve()) if args.data else None)
     out = check_output_folder(Path(args.out) if args.out else Path("results") / args.suite)
     command = ["pace-twin", "bench", args.suite, *[f"--estimator={s}" for s in specs],
                *[f"--policy={p}" for p in args.policy], *(["--force"] if args.force else [])]
+    if args.retrain_policies is not None:
+        command.append("--retrain-policies" if args.retrain_policies else "--no-retrain-policies")
+    if args.retrain_timesteps is not None:
+        command.append(f"--retrain-timesteps={args.retrain_timesteps}")
     for flag in ("data", "seeds", "executor", "address", "workers", "cell_timeout", "out"):
         if getattr(args, flag) is not None:
             command.append(f"--{flag.replace('_', '-')}={getattr(args, flag)}")

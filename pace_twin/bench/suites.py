@@ -10,10 +10,13 @@ completion     Table 1 (completion-time MAE per quartile) and Fig. 10 (error cur
 assembly       Tables 3 (train split) and 4 (test split): waits and cost of every policy over N seeds
 twin           the same policies in the MuJoCo twin (fewer seeds): waits, cost, robot durations
 video          one evaluation video of the twin with the HUD (and its contact sheet)
+leaderboard    one row per estimator: phase MSE, completion MAE, robustness, PACE cost (POMDP and
+               twin) with its own policy, latency and memory (:mod:`pace_twin.bench.leaderboard`)
 =============  ====================================================================================
 
-Suites ``phase``, ``completion``, ``assembly`` and ``twin`` run one part each; ``quick`` runs all of
-them small (what ``make bench`` runs), ``paper`` all of them at the paper's sizes.
+Suites ``phase``, ``completion``, ``assembly`` and ``twin`` run one part each; ``leaderboard`` runs
+phase, completion and leaderboard; ``quick`` runs all of them small (what ``make bench`` runs),
+``paper`` all of them at the paper's sizes (retraining a PACE policy per estimator).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pace_twin.bench._common import PAPER_ESTIMATORS, data_fingerprint, inputs_fingerprint, load_data
+from pace_twin.bench._common import DEFAULT_ESTIMATORS, data_fingerprint, inputs_fingerprint, load_data
 from pace_twin.bench.cells import CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report, library_versions
@@ -47,6 +50,7 @@ PARTS = {
     "assembly": "pace_twin.bench.assembly",
     "twin": "pace_twin.bench.twin",
     "video": "pace_twin.bench.video",
+    "leaderboard": "pace_twin.bench.leaderboard",
 }
 
 
@@ -70,12 +74,16 @@ class SuiteConfig:
         plugins: the estimators given on the command line (they also get a PACE variant).
         estimator_keys: spec -> :func:`pace_twin.estimators.registry.fingerprint` of each estimator
             (its code, distribution version and parameters; set by the runner, part of the cells' ids).
+        leaderboard_seeds, leaderboard_twin_seeds: POMDP seeds and twin episodes per leaderboard row.
+        retrain_policies: train a PACE policy on each estimator's phase (``retrain_timesteps`` PPO steps,
+            seed 0, under ``OUT/policies/``) for the leaderboard; own_policies: spec -> that folder (set
+            by the runner).
     """
 
     name: str
     parts: tuple[str, ...]
     actions: tuple[str, ...] = HUMAN_ONLY_ACTIONS
-    estimators: tuple[str, ...] = PAPER_ESTIMATORS
+    estimators: tuple[str, ...] = DEFAULT_ESTIMATORS
     test_limit: int | None = None
     policies: tuple[str, ...] = PAPER_POLICIES
     assembly_seeds: int = 1000
@@ -89,6 +97,11 @@ class SuiteConfig:
     data_key: str = ""
     plugins: tuple[str, ...] = ()
     estimator_keys: dict = field(default_factory=dict)
+    leaderboard_seeds: int = 200
+    leaderboard_twin_seeds: int = 3
+    retrain_policies: bool = False
+    retrain_timesteps: int = 200_000
+    own_policies: dict = field(default_factory=dict)
 
     def replace(self, **changes) -> "SuiteConfig":
         return dataclasses.replace(self, **changes)
@@ -97,7 +110,7 @@ class SuiteConfig:
         return dataclasses.asdict(self)
 
 
-_ALL = ("phase", "completion", "assembly", "twin", "video")
+_ALL = ("phase", "completion", "assembly", "twin", "video", "leaderboard")
 
 #: The suites and their sizes. ``--seeds`` replaces ``assembly_seeds`` (and ``twin_seeds`` of ``twin``).
 SUITES: dict[str, SuiteConfig] = {
@@ -105,10 +118,14 @@ SUITES: dict[str, SuiteConfig] = {
     "completion": SuiteConfig("completion", ("completion",)),
     "assembly": SuiteConfig("assembly", ("assembly",), assembly_seeds=1000, assembly_chunk=100),
     "twin": SuiteConfig("twin", ("twin",), twin_seeds=20),
+    "leaderboard": SuiteConfig("leaderboard", ("phase", "completion", "leaderboard"), leaderboard_seeds=1000,
+                               assembly_chunk=100, leaderboard_twin_seeds=10),
     "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3,
+                         leaderboard_seeds=100, leaderboard_twin_seeds=1,
                          video={"policy": "pace", "seed": 0, "seconds": 60.0, "size": [480, 360], "fps": 15,
                                 "camera": "overview"}),
     "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=20,
+                         leaderboard_seeds=1000, leaderboard_twin_seeds=10, retrain_policies=True,
                          video={"policy": "pace", "seed": 0, "seconds": None, "size": [640, 480], "fps": 30,
                                 "camera": "overview"}),
 }
@@ -119,7 +136,7 @@ def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: st
     """The configuration of suite ``name`` with plug-in ``estimators`` added and ``seeds`` applied.
 
     ``estimators`` are plug-ins (names or ``module:attr``): appended to ``base_estimators`` (default the
-    paper's five) and each also gets a ``pace[...]`` policy variant. ``overrides`` replace other fields of
+    paper's five and the families beyond it, :data:`~pace_twin.bench._common.DEFAULT_ESTIMATORS`) and each also gets a ``pace[...]`` policy variant. ``overrides`` replace other fields of
     :class:`SuiteConfig` (sizes).
 
     Raises:
@@ -244,6 +261,32 @@ def _checked(config: SuiteConfig, checks: dict[str, dict]) -> SuiteConfig:
                           estimator_keys={e: fingerprint(e) for e in estimators})
 
 
+def retrain_policies(config: SuiteConfig, out: Path, progress: bool = True) -> dict[str, str]:
+    """Train a PACE policy on the phase of each estimator without a shipped one (``pace`` is os-dtw-wp's,
+    ``pace-eu`` os-dtw-eu's): ``OUT/policies/<estimator>-<fingerprint>/``, reused while it is complete (the
+    fingerprint covers the estimator's code and parameters). Returns ``{spec: folder}``."""
+    import re
+
+    from pace_twin.bench.leaderboard import SHIPPED_OWN
+    from pace_twin.policies import is_policy_folder
+    from pace_twin.policies.ppo import train
+
+    own = {}
+    for spec in config.estimators:
+        if spec in SHIPPED_OWN:
+            continue
+        slug = re.sub(r"[^A-Za-z0-9.-]+", "_", spec).strip("_")
+        folder = out / "policies" / f"{slug}-{config.estimator_keys[spec]}-{config.retrain_timesteps}"
+        if not is_policy_folder(folder):
+            if progress:
+                print(f"training a PACE policy on {spec}'s phase ({config.retrain_timesteps} steps) -> {folder}",
+                      file=sys.stderr)
+            train(folder, estimator=spec, timesteps=config.retrain_timesteps, seed=0, progress=progress,
+                  command=f"pace-twin bench {config.name} --retrain-policies")
+        own[spec] = str(folder)
+    return own
+
+
 def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progress: bool,
                command: list[str] | None, force: bool = False) -> SuiteResult:
     started = datetime.now(timezone.utc)
@@ -256,6 +299,8 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
     config = config.replace(data_key=f"{data_fingerprint(dataset)}-{inputs_fingerprint()}")
     checks = check_estimators(config.estimators)
     config = _checked(config, checks)
+    if config.retrain_policies and "leaderboard" in config.parts:
+        config = config.replace(own_policies=retrain_policies(config, out, progress))
     cells = [cell for part in config.parts for cell in _module(part).plan(config)]
     gl_backend = prepare_gl(config)
     t_plan = time.perf_counter() - t0
