@@ -18,7 +18,8 @@ Columns:
   one test stream, KiB, ``tracemalloc``).
 
 Rank (documented, :func:`rank_rows`): each of phase MSE, completion MAE, POMDP cost and twin cost (and
-the robustness score, higher better, when present) ranks the estimators; an estimator's score is the
+the robustness score, higher better, when present) ranks the estimators (equal values share their mean
+rank); an estimator's score is the
 mean of its ranks over the columns it has; ties go to the lower median latency.
 """
 
@@ -145,13 +146,15 @@ def _robustness(report: Report) -> dict[str, float]:
 
 def rank_rows(rows: list[dict]) -> list[dict]:
     """``rows`` sorted by the documented rank (module docstring), each given ``rank`` (1 = best)."""
+    from scipy.stats import rankdata
+
     columns = [("phase_mse", 1), ("completion_mae", 1), ("pomdp_cost", 1), ("twin_cost", 1), ("robustness", -1)]
     for r in rows:
         r["_ranks"] = []
     for key, sign in columns:
         have = [r for r in rows if isinstance(r.get(key), float) and math.isfinite(r[key])]
-        for position, r in enumerate(sorted(have, key=lambda r: sign * r[key])):
-            r["_ranks"].append(position + 1)
+        for r, rank in zip(have, rankdata([sign * r[key] for r in have], method="average")):
+            r["_ranks"].append(float(rank))  # equal values share their mean rank
     for r in rows:
         r["score"] = float(np.mean(r["_ranks"])) if r["_ranks"] else float("inf")
         del r["_ranks"]
