@@ -1,4 +1,5 @@
-"""Per-step cost of every built-in progress estimator on the built-in dataset.
+"""Per-step cost of every built-in progress estimator (the paper's and the families beyond it) on the
+built-in dataset.
 
 For each action and estimator (tuned parameters from params.json): microseconds per ``update`` call and
 per sample through ``update_many`` in blocks of 80 samples (what the PACE environment reveals per
@@ -47,10 +48,10 @@ def main() -> None:
     args = parser.parse_args()
 
     from pace_twin.data import builtin_dataset
-    from pace_twin.estimators import available, make
+    from pace_twin.estimators import FAMILIES, available, make
 
     ds = builtin_dataset()
-    names = [n for n in ("nominal", "oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp", "os-dtw-multi")
+    names = [n for n in ("nominal", "oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp", "os-dtw-multi", *FAMILIES)
              if n in available()]
     rows = []
     for action in ds.actions:

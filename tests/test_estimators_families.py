@@ -1,5 +1,5 @@
-"""The estimator families beyond the paper (``hmm-phase``, ``promp-phase``): the checker, determinism,
-confidence, and a real margin over the time-only baseline on the default test split.
+"""The estimator families beyond the paper (``hmm-phase``, ``promp-phase``, ``gru-phase``): the checker,
+determinism, confidence, and a real margin over the time-only baseline on the default test split.
 
 Margin: on every task of the built-in data, each new estimator's mean phase MSE (exact truth, test
 split) is at most 0.75 x that of ``nominal`` (measured 2026-12-16: hmm-phase 0.09-0.34 x, promp-phase
@@ -12,7 +12,7 @@ import pytest
 import pace_twin.estimators as E
 from pace_twin.data import builtin_dataset
 
-FAMILIES = ["hmm-phase", "promp-phase"]
+FAMILIES = ["hmm-phase", "promp-phase", "gru-phase"]
 MARGIN = 0.75
 
 
@@ -63,3 +63,42 @@ def test_hmm_posterior_is_a_distribution():
     phase, rate = est.posterior
     assert phase.sum() == pytest.approx(1.0) and rate.sum() == pytest.approx(1.0)
     assert tau[-1] == pytest.approx(float(phase @ est.phases))
+
+
+def test_gru_training_is_deterministic_for_a_seed():
+    from pace_twin.estimators.learned import train
+
+    kwargs = dict(epochs=2, actions=("screwing",), max_sequences=3, hidden=8)
+    a, b = train(None, seed=3, **kwargs), train(None, seed=3, **kwargs)
+    c = train(None, seed=4, **kwargs)
+    assert all(np.array_equal(a["weights"][k], b["weights"][k]) for k in a["weights"])
+    assert not np.array_equal(a["weights"]["w_hh"], c["weights"]["w_hh"])
+
+
+def test_gru_inference_one_sample_at_a_time_equals_torch_and_the_weights_have_provenance():
+    import json
+
+    import torch
+
+    from pace_twin.estimators.learned import PROVENANCE, Featuriser
+
+    ds = builtin_dataset()
+    est = E.make("gru-phase")
+    ref = ds.reference("rail_placing")
+    est.prepare(ref.positions, [t.positions for t in ds.split("rail_placing", "training")], ds.dt)
+    stream = ds.split("rail_placing", "test")[0].positions
+    est.start()
+    ours = np.array([est.update(x) for x in stream])
+    w = est._w
+    gru = torch.nn.GRU(w["w_ih"].shape[1], est.hidden, batch_first=True).double()
+    with torch.no_grad():
+        for name, key in (("weight_ih_l0", "w_ih"), ("weight_hh_l0", "w_hh"), ("bias_ih_l0", "b_ih"),
+                          ("bias_hh_l0", "b_hh")):
+            getattr(gru, name).copy_(torch.from_numpy(w[key]))
+        feats = est._features.many(stream)
+        assert isinstance(est._features, Featuriser)
+        h, _ = gru(torch.from_numpy(feats)[None])
+        theirs = torch.sigmoid(h[0] @ torch.from_numpy(w["w_out"]).T + torch.from_numpy(w["b_out"]))[:, 0].numpy()
+    assert np.allclose(ours, theirs, atol=1e-9)
+    prov = json.loads(PROVENANCE.read_text())
+    assert prov["seed"] == 0 and prov["split"] == "training" and prov["seconds"] < 300 and prov["command"]

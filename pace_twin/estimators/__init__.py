@@ -5,7 +5,8 @@
 - Registry: :func:`make`, :func:`available`, :func:`register`; built-ins ``nominal``, ``oe-dtw-eu``,
   ``oe-dtw-wp``, ``os-dtw-eu``, ``os-dtw-wp``, ``os-dtw-multi``; families beyond the paper
   (:data:`FAMILIES`): ``hmm-phase`` (Bayesian tracker, :mod:`~pace_twin.estimators.bayes`),
-  ``promp-phase`` (ProMP phase estimation after Maeda et al. 2017, :mod:`~pace_twin.estimators.promp`);
+  ``promp-phase`` (ProMP phase estimation after Maeda et al. 2017, :mod:`~pace_twin.estimators.promp`),
+  ``gru-phase`` (a learned causal GRU regressor with shipped weights, :mod:`~pace_twin.estimators.learned`);
   plug-ins via the entry-point group
   ``pace_twin.estimators`` or ``module:attr``. Tuned defaults from ``params.json`` (override with a
   file named by ``$PACE_TWIN_PARAMS``).
@@ -42,6 +43,7 @@ from pace_twin.estimators.completion import (
     t_nom,
     t_o,
 )
+from pace_twin.estimators.learned import GRUPhaseEstimator
 from pace_twin.estimators.evaluation import estimate_phases, evaluate_completion, evaluate_phase, mean_phase_mse
 from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import PARAMS_ENV, load_params, tuned_params
@@ -51,7 +53,7 @@ from pace_twin.estimators.truth import TRUTHS, phase_truth
 from pace_twin.estimators.tuning import TuneResult, tune
 
 #: Estimator families beyond the paper, built on the public API (:class:`BaseEstimator`, :func:`register`).
-FAMILIES = {cls.name: cls for cls in (HMMPhaseEstimator, ProMPPhaseEstimator)}
+FAMILIES = {cls.name: cls for cls in (HMMPhaseEstimator, ProMPPhaseEstimator, GRUPhaseEstimator)}
 
 for _name, _cls in {**BUILTIN_ESTIMATORS, **FAMILIES}.items():
     register(_name, _cls)
@@ -63,6 +65,7 @@ __all__ = [
     "FAMILIES",
     "HMMPhaseEstimator",
     "ProMPPhaseEstimator",
+    "GRUPhaseEstimator",
     "make",
     "available",
     "register",
