@@ -3,7 +3,7 @@ determinism, confidence, and a real margin over the time-only baseline on the de
 
 Margin: on every task of the built-in data, each new estimator's mean phase MSE (exact truth, test
 split) is at most 0.75 x that of ``nominal`` (measured 2026-12-16: hmm-phase 0.09-0.34 x, promp-phase
-0.16-0.61 x).
+0.16-0.61 x, gru-phase 0.07-0.41 x).
 """
 
 import numpy as np

@@ -10,7 +10,7 @@ import numpy as np
 #: The paper's estimators (Fig. 9, Table 1), in its order; ``nominal`` is the time-only baseline.
 PAPER_ESTIMATORS = ("nominal", "oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp")
 #: What every suite scores by default: the paper's estimators, then the families beyond it.
-DEFAULT_ESTIMATORS = (*PAPER_ESTIMATORS, "hmm-phase", "promp-phase")
+DEFAULT_ESTIMATORS = (*PAPER_ESTIMATORS, "hmm-phase", "promp-phase", "gru-phase")
 #: Columns of the per-quartile tables (the paper's Fig. 9 and Table 1).
 QUARTILE_COLUMNS = ("q1", "q2", "q3", "q4", "overall")
 

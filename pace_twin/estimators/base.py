@@ -19,7 +19,8 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ProgressEstimator", "BaseEstimator", "check_reference", "check_training", "check_dt"]
+__all__ = ["ProgressEstimator", "BaseEstimator", "check_reference", "check_training", "check_dt", "check_int",
+           "check_positive"]
 
 
 @runtime_checkable
@@ -68,6 +69,24 @@ def check_dt(dt, where: str = "dt") -> float:
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{where}: expected a positive number of seconds, got {dt!r}")
     return value
+
+
+def check_int(value, what: str, *, low: int) -> int:
+    """``value`` as an int >= ``low`` (bools refused), or a ValueError naming ``what`` ("name: param")."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{what}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_positive(value, what: str) -> float:
+    """``value`` as a finite float > 0, or a ValueError naming ``what`` ("name: param")."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what}: expected a number > 0, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{what}: expected a number > 0, got {value!r}")
+    return v
 
 
 def _real(values) -> np.ndarray:

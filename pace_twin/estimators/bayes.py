@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from pace_twin.estimators.base import BaseEstimator
+from pace_twin.estimators.base import BaseEstimator, check_int, check_positive
 from pace_twin.estimators.completion import t_bar as nominal_duration
 
 __all__ = ["HMMPhaseEstimator", "aligned_phases"]
@@ -48,16 +48,6 @@ def aligned_phases(demonstrations, reference, gamma: float = 0.01) -> list[np.nd
     return out
 
 
-def _positive(value, what: str, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: {what}: expected a number > 0, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ValueError(f"{name}: {what}: expected a number > 0, got {value!r}")
-    return v
-
-
 class HMMPhaseEstimator(BaseEstimator):
     """``hmm-phase``: discretised HMM over (phase, phase rate); posterior-mean phase, posterior confidence.
 
@@ -74,18 +64,16 @@ class HMMPhaseEstimator(BaseEstimator):
     def __init__(self, bins: int = 200, n_rates: int = 9, switch: float = 0.01, temperature: float = 100.0,
                  noise_floor: float = 0.01) -> None:
         super().__init__()
-        for key, v, low in (("bins", bins, 10), ("n_rates", n_rates, 1)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-                raise ValueError(f"{self.name}: {key}: expected an integer >= {low}, got {v!r}")
-        self.bins, self.n_rates = int(bins), int(n_rates)
+        self.bins = check_int(bins, f"{self.name}: bins", low=10)
+        self.n_rates = check_int(n_rates, f"{self.name}: n_rates", low=1)
         try:
             self.switch = float(switch)
         except (TypeError, ValueError):
             raise ValueError(f"{self.name}: switch: expected a probability in [0, 1), got {switch!r}") from None
         if not 0.0 <= self.switch < 1.0:
             raise ValueError(f"{self.name}: switch: expected a probability in [0, 1), got {switch!r}")
-        self.temperature = _positive(temperature, "temperature", self.name)
-        self.noise_floor = _positive(noise_floor, "noise_floor", self.name)
+        self.temperature = check_positive(temperature, f"{self.name}: temperature")
+        self.noise_floor = check_positive(noise_floor, f"{self.name}: noise_floor")
         self.params = {"bins": self.bins, "n_rates": self.n_rates, "switch": self.switch,
                        "temperature": self.temperature, "noise_floor": self.noise_floor}
         self.phases = np.linspace(0.0, 1.0, self.bins)

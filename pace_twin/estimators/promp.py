@@ -30,7 +30,7 @@ import math
 
 import numpy as np
 
-from pace_twin.estimators.base import BaseEstimator
+from pace_twin.estimators.base import BaseEstimator, check_int, check_positive
 
 __all__ = ["ProMPPhaseEstimator", "rbf_features"]
 
@@ -59,18 +59,10 @@ class ProMPPhaseEstimator(BaseEstimator):
     def __init__(self, basis: int = 20, n_alpha: int = 31, ridge: float = 1e-6, noise_floor: float = 0.01,
                  tempering: float = 1.0) -> None:
         super().__init__()
-        for key, v, low in (("basis", basis, 3), ("n_alpha", n_alpha, 1)):
-            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < low:
-                raise ValueError(f"{self.name}: {key}: expected an integer >= {low}, got {v!r}")
-        self.basis, self.n_alpha = int(basis), int(n_alpha)
-        vals = {}
-        for key, v in (("ridge", ridge), ("noise_floor", noise_floor), ("tempering", tempering)):
-            try:
-                vals[key] = float(v)
-            except (TypeError, ValueError):
-                raise ValueError(f"{self.name}: {key}: expected a number > 0, got {v!r}") from None
-            if not math.isfinite(vals[key]) or vals[key] <= 0:
-                raise ValueError(f"{self.name}: {key}: expected a number > 0, got {v!r}")
+        self.basis = check_int(basis, f"{self.name}: basis", low=3)
+        self.n_alpha = check_int(n_alpha, f"{self.name}: n_alpha", low=1)
+        vals = {key: check_positive(v, f"{self.name}: {key}")
+                for key, v in (("ridge", ridge), ("noise_floor", noise_floor), ("tempering", tempering))}
         if vals["tempering"] > 1:
             raise ValueError(f"{self.name}: tempering: expected a number in (0, 1], got {tempering!r}")
         self.ridge, self.noise_floor, self.tempering = vals["ridge"], vals["noise_floor"], vals["tempering"]
