@@ -127,6 +127,10 @@ def test_a_plugin_failing_the_checker_is_skipped_with_its_report(tmp_path, monke
     report = (tmp_path / "out" / "report.md").read_text()
     assert "Estimators skipped" in report and spec in report and "NaN was accepted" in report
     assert not result.failures
+    with LocalExecutor(1) as ex:
+        cached = run_suite(config, tmp_path / "out", executor=ex, progress=False).manifest["timings"]["cells"]
+        forced = run_suite(config, tmp_path / "out", executor=ex, progress=False, force=True).manifest["timings"]["cells"]
+    assert cached == {"ran": 0, "cached": 1, "failed": 0} and forced == {"ran": 1, "cached": 0, "failed": 0}
 
 
 def test_check_estimator_command(capsys):

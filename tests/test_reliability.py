@@ -261,23 +261,22 @@ def _phase_suite(*plugins):
                         test_limit=1)
 
 
-def test_a_plugin_phase_outside_0_1_or_nan_fails_its_cell_naming_estimator_trajectory_and_step(tmp_path):
+def test_a_plugin_phase_outside_0_1_or_nan_fails_its_check_naming_estimator_and_step(tmp_path):
+    """Such plug-ins fail check_estimator, which every suite runs first: they are skipped, with the failed
+    check in the report and manifest (``estimate_phases`` still names the trajectory and step for one
+    that passes the checker yet misbehaves on the real data)."""
     from pace_twin.bench import run_suite
-    from pace_twin.data import builtin_dataset
 
     config = _phase_suite("hostile_plugins:PhaseFive", "hostile_plugins:NaNAfterThree")
     with LocalExecutor(2) as ex:
         result = run_suite(config, tmp_path, executor=ex, progress=False)
-    first = builtin_dataset().split("rail_placing", "test")[0].name
-    last = {f["kind"] + ":" + f["id"].split("-")[-2]: f["traceback"].strip().splitlines()[-1]
-            for f in result.failures}
-    assert last == {
-        "phase:hostile_plugins_PhaseFive":
-            f"pace_twin.exceptions.EstimatorError: estimator 'hostile_plugins:PhaseFive' on trajectory {first}: "
-            "step 0: phase 5.0; expected a finite value in [0, 1]",
-        "phase:hostile_plugins_NaNAfterThree":
-            f"pace_twin.exceptions.EstimatorError: estimator 'hostile_plugins:NaNAfterThree' on trajectory "
-            f"{first}: step 3: phase nan; expected a finite value in [0, 1]"}
+    assert not result.failures
+    checks = result.manifest["estimator_checks"]
+    assert "valid stream: update returned 5.0 at step 0, expected a finite phase in [0, 1]" in \
+        checks["hostile_plugins:PhaseFive"]["failures"]
+    assert "valid stream: update returned nan at step 3, expected a finite phase in [0, 1]" in \
+        checks["hostile_plugins:NaNAfterThree"]["failures"]
+    assert "hostile_plugins:PhaseFive" in (tmp_path / "report.md").read_text()
     rows = json.loads((tmp_path / "tables" / "phase_mse_exact.json").read_text())["rows"]
     assert [r[1] for r in rows] == ["nominal"]  # nothing of the bad plug-ins is scored
 
@@ -290,7 +289,7 @@ def test_an_empty_or_edited_cell_file_is_recomputed_and_failed_aggregation_leave
     with LocalExecutor(1) as ex:
         first = run_suite(config, tmp_path, executor=ex, progress=False)
         tables = {p.name: p.read_bytes() for p in (tmp_path / "tables").iterdir()}
-        (cell_file,) = (tmp_path / "cells").glob("*.json")
+        (cell_file,) = (tmp_path / "cells").glob("phase-*.json")  # beside the estimators' check cells
         doc = json.loads(cell_file.read_text())
         assert doc["schema"] == CELL_SCHEMA and doc["checksum"].startswith("sha256:")
         for edit in ({**doc, "result": {}},
@@ -312,16 +311,19 @@ def test_an_empty_or_edited_cell_file_is_recomputed_and_failed_aggregation_leave
     assert first.report == tmp_path / "report.md"
 
 
-def test_a_plugin_killing_its_worker_in_a_suite_fails_only_its_own_cells(tmp_path):
+def test_a_plugin_killing_its_worker_in_a_suite_fails_only_its_own_check(tmp_path):
     from pace_twin.bench import run_suite
 
-    config = _phase_suite("hostile_plugins:DiesInPrepare").replace(actions=("rail_placing", "screwing"))
+    spec = "hostile_plugins:DiesInPrepare"
+    config = _phase_suite(spec).replace(actions=("rail_placing", "screwing"))
     with LocalExecutor(2, max_retries=1) as ex:
         result = run_suite(config, tmp_path, executor=ex, progress=False)
-        assert sorted(f["label"] for f in result.failures) == \
-            ["rail_placing-hostile_plugins:DiesInPrepare", "screwing-hostile_plugins:DiesInPrepare"]
+        check = result.manifest["estimator_checks"][spec]
+        assert not check["passed"] and "the check did not complete: WorkerLost" in check["failures"][0]
+        assert not result.failures and result.manifest["timings"]["cells"]["ran"] == 2  # nominal's cells
         again = run_suite(config, tmp_path, executor=ex, progress=False)
-    assert again.manifest["timings"]["cells"] == {"ran": 0, "cached": 2, "failed": 2}
+    assert not again.manifest["estimator_checks"][spec]["passed"]  # a failed check is retried, not cached
+    assert again.manifest["timings"]["cells"] == {"ran": 0, "cached": 2, "failed": 0}
 
 
 # --- plug-in names, samples, actions, paths ---------------------------------------------------------------

@@ -234,21 +234,50 @@ def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor
         return _run_suite(config, out, executor, progress, command, force)
 
 
-def check_estimators(specs) -> dict[str, dict]:
-    """``{spec: {"passed", "failures", "update_us"}}``: :func:`~pace_twin.estimators.check_estimator` of
-    each spec (one that cannot even be made fails with that reason)."""
+def check_one(spec: str) -> dict:
+    """``{"passed", "failures", "update_us"}``: :func:`~pace_twin.estimators.check_estimator` of ``spec``
+    (one that cannot even be made fails with that reason)."""
     from pace_twin.estimators import check_estimator, make
 
-    out = {}
-    for spec in specs:
-        try:
-            report = check_estimator(make(spec), raise_on_error=False)
-        except ValueError as exc:  # cannot be made with these parameters
-            out[spec] = {"passed": False, "failures": [f"make: {exc}"], "update_us": None}
-            continue
-        out[spec] = {"passed": report.passed, "failures": list(report.failures),
-                     "update_us": None if report.update_s is None else report.update_s * 1e6}
-    return out
+    try:
+        report = check_estimator(make(spec), raise_on_error=False)
+    except ValueError as exc:  # cannot be made with these parameters
+        return {"passed": False, "failures": [f"make: {exc}"], "update_us": None}
+    return {"passed": report.passed, "failures": list(report.failures),
+            "update_us": None if report.update_s is None else report.update_s * 1e6}
+
+
+def check_estimators(specs) -> dict[str, dict]:
+    """``{spec: check_one(spec)}`` in this process."""
+    return {spec: check_one(spec) for spec in specs}
+
+
+def run_check_cell(cell, scratch) -> dict:
+    """The cell form of :func:`check_one` (kind ``check``)."""
+    return {"estimator": cell.params["estimator"], **check_one(cell.params["estimator"])}
+
+
+def _run_checks(config: SuiteConfig, out: Path, executor, progress: bool, force: bool) -> dict[str, dict]:
+    """:func:`check_one` of every estimator of ``config``, as cached cells on ``executor``; a check cell
+    that fails (the plug-in crashed its worker, hung past the cell timeout) fails the check with that."""
+    from pace_twin.bench.cells import Cell
+    from pace_twin.estimators.registry import fingerprint
+
+    cells = {spec: Cell(config.name, "check", "pace_twin.bench.suites:run_check_cell",
+                        {"estimator": spec, "estimator_key": fingerprint(spec)}, None, spec)
+             for spec in config.estimators}
+    run = run_cells(list(cells.values()), out, executor, progress=progress, desc="check estimators", force=force)
+    failed = {f["id"]: f for f in run.failures}
+    checks = {}
+    for spec, cell in cells.items():
+        if cell.id in run.results:
+            result = dict(run.results[cell.id]["result"])
+            result.pop("estimator", None)
+            checks[spec] = result
+        else:
+            last = failed[cell.id]["traceback"].strip().splitlines()[-1] if cell.id in failed else "no result"
+            checks[spec] = {"passed": False, "failures": [f"the check did not complete: {last}"], "update_us": None}
+    return checks
 
 
 def _checked(config: SuiteConfig, checks: dict[str, dict]) -> SuiteConfig:
@@ -297,16 +326,18 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
         raise ValueError(f"--data {config.data or '(built-in)'}: no demonstrations of {', '.join(missing)}")
     # the data's and the other inputs' fingerprints go into every cell's parameters, hence its id
     config = config.replace(data_key=f"{data_fingerprint(dataset)}-{inputs_fingerprint()}")
-    checks = check_estimators(config.estimators)
-    config = _checked(config, checks)
-    if config.retrain_policies and "leaderboard" in config.parts:
-        config = config.replace(own_policies=retrain_policies(config, out, progress))
-    cells = [cell for part in config.parts for cell in _module(part).plan(config)]
     gl_backend = prepare_gl(config)
-    t_plan = time.perf_counter() - t0
     own = executor is None
     executor = executor or make_executor("local")
     try:
+        # every estimator's check_estimator runs first, as cells (a plug-in that hangs or crashes in the
+        # check is contained like any cell, and reported as failing it)
+        checks = _run_checks(config, out, executor, progress, force)
+        config = _checked(config, checks)
+        if config.retrain_policies and "leaderboard" in config.parts:
+            config = config.replace(own_policies=retrain_policies(config, out, progress))
+        cells = [cell for part in config.parts for cell in _module(part).plan(config)]
+        t_plan = time.perf_counter() - t0
         run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}", force=force)
         executor_info = executor.describe()
     finally:
