@@ -57,6 +57,7 @@ class RaisingEstimator(NearestSampleEstimator):
 
 def tiny(name="quick", *, estimators=(PLUGIN,), **changes):
     sizes = dict(actions=("rail_placing",), base_estimators=("nominal", "os-dtw-wp"), test_limit=2, assembly_chunk=4,
+                 leaderboard_seeds=4, leaderboard_twin_seeds=1,
                  twin_max_time_s=2.0, video={"policy": "pace", "seed": 0, "seconds": 1.0, "size": [160, 120],
                                              "fps": 5, "camera": "overview"})
     sizes.update(changes)
@@ -83,7 +84,8 @@ def test_quick_suite_writes_every_file_and_scores_the_plugin_everywhere(quick_ru
     report = (out / "report.md").read_text()
     t = tables(out)
     assert {"phase_mse_exact.json", "phase_mse_soft_dtw.json", "completion_mae.json", "completion_hybrid.json",
-            "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json"} <= set(t)
+            "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json",
+            "leaderboard.json"} <= set(t)
     for name in t:
         assert (out / "tables" / name.replace(".json", ".csv")).is_file()
         assert f"tables/{name}" in report
@@ -162,8 +164,9 @@ def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run):
         ray.shutdown()
     assert [f["id"] for f in result.failures] == [] and result.manifest["executor"]["name"] == "ray"
     on_ray = tables(tmp_path)
-    local = tables(local_out)
-    assert set(on_ray) == set(local)  # the video part has no table
+    # the leaderboard (latencies: machine-dependent) is not run on Ray here; the video part has no table
+    local = {name: t for name, t in tables(local_out).items() if name != "leaderboard.json"}
+    assert set(on_ray) == set(local)
     differ = [name for name in on_ray if on_ray[name] != local[name]]
     assert differ == []
 
