@@ -16,7 +16,7 @@ tempered by ``1 / temperature``.
 ``confidence`` is ``1 - sd / sd_uniform``, the posterior's phase spread against a uniform posterior's
 (1 / sqrt(12)): 1 for a point mass, 0 for knowing nothing. ``posterior`` gives the marginals.
 
-Per-step cost: one likelihood over ``bins`` (O(bins * d)), one sparse shift over ``bins * len(rates)``
+Per-step cost: one likelihood over ``bins`` (O(bins * d)), one shift (a bincount) over ``bins * len(rates)``
 states (O(bins * rates)), a rate mixing and two reductions; about 20-40 us at the defaults
 (``benchmarks/bench_estimators.py``).
 """
@@ -80,8 +80,6 @@ class HMMPhaseEstimator(BaseEstimator):
         self._p = np.zeros((self.n_rates, self.bins))
 
     def _prepare(self, reference, training, dt):
-        from scipy import sparse
-
         demos = [reference, *training]
         t_bar = nominal_duration([(len(y) - 1) * dt for y in demos])
         speeds = np.array([t_bar / ((len(y) - 1) * dt) for y in demos])
@@ -102,23 +100,19 @@ class HMMPhaseEstimator(BaseEstimator):
         self._mean = mean
         self._inv_var = 1.0 / (np.maximum(var, self.noise_floor ** 2) * self.temperature)
         self._log_norm = -0.5 * np.log(var.clip(self.noise_floor ** 2)).sum(axis=1) / self.temperature
-        # the phase shift of each rate level, as one sparse (R*B, R*B) matrix
-        rows, cols, vals = [], [], []
+        # the phase shift of each rate level: every state's mass goes to two destination states (the two
+        # nearest bins of its advanced phase, the last bin absorbing), summed with one bincount per step
+        dst, weight = [], []
+        src = np.arange(self.bins)
         for r, rate in enumerate(self.rates):
             step = rate * dt / t_bar * (self.bins - 1)
             k0 = int(math.floor(step))
             f = step - k0
-            src = np.arange(self.bins)
             for shift, w in ((k0, 1.0 - f), (k0 + 1, f)):
-                if w <= 0:
-                    continue
-                dst = np.minimum(src + shift, self.bins - 1)
-                rows.append(r * self.bins + dst)
-                cols.append(r * self.bins + src)
-                vals.append(np.full(self.bins, w))
-        n = self.n_rates * self.bins
-        self._shift = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                        shape=(n, n))
+                dst.append(r * self.bins + np.minimum(src + shift, self.bins - 1))
+                weight.append(np.full(self.bins, w))
+        self._dst = np.stack(dst).reshape(self.n_rates, 2, self.bins).transpose(1, 0, 2).ravel()
+        self._w_shift = np.stack(weight).reshape(self.n_rates, 2, self.bins).transpose(1, 0, 2).ravel()
         # prior over the rate levels: a log-normal fitted to the demonstrations' speeds
         log_s = np.log(speeds)
         sd = max(float(np.std(log_s)), 0.05)
@@ -135,7 +129,8 @@ class HMMPhaseEstimator(BaseEstimator):
     def _update(self, sample):
         p = self._p
         if not self._first:
-            p = (self._shift @ p.ravel()).reshape(self.n_rates, self.bins)
+            moved = np.concatenate([p.ravel(), p.ravel()]) * self._w_shift
+            p = np.bincount(self._dst, moved, self.n_rates * self.bins).reshape(self.n_rates, self.bins)
             if self.switch > 0:
                 p = (1.0 - self.switch) * p + self.switch * self._rate_prior[:, None] * p.sum(axis=0)
         d = sample - self._mean
