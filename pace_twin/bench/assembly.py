@@ -19,7 +19,7 @@ from pace_twin.bench._common import load_data
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 
-__all__ = ["plan", "run_cell", "aggregate", "policy_variants", "episode_table"]
+__all__ = ["plan", "run_cell", "aggregate", "policy_variants", "policy_key", "episode_table"]
 
 JOINTS = ("A1", "A2", "A3")
 
@@ -31,7 +31,7 @@ def policy_variants(config) -> list[tuple[str, str, str | None]]:
     return out
 
 
-def _policy_key(policy: str) -> dict:
+def policy_key(policy: str) -> dict:
     """``{"policy_key": fingerprint}`` for a policy given as a trained folder (its files decide its cells'
     numbers), else ``{}`` (so the ids of the named policies' cells are as before)."""
     from pace_twin.policies import policy_fingerprint
@@ -48,7 +48,7 @@ def plan(config) -> list[Cell]:
     return [Cell(config.name, "assembly", "pace_twin.bench.assembly:run_cell",
                  {"split": split, "label": label, "policy": policy, "estimator": est,
                   "estimator_key": config.estimator_keys.get(est, ""), "data": config.data,
-                  "data_key": config.data_key} | _policy_key(policy),
+                  "data_key": config.data_key} | policy_key(policy),
                  seeds, f"{split}-{label}")
             for split in config.assembly_splits for label, policy, est in policy_variants(config)
             for seeds in _chunks(config.assembly_seeds, config.assembly_chunk)]

@@ -53,7 +53,7 @@ def own_policy(config, spec: str) -> tuple[str, str]:
 
 
 def plan(config) -> list[Cell]:
-    from pace_twin.bench.assembly import _chunks, _policy_key
+    from pace_twin.bench.assembly import _chunks, policy_key
 
     cells = []
     for est in config.estimators:
@@ -64,12 +64,12 @@ def plan(config) -> list[Cell]:
                           {**common, "actions": list(config.actions), "test_limit": config.test_limit}, None, est))
         for seeds in _chunks(config.leaderboard_seeds, config.assembly_chunk):
             cells.append(Cell(config.name, "leaderboard-pomdp", "pace_twin.bench.assembly:run_cell",
-                              {**common, "split": "test", "label": est, "policy": policy, **_policy_key(policy)},
+                              {**common, "split": "test", "label": est, "policy": policy, **policy_key(policy)},
                               seeds, est))
         for seed in range(config.leaderboard_twin_seeds):
             cells.append(Cell(config.name, "leaderboard-twin", "pace_twin.bench.twin:run_cell",
                               {**common, "label": est, "policy": policy, "max_time_s": None,
-                               **_policy_key(policy)}, (seed, seed + 1), est))
+                               **policy_key(policy)}, (seed, seed + 1), est))
     return cells
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pace_twin.bench._common import load_data
-from pace_twin.bench.assembly import JOINTS, _policy_key, episode_table, policy_variants, reading
+from pace_twin.bench.assembly import JOINTS, policy_key, episode_table, policy_variants, reading
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table
 
@@ -28,7 +28,7 @@ def plan(config) -> list[Cell]:
     return [Cell(config.name, "twin", "pace_twin.bench.twin:run_cell",
                  {"label": label, "policy": policy, "estimator": est,
                   "estimator_key": config.estimator_keys.get(est, ""), "max_time_s": config.twin_max_time_s,
-                  "data": config.data, "data_key": config.data_key} | _policy_key(policy),
+                  "data": config.data, "data_key": config.data_key} | policy_key(policy),
                  (seed, seed + 1), label)
             for label, policy, est in policy_variants(config) for seed in range(config.twin_seeds)]
 

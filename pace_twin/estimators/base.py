@@ -62,13 +62,7 @@ def check_training(training, dim: int, where: str = "training") -> list[np.ndarr
 
 def check_dt(dt, where: str = "dt") -> float:
     """``dt`` as a positive finite float (seconds)."""
-    try:
-        value = float(dt)
-    except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected a positive number of seconds, got {dt!r}") from None
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{where}: expected a positive number of seconds, got {dt!r}")
-    return value
+    return check_positive(dt, where, expected="a positive number of seconds")
 
 
 def check_int(value, what: str, *, low: int) -> int:
@@ -78,14 +72,14 @@ def check_int(value, what: str, *, low: int) -> int:
     return int(value)
 
 
-def check_positive(value, what: str) -> float:
-    """``value`` as a finite float > 0, or a ValueError naming ``what`` ("name: param")."""
+def check_positive(value, what: str, *, expected: str = "a number > 0") -> float:
+    """``value`` as a finite float > 0, or a ValueError naming ``what`` ("name: param") and ``expected``."""
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{what}: expected a number > 0, got {value!r}") from None
+        raise ValueError(f"{what}: expected {expected}, got {value!r}") from None
     if not np.isfinite(v) or v <= 0:
-        raise ValueError(f"{what}: expected a number > 0, got {value!r}")
+        raise ValueError(f"{what}: expected {expected}, got {value!r}")
     return v
 
 
