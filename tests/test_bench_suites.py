@@ -31,23 +31,33 @@ class NearestSampleEstimator:
         self.best = 0
 
     def update(self, sample):
-        j = int(np.argmin(np.linalg.norm(self.reference - np.asarray(sample, dtype=float), axis=1)))
+        x = np.asarray(sample, dtype=float)
+        if x.shape != (3,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"sample: expected 3 finite numbers, got {x!r}")
+        j = int(np.argmin(np.linalg.norm(self.reference - x, axis=1)))
         self.best = max(self.best, j)
         return self.best / (len(self.reference) - 1)
 
 
 class RaisingEstimator(NearestSampleEstimator):
-    """Breaks on the sixth sample of every stream."""
+    """Passes check_estimator (its references have 60 samples), but breaks on the sixth sample of every
+    stream against a longer reference (the built-in data's)."""
+
+    def start(self):
+        super().start()
+        self.count = 0
 
     def update(self, sample):
-        self.count = getattr(self, "count", 0) + 1
-        if self.count > 5:
+        phase = super().update(sample)
+        self.count += 1
+        if self.count > 5 and len(self.reference) > 100:
             raise RuntimeError("RaisingEstimator: deliberate failure")
-        return 0.0
+        return phase
 
 
 def tiny(name="quick", *, estimators=(PLUGIN,), **changes):
     sizes = dict(actions=("rail_placing",), base_estimators=("nominal", "os-dtw-wp"), test_limit=2, assembly_chunk=4,
+                 leaderboard_seeds=4, leaderboard_twin_seeds=1,
                  twin_max_time_s=2.0, video={"policy": "pace", "seed": 0, "seconds": 1.0, "size": [160, 120],
                                              "fps": 5, "camera": "overview"})
     sizes.update(changes)
@@ -74,7 +84,8 @@ def test_quick_suite_writes_every_file_and_scores_the_plugin_everywhere(quick_ru
     report = (out / "report.md").read_text()
     t = tables(out)
     assert {"phase_mse_exact.json", "phase_mse_soft_dtw.json", "completion_mae.json", "completion_hybrid.json",
-            "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json"} <= set(t)
+            "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json",
+            "leaderboard.json"} <= set(t)
     for name in t:
         assert (out / "tables" / name.replace(".json", ".csv")).is_file()
         assert f"tables/{name}" in report
@@ -153,8 +164,9 @@ def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run):
         ray.shutdown()
     assert [f["id"] for f in result.failures] == [] and result.manifest["executor"]["name"] == "ray"
     on_ray = tables(tmp_path)
-    local = tables(local_out)
-    assert set(on_ray) == set(local)  # the video part has no table
+    # the leaderboard (latencies: machine-dependent) is not run on Ray here; the video part has no table
+    local = {name: t for name, t in tables(local_out).items() if name != "leaderboard.json"}
+    assert set(on_ray) == set(local)
     differ = [name for name in on_ray if on_ray[name] != local[name]]
     assert differ == []
 

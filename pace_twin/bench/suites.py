@@ -10,10 +10,13 @@ completion     Table 1 (completion-time MAE per quartile) and Fig. 10 (error cur
 assembly       Tables 3 (train split) and 4 (test split): waits and cost of every policy over N seeds
 twin           the same policies in the MuJoCo twin (fewer seeds): waits, cost, robot durations
 video          one evaluation video of the twin with the HUD (and its contact sheet)
+leaderboard    one row per estimator: phase MSE, completion MAE, robustness, PACE cost (POMDP and
+               twin) with its own policy, latency and memory (:mod:`pace_twin.bench.leaderboard`)
 =============  ====================================================================================
 
-Suites ``phase``, ``completion``, ``assembly`` and ``twin`` run one part each; ``quick`` runs all of
-them small (what ``make bench`` runs), ``paper`` all of them at the paper's sizes.
+Suites ``phase``, ``completion``, ``assembly`` and ``twin`` run one part each; ``leaderboard`` runs
+phase, completion and leaderboard; ``quick`` runs all of them small (what ``make bench`` runs),
+``paper`` all of them at the paper's sizes (retraining a PACE policy per estimator).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pace_twin.bench._common import PAPER_ESTIMATORS, data_fingerprint, input_files, inputs_fingerprint, load_data
+from pace_twin.bench._common import DEFAULT_ESTIMATORS, data_fingerprint, input_files, inputs_fingerprint, load_data
 from pace_twin.bench.cells import CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report, library_versions
@@ -47,6 +50,7 @@ PARTS = {
     "assembly": "pace_twin.bench.assembly",
     "twin": "pace_twin.bench.twin",
     "video": "pace_twin.bench.video",
+    "leaderboard": "pace_twin.bench.leaderboard",
 }
 
 
@@ -68,12 +72,18 @@ class SuiteConfig:
         data: dataset folder, or None for the built-in data. data_key: fingerprint of the data and of the
             other inputs (estimator parameters, duration model, trained policies; set by the runner).
         plugins: the estimators given on the command line (they also get a PACE variant).
+        estimator_keys: spec -> :func:`pace_twin.estimators.registry.fingerprint` of each estimator
+            (its code, distribution version and parameters; set by the runner, part of the cells' ids).
+        leaderboard_seeds, leaderboard_twin_seeds: POMDP seeds and twin episodes per leaderboard row.
+        retrain_policies: train a PACE policy on each estimator's phase (``retrain_timesteps`` PPO steps,
+            seed 0, under ``OUT/policies/``) for the leaderboard; own_policies: spec -> that folder (set
+            by the runner).
     """
 
     name: str
     parts: tuple[str, ...]
     actions: tuple[str, ...] = HUMAN_ONLY_ACTIONS
-    estimators: tuple[str, ...] = PAPER_ESTIMATORS
+    estimators: tuple[str, ...] = DEFAULT_ESTIMATORS
     test_limit: int | None = None
     policies: tuple[str, ...] = PAPER_POLICIES
     assembly_seeds: int = 1000
@@ -86,6 +96,12 @@ class SuiteConfig:
     data: str | None = None
     data_key: str = ""
     plugins: tuple[str, ...] = ()
+    estimator_keys: dict = field(default_factory=dict)
+    leaderboard_seeds: int = 200
+    leaderboard_twin_seeds: int = 3
+    retrain_policies: bool = False
+    retrain_timesteps: int = 200_000
+    own_policies: dict = field(default_factory=dict)
 
     def replace(self, **changes) -> "SuiteConfig":
         return dataclasses.replace(self, **changes)
@@ -94,7 +110,7 @@ class SuiteConfig:
         return dataclasses.asdict(self)
 
 
-_ALL = ("phase", "completion", "assembly", "twin", "video")
+_ALL = ("phase", "completion", "assembly", "twin", "video", "leaderboard")
 
 #: The suites and their sizes. ``--seeds`` replaces ``assembly_seeds`` (and ``twin_seeds`` of ``twin``).
 SUITES: dict[str, SuiteConfig] = {
@@ -102,10 +118,14 @@ SUITES: dict[str, SuiteConfig] = {
     "completion": SuiteConfig("completion", ("completion",)),
     "assembly": SuiteConfig("assembly", ("assembly",), assembly_seeds=1000, assembly_chunk=100),
     "twin": SuiteConfig("twin", ("twin",), twin_seeds=20),
+    "leaderboard": SuiteConfig("leaderboard", ("phase", "completion", "leaderboard"), leaderboard_seeds=1000,
+                               assembly_chunk=100, leaderboard_twin_seeds=10),
     "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3,
+                         leaderboard_seeds=100, leaderboard_twin_seeds=1,
                          video={"policy": "pace", "seed": 0, "seconds": 60.0, "size": [480, 360], "fps": 15,
                                 "camera": "overview"}),
     "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=20,
+                         leaderboard_seeds=1000, leaderboard_twin_seeds=10, retrain_policies=True,
                          video={"policy": "pace", "seed": 0, "seconds": None, "size": [640, 480], "fps": 30,
                                 "camera": "overview"}),
 }
@@ -116,7 +136,7 @@ def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: st
     """The configuration of suite ``name`` with plug-in ``estimators`` added and ``seeds`` applied.
 
     ``estimators`` are plug-ins (names or ``module:attr``): appended to ``base_estimators`` (default the
-    paper's five) and each also gets a ``pace[...]`` policy variant. ``overrides`` replace other fields of
+    paper's five and the families beyond it, :data:`~pace_twin.bench._common.DEFAULT_ESTIMATORS`) and each also gets a ``pace[...]`` policy variant. ``overrides`` replace other fields of
     :class:`SuiteConfig` (sizes).
 
     Raises:
@@ -138,10 +158,20 @@ def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: st
         changes["assembly_seeds"] = int(seeds)
         changes["twin_seeds"] = int(seeds) if name == "twin" else min(int(seeds), config.twin_seeds)
     changes.update(overrides)
+    _check_policies(changes.get("policies", config.policies))
     unknown = set(changes.get("parts", config.parts)) - set(PARTS)
     if unknown:
         raise ValueError(f"parts: unknown part(s) {sorted(unknown)}; expected {', '.join(PARTS)}")
     return config.replace(**changes)
+
+
+def _check_policies(policies) -> None:
+    from pace_twin.policies import available, is_policy_folder
+
+    for p in policies:
+        if p not in available() and not is_policy_folder(p):
+            raise ValueError(f"--policy {p}: expected one of {', '.join(available())} or a trained policy folder "
+                             "(with model.zip and config.json)")
 
 
 def _check_estimator_spec(spec: str) -> None:
@@ -190,19 +220,104 @@ def _module(part: str):
 
 
 def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor | None = None,
-              progress: bool = True, command: list[str] | None = None) -> SuiteResult:
-    """Plan ``config``'s cells, run the ones not cached under ``out``, aggregate and write the report.
+              progress: bool = True, command: list[str] | None = None, force: bool = False) -> SuiteResult:
+    """Check the estimators, plan ``config``'s cells, run the ones not cached under ``out`` (all of them
+    with ``force``), aggregate and write the report.
 
-    ``executor`` defaults to a local pool of ``os.cpu_count()`` workers (closed afterwards; a given one
-    is left open). Failing cells are listed in the report and manifest; the rest still aggregate.
+    Every estimator goes through :func:`~pace_twin.estimators.check_estimator` first; one that fails is
+    left out of every part and listed with its failed checks in the report and manifest. ``executor``
+    defaults to a local pool of ``os.cpu_count()`` workers (closed afterwards; a given one is left open).
+    Failing cells are listed in the report and manifest; the rest still aggregate.
     """
     out = Path(out)
     with output_folder(out):  # a suite that fails before its first cell leaves no empty folder behind
-        return _run_suite(config, out, executor, progress, command)
+        return _run_suite(config, out, executor, progress, command, force)
+
+
+def check_one(spec: str) -> dict:
+    """``{"passed", "failures", "update_us"}``: :func:`~pace_twin.estimators.check_estimator` of ``spec``
+    (one that cannot even be made fails with that reason)."""
+    from pace_twin.estimators import check_estimator, make
+
+    try:
+        report = check_estimator(make(spec), raise_on_error=False)
+    except ValueError as exc:  # cannot be made with these parameters
+        return {"passed": False, "failures": [f"make: {exc}"], "update_us": None}
+    return {"passed": report.passed, "failures": list(report.failures),
+            "update_us": None if report.update_s is None else report.update_s * 1e6}
+
+
+def check_estimators(specs) -> dict[str, dict]:
+    """``{spec: check_one(spec)}`` in this process."""
+    return {spec: check_one(spec) for spec in specs}
+
+
+def run_check_cell(cell, scratch) -> dict:
+    """The cell form of :func:`check_one` (kind ``check``)."""
+    return {"estimator": cell.params["estimator"], **check_one(cell.params["estimator"])}
+
+
+def _run_checks(config: SuiteConfig, out: Path, executor, progress: bool, force: bool) -> dict[str, dict]:
+    """:func:`check_one` of every estimator of ``config``, as cached cells on ``executor``; a check cell
+    that fails (the plug-in crashed its worker, hung past the cell timeout) fails the check with that."""
+    from pace_twin.bench.cells import Cell
+    from pace_twin.estimators.registry import fingerprint
+
+    cells = {spec: Cell(config.name, "check", "pace_twin.bench.suites:run_check_cell",
+                        {"estimator": spec, "estimator_key": fingerprint(spec)}, None, spec)
+             for spec in config.estimators}
+    run = run_cells(list(cells.values()), out, executor, progress=progress, desc="check estimators", force=force)
+    failed = {f["id"]: f for f in run.failures}
+    checks = {}
+    for spec, cell in cells.items():
+        if cell.id in run.results:
+            result = dict(run.results[cell.id]["result"])
+            result.pop("estimator", None)
+            checks[spec] = result
+        else:
+            last = failed[cell.id]["traceback"].strip().splitlines()[-1] if cell.id in failed else "no result"
+            checks[spec] = {"passed": False, "failures": [f"the check did not complete: {last}"], "update_us": None}
+    return checks
+
+
+def _checked(config: SuiteConfig, checks: dict[str, dict]) -> SuiteConfig:
+    """``config`` without the estimators that failed their check, with every estimator's fingerprint."""
+    from pace_twin.estimators.registry import fingerprint
+
+    bad = {s for s, c in checks.items() if not c["passed"]}
+    estimators = tuple(e for e in config.estimators if e not in bad)
+    return config.replace(estimators=estimators, plugins=tuple(p for p in config.plugins if p not in bad),
+                          estimator_keys={e: fingerprint(e) for e in estimators})
+
+
+def retrain_policies(config: SuiteConfig, out: Path, progress: bool = True) -> dict[str, str]:
+    """Train a PACE policy on the phase of each estimator without a shipped one (``pace`` is os-dtw-wp's,
+    ``pace-eu`` os-dtw-eu's): ``OUT/policies/<estimator>-<fingerprint>/``, reused while it is complete (the
+    fingerprint covers the estimator's code and parameters). Returns ``{spec: folder}``."""
+    import re
+
+    from pace_twin.bench.leaderboard import SHIPPED_OWN
+    from pace_twin.policies import is_policy_folder
+    from pace_twin.policies.ppo import train
+
+    own = {}
+    for spec in config.estimators:
+        if spec in SHIPPED_OWN:
+            continue
+        slug = re.sub(r"[^A-Za-z0-9.-]+", "_", spec).strip("_")
+        folder = out / "policies" / f"{slug}-{config.estimator_keys[spec]}-{config.retrain_timesteps}"
+        if not is_policy_folder(folder):
+            if progress:
+                print(f"training a PACE policy on {spec}'s phase ({config.retrain_timesteps} steps) -> {folder}",
+                      file=sys.stderr)
+            train(folder, estimator=spec, timesteps=config.retrain_timesteps, seed=0, progress=progress,
+                  command=f"pace-twin bench {config.name} --retrain-policies")
+        own[spec] = str(folder)
+    return own
 
 
 def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progress: bool,
-               command: list[str] | None) -> SuiteResult:
+               command: list[str] | None, force: bool = False) -> SuiteResult:
     started = datetime.now(timezone.utc)
     t0 = time.perf_counter()
     dataset = load_data(config.data)
@@ -211,13 +326,19 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
         raise ValueError(f"--data {config.data or '(built-in)'}: no demonstrations of {', '.join(missing)}")
     # the data's and the other inputs' fingerprints go into every cell's parameters, hence its id
     config = config.replace(data_key=f"{data_fingerprint(dataset)}-{inputs_fingerprint()}")
-    cells = [cell for part in config.parts for cell in _module(part).plan(config)]
     gl_backend = prepare_gl(config)
-    t_plan = time.perf_counter() - t0
     own = executor is None
     executor = executor or make_executor("local")
     try:
-        run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}")
+        # every estimator's check_estimator runs first, as cells (a plug-in that hangs or crashes in the
+        # check is contained like any cell, and reported as failing it)
+        checks = _run_checks(config, out, executor, progress, force)
+        config = _checked(config, checks)
+        if config.retrain_policies and "leaderboard" in config.parts:
+            config = config.replace(own_policies=retrain_policies(config, out, progress))
+        cells = [cell for part in config.parts for cell in _module(part).plan(config)]
+        t_plan = time.perf_counter() - t0
+        run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}", force=force)
         executor_info = executor.describe()
     finally:
         if own:
@@ -228,7 +349,7 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
     # of this run only (a part whose aggregation fails leaves none of its old tables behind)
     with staged_folder(out, replace=REPORT_FOLDERS, last=("report.md", "manifest.json")) as stage:
         return _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0,
-                          t_plan, t_cells)
+                          t_plan, t_cells, checks)
 
 
 #: Sub-folders of a suite's output that hold one run's report files (replaced as a whole by each run).
@@ -236,8 +357,9 @@ REPORT_FOLDERS = ("tables", "figures", "raw")
 
 
 def _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, command, started, t0, t_plan,
-               t_cells) -> SuiteResult:
+               t_cells, checks) -> SuiteResult:
     report = Report(stage, f"pace-twin benchmark: `{config.name}` suite", _intro(config, dataset))
+    _skipped_section(report, checks)
     aggregate_errors = []
     for part in config.parts:
         try:
@@ -272,6 +394,7 @@ def _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, comm
                     "aggregate_s": t_total - t_plan - t_cells, "cells": counts, "per_cell": run.status},
         "failures": run.failures,
         "aggregate_failures": aggregate_errors,
+        "estimator_checks": checks,
     }
     atomic_write_text(stage / "manifest.json", json.dumps(manifest, indent=1, sort_keys=True, default=str))
     report.write_html(manifest, media_root=out)
@@ -294,6 +417,17 @@ def _intro(config: SuiteConfig, dataset) -> str:
     lines.append("Versions, parameters, seeds and timings: [manifest.json](manifest.json); per-episode and "
                  "per-trajectory results: `raw/`; every table also as CSV and JSON under `tables/`.")
     return "\n\n".join(lines)
+
+
+def _skipped_section(report: Report, checks: dict[str, dict]) -> None:
+    bad = {s: c for s, c in checks.items() if not c["passed"]}
+    if not bad:
+        return
+    text = [f"{len(bad)} estimator(s) failed `check_estimator` and were left out of every part "
+            "(`pace-twin check-estimator NAME` runs the check alone):"]
+    for spec, c in bad.items():
+        text.append(f"- `{spec}`: " + "; ".join(c["failures"]))
+    report.section("Estimators skipped", "\n".join(text))
 
 
 def _failures_section(report: Report, run: CellRun, aggregate_errors: list[dict]) -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from pace_twin.bench._common import load_data
-from pace_twin.bench.assembly import JOINTS, episode_table, paired_table, policy_variants, reading
+from pace_twin.bench.assembly import JOINTS, episode_table, paired_table, policy_key, policy_variants, reading
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.bench.timeline import timeline_figure
@@ -31,8 +31,9 @@ TRACE_S = 0.2
 
 def plan(config) -> list[Cell]:
     return [Cell(config.name, "twin", "pace_twin.bench.twin:run_cell",
-                 {"label": label, "policy": policy, "estimator": est, "max_time_s": config.twin_max_time_s,
-                  "data": config.data, "data_key": config.data_key},
+                 {"label": label, "policy": policy, "estimator": est,
+                  "estimator_key": config.estimator_keys.get(est, ""), "max_time_s": config.twin_max_time_s,
+                  "data": config.data, "data_key": config.data_key} | policy_key(policy),
                  (seed, seed + 1), label)
             for label, policy, est in policy_variants(config) for seed in range(config.twin_seeds)]
 

@@ -21,7 +21,8 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-__all__ = ["ProgressEstimator", "BaseEstimator", "check_reference", "check_training", "check_dt"]
+__all__ = ["ProgressEstimator", "BaseEstimator", "check_reference", "check_training", "check_dt", "check_int",
+           "check_positive"]
 
 
 @runtime_checkable
@@ -63,13 +64,25 @@ def check_training(training, dim: int, where: str = "training") -> list[np.ndarr
 
 def check_dt(dt, where: str = "dt") -> float:
     """``dt`` as a positive finite float (seconds)."""
+    return check_positive(dt, where, expected="a positive number of seconds")
+
+
+def check_int(value, what: str, *, low: int) -> int:
+    """``value`` as an int >= ``low`` (bools refused), or a ValueError naming ``what`` ("name: param")."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{what}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_positive(value, what: str, *, expected: str = "a number > 0") -> float:
+    """``value`` as a finite float > 0, or a ValueError naming ``what`` ("name: param") and ``expected``."""
     try:
-        value = float(dt)
+        v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{where}: expected a positive number of seconds, got {dt!r}") from None
-    if not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{where}: expected a positive number of seconds, got {dt!r}")
-    return value
+        raise ValueError(f"{what}: expected {expected}, got {value!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise ValueError(f"{what}: expected {expected}, got {value!r}")
+    return v
 
 
 def _real(values) -> np.ndarray:
