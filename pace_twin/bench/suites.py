@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import os
 import sys
 import time
@@ -36,6 +37,8 @@ from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report, library_versions
 from pace_twin.files import atomic_write_text, output_folder, staged_folder
 from pace_twin.tasks import HUMAN_ONLY_ACTIONS
+
+_log = logging.getLogger(__name__)
 
 __all__ = ["SuiteConfig", "SUITES", "PARTS", "PAPER_POLICIES", "suite_config", "run_suite", "SuiteResult",
            "prepare_gl"]
@@ -308,8 +311,8 @@ def retrain_policies(config: SuiteConfig, out: Path, progress: bool = True) -> d
         folder = out / "policies" / f"{slug}-{config.estimator_keys[spec]}-{config.retrain_timesteps}"
         if not is_policy_folder(folder):
             if progress:
-                print(f"training a PACE policy on {spec}'s phase ({config.retrain_timesteps} steps) -> {folder}",
-                      file=sys.stderr)
+                _log.info("training a PACE policy on %s's phase (%d steps) -> %s", spec, config.retrain_timesteps,
+                          folder)
             train(folder, estimator=spec, timesteps=config.retrain_timesteps, seed=0, progress=progress,
                   command=f"pace-twin bench {config.name} --retrain-policies")
         own[spec] = str(folder)

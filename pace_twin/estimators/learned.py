@@ -26,6 +26,7 @@ both agree), deterministic. Per-step cost: ``O(anchors * d + hidden * (hidden + 
 from __future__ import annotations
 
 import json
+import logging
 import math
 import time
 from pathlib import Path
@@ -34,6 +35,8 @@ import numpy as np
 
 from pace_twin.estimators.base import BaseEstimator
 from pace_twin.estimators.completion import t_bar as nominal_duration
+
+_log = logging.getLogger(__name__)
 
 __all__ = ["GRUPhaseEstimator", "train", "WEIGHTS", "PROVENANCE", "Featuriser"]
 
@@ -201,7 +204,7 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
                 total += float(loss.detach()) * len(chosen)
             losses.append(total / len(order))
             if progress and (epoch % 10 == 0 or epoch == epochs - 1):
-                print(f"epoch {epoch}: loss {losses[-1]:.5f}", flush=True)
+                _log.info("epoch %d: loss %.5f", epoch, losses[-1])
     finally:
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(deterministic)
