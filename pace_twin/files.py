@@ -5,21 +5,34 @@ Several files that belong together (a dataset, a report and its tables) are stag
 inside the destination and moved into place together (:func:`staged_folder`); folders a failed write
 created are removed again when they are empty. Writes never follow a directory symlink out of their
 destination (:func:`inside`).
+
+A staging folder is named ``.staging-<host>-<pid>-<random>``. One left behind by a killed run (SIGKILL,
+power loss) is removed by the next :func:`staged_folder` into the same destination when it is provably
+stale (:func:`stale_stage`): its host is this host and its process is no longer alive, or (another
+host's, or an unnamed one of an older version) nothing in it changed for :data:`STALE_STAGE_AGE_S`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import re
 import shutil
+import socket
 import tempfile
+import time
 from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from pace_twin.exceptions import ConfigurationError
 
 __all__ = ["atomic_path", "atomic_write_bytes", "atomic_write_text", "check_output_folder", "inside",
-           "output_folder", "staged_folder"]
+           "output_folder", "staged_folder", "stale_stage", "STALE_STAGE_AGE_S"]
+
+#: A staging folder that does not name a process of this host is stale once nothing in it changed for
+#: this long (s): a stage lives while its files are written, seconds to minutes, never a day.
+STALE_STAGE_AGE_S = 24 * 3600.0
+_STAGE = re.compile(r"\.staging-(?P<host>.+)-(?P<pid>\d+)-[a-z0-9_]+")
 
 
 def _umask() -> int:
@@ -127,6 +140,57 @@ def inside(root: str | os.PathLike, relative: str | os.PathLike, *, what: str = 
     return path
 
 
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname()) or "host"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    except OverflowError:  # not a pid this system can have
+        return False
+    return True
+
+
+def _last_change(folder: Path) -> float:
+    times = [folder.lstat().st_mtime]
+    for p in folder.rglob("*"):
+        with contextlib.suppress(OSError):
+            times.append(p.lstat().st_mtime)
+    return max(times)
+
+
+def stale_stage(folder: str | os.PathLike, now: float | None = None) -> bool:
+    """Whether ``folder`` is a staging folder (``.staging-*``) that no running write still uses.
+
+    Stale: named with this host and a pid that is not alive; or, named for another host (or without a
+    host and pid, as older versions named them), nothing in it changed for :data:`STALE_STAGE_AGE_S`.
+    A folder named with a live pid of this host is never stale (if the pid was reused meanwhile, the
+    folder waits until that process ends: the safe side).
+    """
+    folder = Path(folder)
+    if not folder.name.startswith(".staging-") or folder.is_symlink() or not folder.is_dir():
+        return False
+    match = _STAGE.fullmatch(folder.name)
+    if match and match["host"] == _host():
+        return not _alive(int(match["pid"]))
+    try:
+        return (time.time() if now is None else now) - _last_change(folder) > STALE_STAGE_AGE_S
+    except OSError:  # gone meanwhile
+        return False
+
+
+def _remove_stale_stages(destination: Path) -> None:
+    with contextlib.suppress(OSError):
+        for candidate in destination.glob(".staging-*"):
+            if stale_stage(candidate):
+                shutil.rmtree(candidate, ignore_errors=True)
+
+
 @contextlib.contextmanager
 def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = (),
                   last: Iterable[str] = ()) -> Iterator[Path]:
@@ -136,6 +200,7 @@ def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = ()
     in ``replace`` are replaced as a whole: files of the destination's copy that the stage does not hold
     are removed (before the ``last`` files move in). If the block fails, the
     stage is deleted and ``destination`` is as it was (folders it created while empty are removed too).
+Stale staging folders of killed runs in ``destination`` are removed first (:func:`stale_stage`).
 
     Raises:
         ConfigurationError: a file would land outside ``destination`` (through a directory symlink).
@@ -143,8 +208,9 @@ def staged_folder(destination: str | os.PathLike, *, replace: Iterable[str] = ()
     destination = Path(destination)
     last = tuple(last)
     with output_folder(destination):
+        _remove_stale_stages(destination)
         try:
-            stage = Path(tempfile.mkdtemp(prefix=".staging-", dir=destination))
+            stage = Path(tempfile.mkdtemp(prefix=f".staging-{_host()}-{os.getpid()}-", dir=destination))
         except OSError as exc:  # name the destination, not the temporary folder
             raise type(exc)(exc.errno, f"{exc.strerror} (cannot write in this folder)", str(destination)) from None
         try:

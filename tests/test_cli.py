@@ -12,8 +12,8 @@ from pace_twin.cli import build_parser, main
 DEPRECATED = {("tune", "--dataset"), ("tune", "--quiet"), ("data info", "dataset"), ("data plot", "dataset")}
 
 #: Sub-commands that run episodes or read demonstrations take --data; those that show progress take
-#: --no-progress. (``train`` builds its own environments from the built-in dataset: no --data yet.)
-NEEDS_DATA = {"data info", "data plot", "tune", "eval", "twin run", "twin fit-durations", "render", "bench",
+#: --no-progress.
+NEEDS_DATA = {"data info", "data plot", "tune", "train", "eval", "twin run", "twin fit-durations", "render", "bench",
               "live estimate", "live assist", "live twin", "live send"}
 NEEDS_NO_PROGRESS = {"data generate", "tune", "train", "eval", "twin fit-durations", "render", "bench", "live twin"}
 

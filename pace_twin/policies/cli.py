@@ -19,6 +19,7 @@ def add_commands(subparsers) -> None:
     p.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")
     p.add_argument("--n-envs", type=int, default=None, help="vectorised environments (default 8)")
     p.add_argument("--net-arch", default=None, help="hidden layer sizes, e.g. 64,64")
+    add_data(p, "dataset folder whose demonstrations training replays (default: the built-in dataset)")
     add_out(p, "output folder", required=True, metavar="DIR")
     add_no_progress(p)
     p.set_defaults(func=_train)
@@ -57,7 +58,7 @@ def _train(args) -> int:
             raise ValueError(f"--net-arch: expected comma-separated integers, got {args.net_arch!r}") from None
     config = train(args.out, estimator=args.estimator, phase=not args.no_phase, timesteps=args.timesteps,
                    seed=args.seed, split=args.split, lam=args.lam, progress=not args.no_progress,
-                   command=_train_command(args), **hp)
+                   command=_train_command(args), **dataset_kwargs(args), **hp)
     print(f"trained {config['timesteps']} steps in {config['wall_time_s']} s; final mean episode cost "
           f"{config['final_mean_episode_cost']:.2f}; wrote {args.out}")
     return 0
@@ -75,6 +76,8 @@ def _train_command(args) -> str:
         parts += ["--n-envs", str(args.n_envs)]
     if args.net_arch:
         parts += ["--net-arch", args.net_arch]
+    if args.data is not None:
+        parts += ["--data", args.data]
     return " ".join(parts + ["--out", args.out])
 
 

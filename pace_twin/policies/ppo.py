@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pace_twin.files import atomic_write_text
+from pace_twin.files import atomic_write_text, output_folder, staged_folder
 
 __all__ = ["PPOPolicy", "UntrustedPolicyWarning", "train", "training_env", "vecnormalize_from_config", "TRAINED_DIR",
            "DEFAULT_HYPERPARAMS", "VECNORMALIZE_FILE"]
@@ -230,32 +230,42 @@ def training_env(**env_kwargs):
 
 def train(out: str | Path, *, estimator: str = "os-dtw-wp", phase: bool = True, timesteps: int = 200_000,
           seed: int = 0, split: str = "train", lam: float = 3.0, estimator_params: dict | None = None,
-          progress: bool = True, command: str | None = None, **hyperparams) -> dict:
+          progress: bool = True, command: str | None = None, dataset=None, **hyperparams) -> dict:
     """Train PPO (MlpPolicy, CPU, one torch thread) in ``PaceAssembly-v0`` and save it to ``out``.
 
     Observations and rewards are normalised with VecNormalize during training; it is saved as
     ``vecnormalize.pkl`` (for ``VecNormalize.load``) and its observation statistics in ``config.json`` too,
-    which :class:`PPOPolicy` reads. ``hyperparams``
-    override :data:`DEFAULT_HYPERPARAMS`. Returns the config written.
-    """
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+    which :class:`PPOPolicy` reads. ``dataset`` (a :class:`pace_twin.data.Dataset`; default the built-in
+    one) holds the demonstrations the environments replay; ``config.json`` then records its ``meta``
+    under ``dataset``. ``hyperparams`` override :data:`DEFAULT_HYPERPARAMS`. Returns the config written.
 
+    The policy folder's files are staged and moved into ``out`` together once training is done: a failed
+    or interrupted training leaves ``out`` as it was (no folder, if it made one).
+    """
     unknown = set(hyperparams) - set(DEFAULT_HYPERPARAMS)
     if unknown:
         raise ValueError(f"train: unknown hyper-parameters {sorted(unknown)}; expected some of {sorted(DEFAULT_HYPERPARAMS)}")
     if not (isinstance(timesteps, int) and timesteps > 0):
         raise ValueError(f"timesteps: expected an integer > 0, got {timesteps!r}")
     hp = {**DEFAULT_HYPERPARAMS, **hyperparams}
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    with output_folder(out) as out:
+        return _train(out, estimator, phase, timesteps, seed, split, lam, estimator_params, progress, command,
+                      dataset, hp)
+
+
+def _train(out: Path, estimator, phase, timesteps, seed, split, lam, estimator_params, progress, command,
+           dataset, hp) -> dict:
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize
+
     torch.set_num_threads(1)
     env_kwargs = {"estimator": estimator, "phase": bool(phase), "split": split, "lam": float(lam)}
     if estimator_params:
         env_kwargs["estimator_params"] = dict(estimator_params)
+    made_kwargs = {**env_kwargs, **({"dataset": dataset} if dataset is not None else {})}
 
-    venv = VecNormalize(VecMonitor(DummyVecEnv([lambda: training_env(**env_kwargs)] * int(hp["n_envs"]))),
+    venv = VecNormalize(VecMonitor(DummyVecEnv([lambda: training_env(**made_kwargs)] * int(hp["n_envs"]))),
                         norm_obs=True, norm_reward=True, gamma=float(hp["gamma"]))
     model = PPO("MlpPolicy", venv, n_steps=int(hp["n_steps"]), batch_size=int(hp["batch_size"]),
                 n_epochs=int(hp["n_epochs"]), learning_rate=float(hp["learning_rate"]), gamma=float(hp["gamma"]),
@@ -266,10 +276,6 @@ def train(out: str | Path, *, estimator: str = "os-dtw-wp", phase: bool = True, 
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=curve, progress_bar=progress)
     wall = time.perf_counter() - t0
-    model.save(out / ".model.tmp.zip")
-    (out / ".model.tmp.zip").replace(out / "model.zip")
-    venv.save(out / f".{VECNORMALIZE_FILE}.tmp")
-    (out / f".{VECNORMALIZE_FILE}.tmp").replace(out / VECNORMALIZE_FILE)
     config = {
         **env_kwargs,
         "estimator_params": dict(estimator_params or {}),
@@ -286,9 +292,13 @@ def train(out: str | Path, *, estimator: str = "os-dtw-wp", phase: bool = True, 
         "versions": _versions(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "final_mean_episode_cost": (float(np.mean([r[1] for r in curve.rows[-10:]])) if curve.rows else math.nan),
+        **({"dataset": dataset.meta} if dataset is not None else {}),
     }
-    atomic_write_text(out / "config.json", json.dumps(config, indent=2) + "\n")
     title = f"PPO, estimator {estimator if phase else '(no phase)'}, seed {seed}"
-    _write_curve(out, curve.rows, title)
+    with staged_folder(out, last=("config.json",)) as stage:  # config.json claims the others: it moves last
+        model.save(stage / "model.zip")
+        venv.save(stage / VECNORMALIZE_FILE)
+        atomic_write_text(stage / "config.json", json.dumps(config, indent=2, default=str) + "\n")
+        _write_curve(stage, curve.rows, title)
     venv.close()
     return config

@@ -162,7 +162,7 @@ def render_runners(
     from pace_twin.render.hud import draw_hud
     from pace_twin.render.renderer import FrameRenderer, RenderSettings
     from pace_twin.render.video import ContactSheet, VideoWriter, write_png
-    from pace_twin.files import atomic_write_text
+    from pace_twin.files import atomic_write_text, staged_folder
 
     settings = replace(settings or RenderSettings(), width=width, height=height)
     n_frames = None if seconds is None else max(1, round(seconds * fps))
@@ -175,62 +175,64 @@ def render_runners(
     manifest_path = out.with_suffix(".json")
 
     started = time.perf_counter()
-    renderers = [FrameRenderer(r.model, settings) for r in runners]
-    try:
-        with VideoWriter(out, fps, video_size) as video, tqdm(
-            total=n_frames, unit="frame", desc=f"render {out.name}", disable=not progress, leave=False
-        ) as bar:
-            k = 0
-            while n_frames is None or k < n_frames:
-                all_done = all(r.done for r in runners)
-                for i, (runner, renderer) in enumerate(zip(runners, renderers)):
-                    panel = canvas[:, i * width : (i + 1) * width]
-                    panel[:] = renderer.render(runner.data, camera)
-                    if hud:
-                        draw_hud(panel, runner.status())
-                    if i:
-                        panel[:, :2] = 16  # a thin dark divider between compared episodes
-                video.write(canvas)
-                if sheet:
-                    thumbs.add(canvas, k / fps)
-                bar.update(1)
-                k += 1
-                if all_done:
-                    break
-                for runner, start in zip(runners, starts):
-                    if not runner.done:
-                        step = start + k / fps - float(runner.time)
-                        if step > 0:
-                            runner.advance(step)
-            codec = video.codec
-    finally:
-        for renderer in renderers:
-            renderer.close()
-    if sheet:
-        write_png(sheet_path, thumbs.image(columns=4 if len(runners) == 1 else 2))
-    result = RenderResult(
-        video=out,
-        contact_sheet=sheet_path if sheet else None,
-        manifest=manifest_path,
-        frames=k,
-        fps=float(fps),
-        size=video_size,
-        codec=codec,
-        backend=backend,
-        camera=camera,
-        policies=policies,
-        seed=seed,
-        sim_seconds=k / fps,
-        wall_seconds=time.perf_counter() - started,
-        settings=asdict(settings),
-    )
-    manifest = {
-        **result.to_dict(),
-        "versions": _versions(),
-        "summaries": [r.summary() if hasattr(r, "summary") else None for r in runners],
-        **(extra or {}),
-    }
-    atomic_write_text(manifest_path, json.dumps(manifest, indent=2, default=str) + "\n")
+    # the three files are staged and move in together, the manifest (which names the others) last
+    with staged_folder(out.parent, last=(manifest_path.name,)) as stage:
+        renderers = [FrameRenderer(r.model, settings) for r in runners]
+        try:
+            with VideoWriter(stage / out.name, fps, video_size) as video, tqdm(
+                total=n_frames, unit="frame", desc=f"render {out.name}", disable=not progress, leave=False
+            ) as bar:
+                k = 0
+                while n_frames is None or k < n_frames:
+                    all_done = all(r.done for r in runners)
+                    for i, (runner, renderer) in enumerate(zip(runners, renderers)):
+                        panel = canvas[:, i * width : (i + 1) * width]
+                        panel[:] = renderer.render(runner.data, camera)
+                        if hud:
+                            draw_hud(panel, runner.status())
+                        if i:
+                            panel[:, :2] = 16  # a thin dark divider between compared episodes
+                    video.write(canvas)
+                    if sheet:
+                        thumbs.add(canvas, k / fps)
+                    bar.update(1)
+                    k += 1
+                    if all_done:
+                        break
+                    for runner, start in zip(runners, starts):
+                        if not runner.done:
+                            step = start + k / fps - float(runner.time)
+                            if step > 0:
+                                runner.advance(step)
+                codec = video.codec
+        finally:
+            for renderer in renderers:
+                renderer.close()
+        if sheet:
+            write_png(stage / sheet_path.name, thumbs.image(columns=4 if len(runners) == 1 else 2))
+        result = RenderResult(
+            video=out,
+            contact_sheet=sheet_path if sheet else None,
+            manifest=manifest_path,
+            frames=k,
+            fps=float(fps),
+            size=video_size,
+            codec=codec,
+            backend=backend,
+            camera=camera,
+            policies=policies,
+            seed=seed,
+            sim_seconds=k / fps,
+            wall_seconds=time.perf_counter() - started,
+            settings=asdict(settings),
+        )
+        manifest = {
+            **result.to_dict(),
+            "versions": _versions(),
+            "summaries": [r.summary() if hasattr(r, "summary") else None for r in runners],
+            **(extra or {}),
+        }
+        atomic_write_text(stage / manifest_path.name, json.dumps(manifest, indent=2, default=str) + "\n")
     return result
 
 
