@@ -204,6 +204,27 @@ def test_a_failed_video_leaves_no_file_behind(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+def test_a_failed_render_leaves_the_previous_video_sheet_and_manifest_as_they_were(tmp_path, monkeypatch):
+    import pace_twin.render.video as video
+
+    old = {tmp_path / f"clip.{ext}": f"old {ext}".encode() for ext in ("mp4", "png", "json")}
+    for path, data in old.items():
+        path.write_bytes(data)
+
+    def disk_full(path, image):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(video, "write_png", disk_full)  # the video is written by then
+    with pytest.raises(OSError, match="No space left"):
+        render_runners([make_runner()], tmp_path / "clip.mp4", size=SIZE, fps=10, seconds=0.3, progress=False)
+    assert sorted(tmp_path.iterdir()) == sorted(old) and all(p.read_bytes() == d for p, d in old.items())
+    monkeypatch.undo()
+    result = render_runners([make_runner()], tmp_path / "clip.mp4", size=SIZE, fps=10, seconds=0.3, progress=False)
+    assert sorted(tmp_path.iterdir()) == sorted(old) and not any(p.read_bytes() == d for p, d in old.items())
+    assert result.video == tmp_path / "clip.mp4" and len(_decode(result.video)) == 3
+    assert json.loads(result.manifest.read_text())["video"] == str(tmp_path / "clip.mp4")
+
+
 def test_bad_arguments_are_rejected_with_the_argument_named(clip, tmp_path):
     _, _, runner = clip
     with pytest.raises(ValueError, match="camera='ceiling': expected one of overview, shoulder, assembly"):
