@@ -63,9 +63,12 @@ def _cli(*args, env=None, **kw):
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT, **kw)
 
 
-def test_sigint_stops_a_suite_stuck_in_a_plugin_within_seconds_and_exits_130(tmp_path):
+@pytest.mark.parametrize("executor", ["local", pytest.param("ray", marks=pytest.mark.slow)])
+def test_sigint_stops_a_suite_stuck_in_a_plugin_within_seconds_and_exits_130(tmp_path, executor):
+    if executor == "ray":  # a real local Ray instance (Ray 2.x has no local mode any more): about 10 s
+        pytest.importorskip("ray")
     proc = _cli("bench", "phase", "--estimator", "hostile_plugins:HangsInPrepare", "--workers", "2",
-                "--no-progress", "--out", str(tmp_path / "out"))
+                "--executor", executor, "--no-progress", "--out", str(tmp_path / "out"))
     cells = tmp_path / "out" / "cells"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (cells.is_dir() and any(cells.iterdir())):
