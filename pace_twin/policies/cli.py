@@ -10,7 +10,8 @@ __all__ = ["add_commands"]
 def add_commands(subparsers) -> None:
     p = subparsers.add_parser("train", help="train a PACE policy with PPO in PaceAssembly-v0",
                               description="Train a PACE policy (SB3 PPO, CPU) in the abstract POMDP; writes "
-                                          "model.zip, config.json, learning_curve.csv and learning_curve.png.")
+                                          "model.zip, vecnormalize.pkl, config.json, learning_curve.csv and "
+                                          "learning_curve.png, all together once training is done.")
     p.add_argument("--estimator", default="os-dtw-wp", help="progress estimator name (default os-dtw-wp)")
     p.add_argument("--no-phase", action="store_true", help="PACE w/o phase (the phase entry is 0)")
     p.add_argument("--timesteps", type=int, default=200_000, help="PPO timesteps (decisions), default 200000")
