@@ -88,9 +88,10 @@ def test_a_training_that_fails_while_saving_leaves_the_policy_folder_as_it_was(t
     assert sorted(p.name for p in tmp_path.iterdir()) == ["policy"]
 
 
+@pytest.mark.filterwarnings("ignore:You have specified a mini-batch size")  # 16 steps of one environment
 def test_train_data_trains_on_that_dataset_and_records_it(tmp_path, monkeypatch):
     from pace_twin.data import Dataset, builtin_dataset, save_dataset
-    from pace_twin.policies import ppo
+    from pace_twin.policies import PPOPolicy, ppo
 
     builtin = builtin_dataset()
     few = {a: {s: builtin.split(a, s)[:2] for s in ("reference", "train", "test")} for a in builtin.actions}
@@ -105,4 +106,6 @@ def test_train_data_trains_on_that_dataset_and_records_it(tmp_path, monkeypatch)
     assert config["dataset"]["source"] == "two demonstrations per action"
     assert config["command"].endswith(f"--data {data} --out {out}")
     assert [len(d.split("rail_placing", "train")) for d in seen] == [2]
+    with pytest.warns(ppo.UntrustedPolicyWarning):
+        assert PPOPolicy(out).config == config  # the whole folder moved in
     assert main(["train", "--data", str(tmp_path / "nothing"), "--timesteps", "16", "--out", str(out)]) == 2
