@@ -28,7 +28,8 @@ TARGET = {"rail_placing": 22.0, "screw_placing": 18.0, "screwing": 40.0}
 
 def height_peaks(z: np.ndarray) -> int:
     lo, hi = z.min(), z.max()
-    return len(find_peaks(z, height=lo + 0.6 * (hi - lo), prominence=0.15)[0])
+    # padded with the minimum at the end: a tall subject's rest pose is only ~0.1 m below the last peak
+    return len(find_peaks(np.append(z, lo), height=lo + 0.6 * (hi - lo), prominence=0.15)[0])
 
 
 def main() -> None:

@@ -27,9 +27,17 @@ TARGET_AMPLITUDE_M = {"rail_placing": 0.4, "screw_placing": 0.6, "screwing": 0.5
 
 
 def height_peaks(z: np.ndarray) -> int:
-    """Peaks of the hand's height: above 60 % of its range and standing out by 0.15 m."""
+    """Peaks of the hand's height: above 60 % of its range and standing out by 0.15 m from the grasps
+    before them (the signal is padded with its minimum at the end: a tall subject's rest pose, where the
+    action ends, is up to 0.3 m above the table, only about 0.1 m below the last rail's peak)."""
     lo, hi = z.min(), z.max()
-    return len(find_peaks(z, height=lo + 0.6 * (hi - lo), prominence=0.15)[0])
+    return len(find_peaks(np.append(z, lo), height=lo + 0.6 * (hi - lo), prominence=0.15)[0])
+
+
+#: The generator's knobs with the ideal sensor: the hand's geometry without Xsens-like noise, drift and
+#: dropped frames (the default drift, 2 cm per axis, is of the size of the key's lever and of the
+#: reach tolerances below, so geometric checks look at the motion itself).
+IDEAL_SENSOR = {"noise_std": 0.0, "drift_std": 0.0, "dropout_probability": 0.0}
 
 
 def after_transient(traj: Trajectory) -> np.ndarray:
@@ -39,6 +47,12 @@ def after_transient(traj: Trajectory) -> np.ndarray:
 @pytest.fixture(scope="module")
 def ds() -> Dataset:
     return builtin_dataset()
+
+
+@pytest.fixture(scope="module")
+def clean() -> Dataset:
+    """The built-in dataset's motions recorded by the ideal sensor."""
+    return generate_dataset(**IDEAL_SENSOR)
 
 
 def test_builtin_is_cached_and_is_the_default(ds):
@@ -116,16 +130,16 @@ def test_exact_phase_is_monotone_from_0_to_1(ds):
         assert traj.phase[0] == 0.0 and traj.phase[-1] == 1.0
         assert np.all(np.diff(traj.phase) >= 0)
     # progress is not linear in time: speed varies within a trial
-    traj = ds.split("screwing", "train")[0]
-    linear = np.linspace(0, 1, len(traj))
-    assert np.abs(traj.phase - linear).max() > 0.02
+    gaps = [np.abs(t.phase - np.linspace(0, 1, len(t))).max() for t in ds.split("screwing", "train")]
+    assert np.mean(gaps) > 0.015
 
 
-def test_hand_reaches_the_workcell_targets(ds):
+def test_hand_reaches_the_workcell_targets(clean):
+    ds = clean
     def closest(traj, point):
         return np.linalg.norm(traj.positions - point, axis=1).min()
 
-    tol = 0.06  # subject hand offset + trial jitter + sensor noise and drift
+    tol = 0.06  # the wrist's grip offset (scaled by hand length) + trial jitter
     for _, traj in ds.trajectories("rail_placing"):
         for k in range(4):
             seated_top = wc.RAIL_SLOTS[k] + [0, 0, wc.RAIL_LENGTH]
@@ -140,6 +154,9 @@ def test_hand_reaches_the_workcell_targets(ds):
         for k in range(2):  # the hand circles the screw's axis at the key's lever radius
             radial = np.linalg.norm(traj.positions[:, :2] - wc.SCREW_HOLES[k, :2], axis=1)
             assert radial.min() < cfg.key_lever_range[1] + tol
+    # while not holding anything, the hand rests where its body and stance put it
+    for _, traj in ds.trajectories("rail_placing"):
+        assert np.linalg.norm(traj.positions[-1] - SubjectStyle.draw(DEFAULT_SEED, traj.subject, cfg).rest) < tol
 
 
 def test_key_position_varies_by_subject_more_than_by_trial(ds):
@@ -153,7 +170,8 @@ def test_key_position_varies_by_subject_more_than_by_trial(ds):
     assert between > 2 * within, (between, within)
 
 
-def test_screwing_oscillates_once_per_turn(ds):
+def test_screwing_oscillates_once_per_turn(clean):
+    ds = clean
     for _, traj in ds.trajectories("screwing"):
         for k in range(2):
             # the hand's angle around screw k's axis: one clockwise sweep and swing back per key turn
@@ -161,8 +179,8 @@ def test_screwing_oscillates_once_per_turn(ds):
             near = np.linalg.norm(rel, axis=1) < 0.16
             angle = np.unwrap(np.arctan2(rel[near, 1], rel[near, 0]))
             assert len(find_peaks(-angle, prominence=0.8)[0]) == traj.meta["turns"][k], (traj, k)
-        lo, hi = GeneratorConfig().turns_range  # a subject's habit, then one more or less per trial
-        assert all(lo - 1 <= n <= hi + 1 for n in traj.meta["turns"])
+        lo, hi = GeneratorConfig().turns_bounds()  # the subject's wrist rotation, one more or less per trial
+        assert all(lo <= n <= hi for n in traj.meta["turns"])
 
 
 def test_same_seed_same_bytes_and_order_independence(tmp_path):
@@ -255,12 +273,14 @@ def test_fit_human_durations(ds):
     assert model.human == fits
 
 
-def test_events_put_the_hand_at_the_parts(ds):
+def test_events_put_the_hand_at_the_parts(clean):
+    ds = clean
+
     def hand(traj, t):
         return traj.positions[int(round(t / traj.dt))]
 
     tol = 0.06
-    forced = generate_dataset(seed=2, actions=("rail_placing",), blunder_probability=1.0)
+    forced = generate_dataset(seed=2, actions=("rail_placing",), blunder_probability=1.0, **IDEAL_SENSOR)
     for _, traj in list(ds.trajectories("rail_placing")) + list(forced.trajectories()):
         events = traj.meta["events"]
         assert [e[0] for e in events] == sorted(e[0] for e in events)

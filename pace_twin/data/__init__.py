@@ -8,6 +8,7 @@ import (Xsens MVNX, CSV, NPZ), dataset directories, and Gaussian duration fits.
     20
 """
 
+from pace_twin.data.anthropometry import Body
 from pace_twin.data.durations import fit_human_durations
 from pace_twin.data.io import (
     IMPORT_LIMITS,
@@ -34,6 +35,7 @@ from pace_twin.data.synthetic import (
     generate_dataset,
     generate_trajectory,
 )
+from pace_twin.data.sensor import XSENS_MVN, SensorModel
 from pace_twin.data.trajectory import MIN_SAMPLES, SPLITS, STORED_SPLITS, Dataset, Trajectory
 
 __all__ = [
@@ -50,6 +52,9 @@ __all__ = [
     "generate_trajectory",
     "GeneratorConfig",
     "SubjectStyle",
+    "Body",
+    "SensorModel",
+    "XSENS_MVN",
     "DEFAULT_SEED",
     "GENERATOR_VERSION",
     "read_trajectory",
