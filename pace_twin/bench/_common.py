@@ -76,6 +76,20 @@ def prepared_estimator(spec: str, action: str, dataset):
     return est
 
 
+def fitted_predictors(estimator, action: str, dataset, label: str):
+    """The completion-time predictors of a prepared ``estimator`` on ``action``, as the paper fits them:
+    ``t_bar`` over the reference and training durations, and the hybrid predictor's switch points fitted
+    on the estimator's phases of the training trajectories. Returns ``(t_bar, hybrid, training_phases)``."""
+    from pace_twin.estimators import HybridPredictor, estimate_phases, t_bar
+
+    reference = dataset.reference(action)
+    training = dataset.split(action, "training")
+    nominal = t_bar([reference.duration, *[t.duration for t in training]])
+    phases = estimate_phases(estimator, [t.positions for t in training], names=[t.name for t in training],
+                             label=label)
+    return nominal, HybridPredictor.fit(phases, reference.dt, nominal), phases
+
+
 def limited(dataset, action: str, test_limit: int | None):
     """``dataset`` restricted to ``action``, with only its first ``test_limit`` test trajectories (all: None)."""
     from pace_twin.data import STORED_SPLITS, Dataset

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-SUITE_NAMES = ("phase", "completion", "assembly", "twin", "quick", "paper")
+SUITE_NAMES = ("phase", "completion", "assembly", "twin", "robustness", "quick", "paper")
 
 
 def add_commands(subparsers) -> None:
@@ -16,7 +16,7 @@ def add_commands(subparsers) -> None:
                     "re-run (which also re-aggregates); failing cells are reported and retried next time.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="suites: phase (Fig. 9, Figs. 7-8), completion (Table 1, Fig. 10), assembly (Tables 3-4), "
-               "twin (policies in physics), quick (all, small, with one video: `make bench`), paper (all, "
+               "twin (policies in physics), robustness (every estimator under perturbations of the test split), quick (all, small, with one video: `make bench`), paper (all, "
                "paper sizes)")
     p.add_argument("suite", choices=SUITE_NAMES, help="which suite to run")
     p.add_argument("--estimator", action="append", default=[], metavar="NAME|module:attr",

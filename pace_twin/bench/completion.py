@@ -15,6 +15,7 @@ import numpy as np
 
 from pace_twin.bench._common import (
     QUARTILE_COLUMNS,
+    fitted_predictors,
     limited,
     load_data,
     prepared_estimator,
@@ -51,19 +52,14 @@ def _errors_by_percent(phases, dt, t_bar, hybrid) -> dict[str, list[float]]:
 def run_cell(cell: Cell, scratch: Path) -> dict:
     """Per test trajectory, :func:`pace_twin.estimators.completion_mae` of that one stream (what
     :func:`pace_twin.estimators.evaluate_completion` averages), so the raw results stay per trajectory."""
-    from pace_twin.estimators import HybridPredictor, completion_mae, estimate_phases, t_bar
+    from pace_twin.estimators import completion_mae, estimate_phases
 
     p = cell.params
     action = p["action"]
     ds = limited(load_data(p["data"]), action, p["test_limit"])
-    reference = ds.reference(action)
-    dt = reference.dt
+    dt = ds.reference(action).dt
     est = prepared_estimator(p["estimator"], action, ds)
-    training = ds.split(action, "training")
-    nominal = t_bar([reference.duration, *[t.duration for t in training]])
-    train_phases = estimate_phases(est, [t.positions for t in training], names=[t.name for t in training],
-                                   label=p["estimator"])
-    hybrid = HybridPredictor.fit(train_phases, dt, nominal)
+    nominal, hybrid, train_phases = fitted_predictors(est, action, ds, p["estimator"])
     test = ds.split(action, "test")
     records = [{"action": action, "estimator": p["estimator"], "trajectory": traj.name, "subject": traj.subject,
                 "trial": traj.trial, "duration": traj.duration,

@@ -9,11 +9,12 @@ phase          Fig. 9 (phase MSE per quartile, task and estimator; exact and Sof
 completion     Table 1 (completion-time MAE per quartile) and Fig. 10 (error curves)
 assembly       Tables 3 (train split) and 4 (test split): waits and cost of every policy over N seeds
 twin           the same policies in the MuJoCo twin (fewer seeds): waits, cost, robot durations
+robustness     (beyond the paper) phase MSE and completion MAE of every estimator under perturbations
 video          one evaluation video of the twin with the HUD (and its contact sheet)
 =============  ====================================================================================
 
-Suites ``phase``, ``completion``, ``assembly`` and ``twin`` run one part each; ``quick`` runs all of
-them small (what ``make bench`` runs), ``paper`` all of them at the paper's sizes.
+Suites ``phase``, ``completion``, ``assembly``, ``twin`` and ``robustness`` run one part each;
+``quick`` runs all of them small (robustness at two levels per axis) (what ``make bench`` runs), ``paper`` all of them at the paper's sizes.
 """
 
 from __future__ import annotations
@@ -46,6 +47,7 @@ PARTS = {
     "completion": "pace_twin.bench.completion",
     "assembly": "pace_twin.bench.assembly",
     "twin": "pace_twin.bench.twin",
+    "robustness": "pace_twin.bench.robustness",
     "video": "pace_twin.bench.video",
 }
 
@@ -65,6 +67,8 @@ class SuiteConfig:
         twin_seeds: episodes per policy in physics. twin_max_time_s: stop an episode after this much
             simulated time (None: run to the end).
         video: ``{"policy", "seed", "seconds", "size", "fps", "camera"}`` of the evaluation video.
+        robustness_levels: ``"full"`` (every level of each perturbation axis) or ``"quick"`` (none and
+            the most severe).
         data: dataset folder, or None for the built-in data. data_key: fingerprint of the data and of the
             other inputs (estimator parameters, duration model, trained policies; set by the runner).
         plugins: the estimators given on the command line (they also get a PACE variant).
@@ -83,6 +87,7 @@ class SuiteConfig:
     twin_max_time_s: float | None = None
     video: dict = field(default_factory=lambda: {"policy": "pace", "seed": 0, "seconds": 30.0,
                                                   "size": [480, 360], "fps": 15, "camera": "overview"})
+    robustness_levels: str = "full"
     data: str | None = None
     data_key: str = ""
     plugins: tuple[str, ...] = ()
@@ -94,7 +99,7 @@ class SuiteConfig:
         return dataclasses.asdict(self)
 
 
-_ALL = ("phase", "completion", "assembly", "twin", "video")
+_ALL = ("phase", "completion", "robustness", "assembly", "twin", "video")
 
 #: The suites and their sizes. ``--seeds`` replaces ``assembly_seeds`` (and ``twin_seeds`` of ``twin``).
 SUITES: dict[str, SuiteConfig] = {
@@ -102,7 +107,8 @@ SUITES: dict[str, SuiteConfig] = {
     "completion": SuiteConfig("completion", ("completion",)),
     "assembly": SuiteConfig("assembly", ("assembly",), assembly_seeds=1000, assembly_chunk=100),
     "twin": SuiteConfig("twin", ("twin",), twin_seeds=20),
-    "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3,
+    "robustness": SuiteConfig("robustness", ("robustness",)),
+    "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3, robustness_levels="quick",
                          video={"policy": "pace", "seed": 0, "seconds": 60.0, "size": [480, 360], "fps": 15,
                                 "camera": "overview"}),
     "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=20,

@@ -241,6 +241,11 @@ class GeneratorConfig:
     def to_dict(self) -> dict:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
+    @classmethod
+    def from_dict(cls, values: dict) -> "GeneratorConfig":
+        """The inverse of :meth:`to_dict` (a dataset manifest's ``generator.config``)."""
+        return cls().with_knobs(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+
 
 def _lognormal(rng: np.random.Generator, std: float, size=None):
     """Log-normal factor with mean 1 and log-sd ``std``."""
