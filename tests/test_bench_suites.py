@@ -74,7 +74,8 @@ def test_quick_suite_writes_every_file_and_scores_the_plugin_everywhere(quick_ru
     report = (out / "report.md").read_text()
     t = tables(out)
     assert {"phase_mse_exact.json", "phase_mse_soft_dtw.json", "completion_mae.json", "completion_hybrid.json",
-            "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json"} <= set(t)
+            "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json",
+            "robustness_summary.json", "robustness.json"} <= set(t)
     for name in t:
         assert (out / "tables" / name.replace(".json", ".csv")).is_file()
         assert f"tables/{name}" in report
@@ -90,6 +91,8 @@ def test_quick_suite_writes_every_file_and_scores_the_plugin_everywhere(quick_ru
     # the plug-in given as module:attr is in every part's tables
     for name in ("phase_mse_exact", "phase_mse_soft_dtw", "completion_mae"):
         assert PLUGIN in {row[1] for row in t[f"{name}.json"]["rows"]}
+    assert PLUGIN in {row[0] for row in t["robustness_summary.json"]["rows"]}
+    assert t["robustness.json"]["columns"][-2:] == ["level 0", "level 1"]  # quick: none and the most severe
     for name in ("assembly_train", "assembly_test", "twin_waits"):
         policies = [row[0] for row in t[f"{name}.json"]["rows"]]
         assert policies == ["explicit", "no-phase", "pace-eu", "pace", "oracle", f"pace[{PLUGIN}]"]
