@@ -10,6 +10,7 @@ completion     Table 1 (completion-time MAE per quartile) and Fig. 10 (error cur
 assembly       Tables 3 (train split) and 4 (test split): waits and cost of every policy over N seeds
 twin           the same policies in the MuJoCo twin (fewer seeds): waits, cost, robot durations
 robustness     (beyond the paper) phase MSE and completion MAE of every estimator under perturbations
+findings       (no cells) the paper's findings checked against the tables above, one row each
 video          one evaluation video of the twin with the HUD (and its contact sheet)
 =============  ====================================================================================
 
@@ -48,6 +49,7 @@ PARTS = {
     "assembly": "pace_twin.bench.assembly",
     "twin": "pace_twin.bench.twin",
     "robustness": "pace_twin.bench.robustness",
+    "findings": "pace_twin.bench.findings",
     "video": "pace_twin.bench.video",
 }
 
@@ -99,7 +101,7 @@ class SuiteConfig:
         return dataclasses.asdict(self)
 
 
-_ALL = ("phase", "completion", "robustness", "assembly", "twin", "video")
+_ALL = ("phase", "completion", "robustness", "assembly", "twin", "video", "findings")
 
 #: The suites and their sizes. ``--seeds`` replaces ``assembly_seeds`` (and ``twin_seeds`` of ``twin``).
 SUITES: dict[str, SuiteConfig] = {
