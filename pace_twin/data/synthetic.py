@@ -80,7 +80,7 @@ GENERATOR_VERSION = "2"
 #: The built-in dataset's seed.
 DEFAULT_SEED = 2025
 #: Extra stream id for the per-subject style draws (distinct from action indices 0..2).
-STYLE_STREAM = 1000  # (and STYLE_STREAM + 1 for the order of the stratified speeds)
+STYLE_STREAM = 1000  # (and STYLE_STREAM + 1, + 2 for the orders of the stratified speeds and turn rates)
 
 #: The paper's protocol (FACTS.md): 5 training subjects x 4 trials (trials 1-3 train, trial 4 validates),
 #: one extra demonstration of subject 1 as the reference, 12 test subjects x 2 trials, two of them
@@ -175,7 +175,7 @@ class GeneratorConfig:
     turn_sweep_range: tuple[float, float] = (1.5, 2.6)
     screw_rotation: float = 16.8
     turns_per_set_range: tuple[int, int] = (1, 3)
-    regrip_s: float = 0.5
+    regrip_s: float = 0.3
     turn_rate_std: float = 0.2
     tightening: float = 0.3
     screw_travel: float = 0.025
@@ -252,6 +252,20 @@ def _lognormal(rng: np.random.Generator, std: float, size=None):
     return np.exp(rng.normal(-0.5 * std * std, std, size))
 
 
+def _stratified(rng: np.random.Generator, seed: int, subject: int, std: float, stream: int) -> float:
+    """A subject's log-normal factor (mean 1, log-sd ``std``), stratified within the protocol's subject
+    groups: each subject of a group takes one stratum, the order drawn from ``stream`` (see
+    `SubjectStyle.draw`); other subjects draw freely. Draws from ``rng`` the same in both cases."""
+    free = float(_lognormal(rng, std))
+    jitter = rng.uniform(0.05, 0.95)
+    for group in (TRAIN_SUBJECTS, _TEST_ONLY_SUBJECTS):
+        if subject in group:
+            order = np.random.default_rng([seed, stream, group[0]]).permutation(len(group))
+            u = (order[group.index(subject)] + jitter) / len(group)
+            return float(np.exp(std * NormalDist().inv_cdf(u) - 0.5 * std * std))
+    return free
+
+
 @dataclass(frozen=True)
 class SubjectStyle:
     """Who one subject is and how they move (drawn once per subject, shared by all actions and trials).
@@ -281,19 +295,13 @@ class SubjectStyle:
     def draw(cls, seed: int, subject: int, config: GeneratorConfig) -> "SubjectStyle":
         """The style of ``subject`` under ``seed``.
 
-        The speeds of the protocol's subject groups (the 5 training subjects; the 10 test-only subjects)
-        are stratified: each group's subjects take one stratum each of the population's log-normal speed
-        distribution, in a seeded order, so that a group's mean speed, and with it the split's mean
+        The speeds and key-turn rates of the protocol's subject groups (the 5 training subjects; the 10
+        test-only subjects) are stratified: each group's subjects take one stratum each of the population's
+        log-normal distribution, in a seeded order, so that a group's mean, and with it the split's mean
         duration, stays close to the population's for every seed. Other subject ids draw freely.
         """
         rng = np.random.default_rng([seed, STYLE_STREAM, subject])
-        speed = float(_lognormal(rng, config.speed_subject_std))
-        for group in (TRAIN_SUBJECTS, _TEST_ONLY_SUBJECTS):
-            if subject in group:
-                order = np.random.default_rng([seed, STYLE_STREAM + 1, group[0]]).permutation(len(group))
-                u = (order[group.index(subject)] + rng.uniform(0.05, 0.95)) / len(group)
-                std = config.speed_subject_std
-                speed = float(np.exp(std * NormalDist().inv_cdf(u) - 0.5 * std * std))
+        speed = _stratified(rng, seed, subject, config.speed_subject_std, STYLE_STREAM + 1)
         habit = float(_lognormal(rng, config.pause_subject_std))
         body = Body.draw(rng)
         stance = np.asarray(wc.HUMAN_STANCE) + np.array([*(rng.normal(0.0, 1.0, 2) * config.stance_std), 0.0])
@@ -312,7 +320,7 @@ class SubjectStyle:
             key_azimuth_offset=float(rng.uniform(-0.5, 0.5) * config.key_azimuth_spread),
             turn_sweep=float(rng.uniform(*config.turn_sweep_range)),
             turns_per_set=int(rng.integers(config.turns_per_set_range[0], config.turns_per_set_range[1] + 1)),
-            turn_rate=float(_lognormal(rng, config.turn_rate_std)),
+            turn_rate=_stratified(rng, seed, subject, config.turn_rate_std, STYLE_STREAM + 2),
         )
 
     def moved(self, dx: float = 0.0, dy: float = 0.0) -> "SubjectStyle":
@@ -633,7 +641,7 @@ _MEAN_SWEEP = 2.05  # rad, the middle of the default turn_sweep_range
 _SCRIPTS = {"rail_placing": _rail_placing, "screw_placing": _screw_placing, "screwing": _screwing}
 #: Calibration of each script's nominal durations so that the population mean duration is FACTS.md's
 #: (22 / 18 / 40 s) with the default knobs (measured over 300 subjects: ``benchmarks/data_stats.py``).
-_TIME_SCALE = {"rail_placing": 0.985, "screw_placing": 0.908, "screwing": 1.052}
+_TIME_SCALE = {"rail_placing": 0.985, "screw_placing": 0.908, "screwing": 1.118}
 
 
 def generate_trajectory(action: str, subject: int, trial: int, seed: int = DEFAULT_SEED,
