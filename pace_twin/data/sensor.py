@@ -24,7 +24,7 @@ which was not found):
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -69,10 +69,6 @@ class SensorModel:
         """The error-free sensor: :meth:`apply` returns its input unchanged."""
         return cls(noise_std=0.0, drift_std=0.0, dropout_probability=0.0)
 
-    @property
-    def is_ideal(self) -> bool:
-        return self.noise_std == 0 and self.drift_std == 0 and self.dropout_probability == 0
-
     def drift(self, rng: np.random.Generator, times: np.ndarray) -> np.ndarray:
         """(m, 3) slow drift at ``times`` (m,) s."""
         periods = rng.uniform(*self.drift_periods, (3, 3))
@@ -107,9 +103,6 @@ class SensorModel:
             kept = np.flatnonzero(~lost)
             positions = positions[kept[np.searchsorted(kept, np.arange(m), side="right") - 1]]
         return positions
-
-    def to_dict(self) -> dict:
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
 
 
 #: The default model (see the module docstring for the sources).

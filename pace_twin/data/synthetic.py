@@ -358,11 +358,6 @@ class SubjectStyle:
         scale = self.body.hand_length / _MEAN_HAND_LENGTH
         return point + np.array([*(0.1 * self.body.hand_length * back), _HAND_UP * scale])
 
-    def to_dict(self) -> dict:
-        out = asdict(self)
-        out["stance"] = list(self.stance)
-        return out
-
 
 # --- path primitives: each maps s in [0, 1] (k,) to positions (k, 3) -------------------------------------
 
