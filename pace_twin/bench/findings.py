@@ -15,7 +15,8 @@ hybrid at least as good as nominal and linear            for every (task, DTW es
                                                          min(nominal, linear) overall
 baseline error grows with the quartile                   the time-only baseline's MSE Q1 <= Q2 <= Q3 <= Q4
                                                          in every task
-PACE < PACE w/o phase                                    mean cost, test split
+PACE < PACE w/o phase                                    PACE's mean cost (test split) is below PACE w/o
+                                                         phase's by more than the larger 95 % half-width
 PACE w/EU no better than PACE w/o phase                  PACE w/EU's mean cost is not below PACE w/o
                                                          phase's by more than the larger 95 % half-width
 robot idle cut vs PACE w/o phase, no more human waiting  PACE's robot wait (A1-A3) below PACE w/o phase's
@@ -107,7 +108,9 @@ def _assembly_rows(assembly) -> list[tuple[bool | None, str]]:
     if not {"pace", "no-phase"} <= set(by):
         return [(None, "assembly_test not measured")] * 3
     pace, nop = by["pace"], by["no-phase"]
-    out = [(pace[7] < nop[7], f"cost PACE {pace[7]:.2f} ± {pace[8]:.2f} vs PACE w/o phase {nop[7]:.2f} ± {nop[8]:.2f}")]
+    margin = max(pace[8], nop[8])
+    out = [(pace[7] < nop[7] - margin,
+            f"cost PACE {pace[7]:.2f} ± {pace[8]:.2f} vs PACE w/o phase {nop[7]:.2f} ± {nop[8]:.2f}")]
     if "pace-eu" in by:
         eu = by["pace-eu"]
         margin = max(eu[8], nop[8])
