@@ -3,7 +3,8 @@
 One cell per (axis, estimator): per task the estimator is prepared on the unperturbed reference and
 training split, the hybrid predictor is fitted on its training phases (as in the completion part), and
 the test split, perturbed at each level of the axis, is run online; each trajectory's phase MSE against
-its exact phase (carried through the perturbation) and its completion-time MAE (hybrid predictor, and
+its exact phase (carried through the perturbation; as in the phase part, expressed as the fraction of the
+reference's samples at that progress, ``phase_truth(..., "exact")``) and its completion-time MAE (hybrid predictor, and
 the time-only baseline) are recorded.
 
 Summary (table ``robustness_summary``): for each estimator, axis and task the area under the degradation
@@ -46,7 +47,7 @@ def plan(config) -> list[Cell]:
     return [Cell(config.name, "robustness", "pace_twin.bench.robustness:run_cell",
                  {"axis": axis, "levels": list(levels_of(axis, config.robustness_levels)), "estimator": est,
                   "actions": list(config.actions), "test_limit": config.test_limit, "data": config.data,
-                  "data_key": config.data_key, "seed": PERTURBATION_SEED},
+                  "data_key": config.data_key, "seed": PERTURBATION_SEED, "truth": "exact"},
                  None, f"{axis}-{est}")
             for axis in AXES for est in config.estimators]
 
@@ -63,7 +64,7 @@ def _generator(dataset):
 
 def run_cell(cell: Cell, scratch: Path) -> dict:
     from pace_twin.data.perturbations import perturb
-    from pace_twin.estimators import completion_mae, estimate_phases, phase_mse
+    from pace_twin.estimators import completion_mae, estimate_phases, phase_mse, phase_truth
 
     p = cell.params
     axis, est_name = p["axis"], p["estimator"]
@@ -79,6 +80,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
         if any(t.phase is None for t in test):
             out["skipped"] = "needs the exact phase (synthetic data)"
             return out
+        reference = ds.reference(action)
         est = prepared_estimator(est_name, action, ds)
         nominal, hybrid, _ = fitted_predictors(est, action, ds, est_name)
         for level in p["levels"]:
@@ -89,7 +91,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
                 mae = completion_mae([phase], traj.dt, nominal, hybrid)
                 out["records"].append({"action": action, "level": level, "trajectory": traj.name,
                                        "duration": traj.duration,
-                                       "phase_mse": phase_mse(phase, traj.phase)["overall"],
+                                       "phase_mse": phase_mse(phase, phase_truth(traj, reference, "exact"))["overall"],
                                        "completion_mae": {m: v["overall"] for m, v in mae.items()}})
     return out
 
