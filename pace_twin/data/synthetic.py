@@ -1,4 +1,6 @@
-"""Synthetic Xsens-like right-hand demonstrations of the chair assembly's human-only actions.
+"""Synthetic Xsens-like hand demonstrations of the chair assembly's human-only actions (the working hand:
+the right one of right-handers, as in the paper's recordings; a left-hander's left hand, a choice of this
+project, since the paper does not say how left-handers were tracked).
 
 Each action is a *script* of via points taken from the workcell geometry (``pace_twin.tasks.workcell``):
 the hand reaches for the very rail starts, rail slots, screw starts, screw holes that the MuJoCo scene
@@ -41,8 +43,8 @@ Determinism: each trajectory draws from its own ``numpy.random.default_rng([seed
 trial])`` and each subject's style from ``default_rng([seed, STYLE_STREAM, subject])``, so a trajectory
 does not depend on what else is generated or in which order; a trial's draws do not depend on the
 subject's style, so the same trial of the same subject standing elsewhere or working with the other hand
-(``generate_trajectory(..., style=...)``) keeps its timing and exact phase. Positions and phases are rounded to 1e-6
-(micrometres), so files written with the shortest exact float text are stable and compact.
+(``generate_trajectory(..., style=...)``) keeps its timing and exact phase. Positions and phases are
+rounded to 1e-6 (micrometres), so files written with the shortest exact float text are stable and compact.
 """
 
 from __future__ import annotations
