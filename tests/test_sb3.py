@@ -61,8 +61,10 @@ def test_shipped_vecnormalize_holds_the_statistics_of_config_json(name):
     config = json.loads((folder / "config.json").read_text())
     venv = VecNormalize.load(str(folder / "vecnormalize.pkl"), DummyVecEnv([lambda: training_env(phase=False)]))
     assert venv.obs_rms.mean.tolist() == config["obs_mean"] and venv.obs_rms.var.tolist() == config["obs_var"]
-    assert (venv.clip_obs, venv.epsilon, venv.training, venv.norm_reward) == (config["clip_obs"], config["epsilon"],
-                                                                            False, False)
+    assert (venv.clip_obs, venv.epsilon) == (config["clip_obs"], config["epsilon"])
+    # the policies as `train` saves them: its own VecNormalize, reward statistics included (loaders switch
+    # `training` and `norm_reward` off); the earlier, converted files had no reward statistics
+    assert venv.norm_reward and np.isfinite(venv.ret_rms.var).all() and venv.ret_rms.count > 1
 
 
 def _evil_copy(tmp_path, marker):
