@@ -145,7 +145,7 @@ def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run):
     from pace_twin.bench import RayExecutor
 
     config, local_out, _ = quick_run
-    config = config.replace(parts=("phase", "completion", "assembly", "twin"))
+    config = config.replace(parts=("phase", "completion", "robustness", "assembly", "twin", "findings"))
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024 * 1024,
              runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p and os.path.isdir(p)),
                                        "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}})
