@@ -35,8 +35,8 @@ def height_peaks(z: np.ndarray) -> int:
 
 
 #: The generator's knobs with the ideal sensor: the hand's geometry without Xsens-like noise, drift and
-#: dropped frames (the default drift, 2 cm per axis, is of the size of the key's lever and of the
-#: reach tolerances below, so geometric checks look at the motion itself).
+#: dropped frames (the default drift, 1 cm per axis, is a sizeable share of the key's lever, 4-10 cm, and
+#: of the reach tolerances below, so geometric checks look at the motion itself).
 IDEAL_SENSOR = {"noise_std": 0.0, "drift_std": 0.0, "dropout_probability": 0.0}
 
 
