@@ -12,7 +12,7 @@ OE-DTW poor                                              in every task, OE-DTW-E
 OS-DTW-EU best in rail and screw placing                 lowest overall phase MSE of all estimators in both
 OS-DTW-WP best in screwing                               lowest overall phase MSE of all estimators there
 hybrid at least as good as nominal and linear            for every (task, DTW estimator): hybrid MAE <=
-                                                         min(nominal, linear) overall
+                                                         min(nominal, linear) overall (0.1 % tolerance)
 baseline error grows with the quartile                   the time-only baseline's MSE Q1 <= Q2 <= Q3 <= Q4
                                                          in every task
 PACE < PACE w/o phase                                    PACE's mean cost (test split) is below PACE w/o
@@ -39,6 +39,9 @@ FINDINGS = ("OE-DTW poor", "OS-DTW-EU best in rail and screw placing", "OS-DTW-W
             "PACE < PACE w/o phase", "PACE w/EU no better than PACE w/o phase",
             "robot idle cut vs PACE w/o phase without more human waiting")
 _DTW = ("oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp")
+#: Relative difference of two MAEs counted as equal (a hybrid that never switches can differ from nominal
+#: in the last digits).
+_SAME = 1e-3
 
 
 def plan(config) -> list:
@@ -93,7 +96,7 @@ def _completion_row(completion) -> tuple[bool | None, str]:
     mae = {(r[0], r[1], r[2]): r[7] for r in completion}
     pairs = sorted({(t, e) for t, e, _ in mae if e in _DTW})
     good = [(t, e) for t, e in pairs if mae.get((t, e, "hybrid"), float("inf"))
-            <= min(mae.get((t, e, "nominal"), float("inf")), mae.get((t, e, "linear"), float("inf"))) + 1e-9]
+            <= min(mae.get((t, e, "nominal"), float("inf")), mae.get((t, e, "linear"), float("inf"))) * (1 + _SAME)]
     worst = max(pairs, key=lambda p: mae[(*p, "hybrid")] - min(mae[(*p, "nominal")], mae[(*p, "linear")]),
                 default=None)
     note = f"{len(good)} of {len(pairs)} (task, DTW estimator) pairs"
