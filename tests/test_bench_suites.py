@@ -85,7 +85,7 @@ def test_quick_suite_writes_every_file_and_scores_the_plugin_everywhere(quick_ru
     t = tables(out)
     assert {"phase_mse_exact.json", "phase_mse_soft_dtw.json", "completion_mae.json", "completion_hybrid.json",
             "assembly_train.json", "assembly_test.json", "twin_waits.json", "twin_robot_durations.json",
-            "leaderboard.json"} <= set(t)
+            "leaderboard.json", "robustness_summary.json", "robustness.json"} <= set(t)
     for name in t:
         assert (out / "tables" / name.replace(".json", ".csv")).is_file()
         assert f"tables/{name}" in report
@@ -101,6 +101,8 @@ def test_quick_suite_writes_every_file_and_scores_the_plugin_everywhere(quick_ru
     # the plug-in given as module:attr is in every part's tables
     for name in ("phase_mse_exact", "phase_mse_soft_dtw", "completion_mae"):
         assert PLUGIN in {row[1] for row in t[f"{name}.json"]["rows"]}
+    assert PLUGIN in {row[0] for row in t["robustness_summary.json"]["rows"]}
+    assert t["robustness.json"]["columns"][-2:] == ["level 0", "level 1"]  # quick: none and the most severe
     for name in ("assembly_train", "assembly_test", "twin_waits"):
         policies = [row[0] for row in t[f"{name}.json"]["rows"]]
         assert policies == ["explicit", "no-phase", "pace-eu", "pace", "oracle", f"pace[{PLUGIN}]"]
@@ -153,7 +155,7 @@ def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run):
     from pace_twin.bench import RayExecutor
 
     config, local_out, _ = quick_run
-    config = config.replace(parts=("phase", "completion", "assembly", "twin"))
+    config = config.replace(parts=("phase", "completion", "robustness", "assembly", "twin", "findings"))
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024 * 1024,
              runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p and os.path.isdir(p)),
                                        "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}})

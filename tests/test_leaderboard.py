@@ -75,3 +75,11 @@ def test_retrain_policies_trains_one_per_estimator_and_the_leaderboard_uses_it(t
                 if c.kind == "leaderboard-pomdp"}
     assert policies == {"nominal": own["nominal"], "os-dtw-wp": "pace"}
     assert leaderboard.own_policy(config, "nominal")[1] == "own (retrained, 128 steps)"
+
+
+def test_a_lower_robustness_score_ranks_better():
+    """The robustness part's score is an error ratio to the time-only baseline: lower is better."""
+    base = {"phase_mse": 1.0, "completion_mae": 1.0, "pomdp_cost": 1.0, "twin_cost": 1.0, "latency_median_us": 1.0}
+    ranked = rank_rows([{**base, "estimator": "fragile", "robustness": 0.9},
+                        {**base, "estimator": "robust", "robustness": 0.2}])
+    assert [r["estimator"] for r in ranked] == ["robust", "fragile"]

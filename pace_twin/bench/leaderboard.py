@@ -18,7 +18,7 @@ Columns:
   one test stream, KiB, ``tracemalloc``).
 
 Rank (documented, :func:`rank_rows`): each of phase MSE, completion MAE, POMDP cost and twin cost (and
-the robustness score, higher better, when present) ranks the estimators (equal values share their mean
+the robustness score, lower better as the robustness part defines it, when present) ranks the estimators (equal values share their mean
 rank); an estimator's score is the
 mean of its ranks over the columns it has; ties go to the lower median latency.
 """
@@ -148,7 +148,7 @@ def rank_rows(rows: list[dict]) -> list[dict]:
     """``rows`` sorted by the documented rank (module docstring), each given ``rank`` (1 = best)."""
     from scipy.stats import rankdata
 
-    columns = [("phase_mse", 1), ("completion_mae", 1), ("pomdp_cost", 1), ("twin_cost", 1), ("robustness", -1)]
+    columns = [("phase_mse", 1), ("completion_mae", 1), ("pomdp_cost", 1), ("twin_cost", 1), ("robustness", 1)]
     for r in rows:
         r["_ranks"] = []
     for key, sign in columns:
