@@ -54,7 +54,8 @@ def test_robustness_comes_from_the_robustness_summary_table(tmp_path):
     assert _robustness(report) == {"a": 0.8, "b": 0.5}
     rows = [{"estimator": e, "phase_mse": 1.0, "completion_mae": 1.0, "pomdp_cost": 1.0, "twin_cost": math.nan,
              "robustness": s, "latency_median_us": 1.0} for e, s in (("a", 0.8), ("b", 0.5))]
-    assert [r["estimator"] for r in rank_rows(rows)] == ["a", "b"]
+    # the robustness part's score is an error ratio to the time-only baseline: lower ranks better
+    assert [r["estimator"] for r in rank_rows(rows)] == ["b", "a"]
 
 
 def test_retrain_policies_trains_one_per_estimator_and_the_leaderboard_uses_it(tmp_path):
@@ -76,10 +77,3 @@ def test_retrain_policies_trains_one_per_estimator_and_the_leaderboard_uses_it(t
     assert policies == {"nominal": own["nominal"], "os-dtw-wp": "pace"}
     assert leaderboard.own_policy(config, "nominal")[1] == "own (retrained, 128 steps)"
 
-
-def test_a_lower_robustness_score_ranks_better():
-    """The robustness part's score is an error ratio to the time-only baseline: lower is better."""
-    base = {"phase_mse": 1.0, "completion_mae": 1.0, "pomdp_cost": 1.0, "twin_cost": 1.0, "latency_median_us": 1.0}
-    ranked = rank_rows([{**base, "estimator": "fragile", "robustness": 0.9},
-                        {**base, "estimator": "robust", "robustness": 0.2}])
-    assert [r["estimator"] for r in ranked] == ["robust", "fragile"]
