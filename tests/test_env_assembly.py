@@ -10,8 +10,9 @@ import pace_twin.envs  # noqa: F401
 from pace_twin.envs import ASSEMBLY_ENV_ID
 from pace_twin.envs._phase import sample_count, stretch
 from pace_twin.envs.assembly import PaceAssemblyEnv
-from pace_twin.envs.spaces import ELAPSED_INDEX, OBS_SIZE, PHASE_INDEX, encode_observation, observation_space
-from pace_twin.tasks import HUMAN_ACTIONS, DurationModel
+from pace_twin.envs.spaces import observation_space
+from pace_twin.tasks import HUMAN_ACTIONS, DurationModel, encode_observation
+from pace_twin.tasks.observation import ELAPSED_INDEX, OBS_SIZE, PHASE_INDEX
 
 
 @pytest.fixture(scope="module")

@@ -5,16 +5,16 @@ import itertools
 import numpy as np
 import pytest
 
-from pace_twin.envs._timeline import (
+from pace_twin.policies import ExplicitQuery
+from pace_twin.tasks import (
     Collaboration,
+    DurationModel,
     EpisodeDurations,
     WaitLedger,
+    encode_observation,
     optimal_decisions,
     sample_episode_durations,
 )
-from pace_twin.envs.spaces import encode_observation
-from pace_twin.policies import ExplicitQuery
-from pace_twin.tasks import DurationModel
 
 
 def worked(**changes) -> EpisodeDurations:

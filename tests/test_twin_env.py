@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import pace_twin.envs  # noqa: F401  (registers the environments)
-from pace_twin.envs._timeline import Collaboration, EpisodeDurations
 from pace_twin.envs.spaces import observation_space
 from pace_twin.policies import evaluate, make
+from pace_twin.tasks import Collaboration, EpisodeDurations
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.twin import TwinRunner

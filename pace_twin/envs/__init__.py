@@ -10,7 +10,8 @@ by entry-point strings (:mod:`pace_twin.envs.registration`), without importing e
 """
 
 from pace_twin.envs.registration import ASSEMBLY_ENV_ID, TWIN_ENV_ID, register_envs
-from pace_twin.envs.spaces import action_space, encode_observation, observation_space
+from pace_twin.envs.spaces import action_space, observation_space
+from pace_twin.tasks.observation import encode_observation
 
 __all__ = ["PaceAssemblyEnv", "DMEnv", "observation_space", "action_space", "encode_observation",
            "ASSEMBLY_ENV_ID", "TWIN_ENV_ID"]

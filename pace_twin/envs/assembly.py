@@ -6,7 +6,7 @@ human runs the six chair-assembly actions back to back and waits at each joint a
 is prepared. Reward per decision: ``-(robot idle + lam * human idle)`` during that transition; an
 episode ends when the last joint action is done, so its return is ``-cost``.
 
-Everything random is drawn at ``reset``: the durations (:class:`~pace_twin.envs._timeline.EpisodeDurations`),
+Everything random is drawn at ``reset``: the durations (:class:`~pace_twin.tasks.timeline.EpisodeDurations`),
 the demonstration replayed for each human-only action, and the initial state, from a generator seeded by
 the reset's seed (or, for a seedless reset, by a draw from the env's own generator): the same seed gives
 the same episode whatever came before, and every policy faces the same world on it. ``info`` at reset
@@ -21,12 +21,13 @@ import gymnasium as gym
 import numpy as np
 
 from pace_twin.envs._phase import sample_count, shared_streams
-from pace_twin.envs._timeline import Collaboration, EpisodeDurations, sample_episode_durations
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
-from pace_twin.envs.spaces import action_space, decision, encode_observation, observation_space
+from pace_twin.envs.spaces import action_space, observation_space
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
+from pace_twin.tasks.observation import decision, encode_observation
+from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, sample_episode_durations
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
 

@@ -23,7 +23,8 @@ import math
 import gymnasium as gym
 
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
-from pace_twin.envs.spaces import action_space, decision, observation_space
+from pace_twin.envs.spaces import action_space, observation_space
+from pace_twin.tasks.observation import decision
 
 __all__ = ["PaceTwinEnv"]
 

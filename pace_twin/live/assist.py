@@ -3,13 +3,13 @@
 The human side comes from the stream (:class:`pace_twin.live.pipeline.HumanProgress`: current action,
 elapsed time, estimated phase, the end-of-action rule). The robot side is the robot's state: here a
 robot whose sorting, preparatory, joint and homing durations are drawn from the duration model with the
-seed (:func:`pace_twin.envs._timeline.sample_episode_durations`, the abstract environment's draw, the
+seed (:func:`pace_twin.tasks.timeline.sample_episode_durations`, the abstract environment's draw, the
 twin-fitted model), running on the stream's clock; a controller of a real robot replaces it by
-reporting its own state. The semantics are the POMDP's (METHODS.md section 3, :mod:`pace_twin.envs._timeline`):
+reporting its own state. The semantics are the POMDP's (METHODS.md section 3, :mod:`pace_twin.tasks.timeline`):
 decisions at the end of each sorting move and of each homing action; on ``assist`` the robot prepares
 the next joint action, which starts once both the robot is prepared and the human has finished its part,
 lasts its drawn duration, and is followed by the robot's homing while the human starts its next action.
-Waits and cost are accounted by :class:`~pace_twin.envs._timeline.WaitLedger`.
+Waits and cost are accounted by :class:`~pace_twin.tasks.timeline.WaitLedger`.
 
 Stream time ``t = 0`` of the collaboration is the first sample's time code: the human starts its first
 action then, the robot being ``robot_offset`` s into a sorting move. A decision point that falls between
@@ -23,13 +23,13 @@ import time
 
 import numpy as np
 
-from pace_twin.envs._timeline import JOINT_HUMAN_INDEX, WaitLedger, sample_episode_durations
-from pace_twin.envs.spaces import ASSIST, encode_observation
 from pace_twin.live.messages import SCHEMA_VERSION
 from pace_twin.live.pipeline import DEFAULT_END_PHASE, ActionModel, HumanProgress
 from pace_twin.live.receiver import StreamSample
 from pace_twin.live.resampling import GridSample, TimeCodeResampler
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, N_JOINT_ACTIONS
+from pace_twin.tasks.observation import Decision, encode_observation
+from pace_twin.tasks.timeline import JOINT_HUMAN_INDEX, WaitLedger, sample_episode_durations
 
 __all__ = ["AssistLoop", "N_ROBOT_MOVES"]
 
@@ -166,8 +166,8 @@ class AssistLoop:
         state = self.robot_state
         msg = {"schema_version": SCHEMA_VERSION, "type": "decision", "t": round(g.t, 6),
                "decision_time": round(self.t0 + t, 6), "sample_counter": int(g.sample_counter),
-               "decision_index": self.decisions, "decision": "assist" if action == ASSIST else "continue",
-               "action": action, "joint_action": _joint_name(self.l) if action == ASSIST else None,
+               "decision_index": self.decisions, "decision": "assist" if action == Decision.ASSIST else "continue",
+               "action": action, "joint_action": _joint_name(self.l) if action == Decision.ASSIST else None,
                "policy": str(getattr(self.policy, "name", type(self.policy).__name__)),
                "observation": {"last_robot_action": int(self.last_robot_action),
                                "human_action": HUMAN_ACTIONS[human.human_action].name,
@@ -176,7 +176,7 @@ class AssistLoop:
                "robot_state": state, "latency_ms": 0.0}
         self.decisions += 1
         d = self.durations
-        if action == ASSIST:
+        if action == Decision.ASSIST:
             self.robot_state, self.robot_until = "preparing", t + d.prepare[self.l]
         else:
             if self.k >= len(d.robot_task):

@@ -110,7 +110,7 @@ class StreamTwin(Twin):
         return super().phase_estimate() if self.policy_phase or HUMAN_ACTIONS[self._human_j].is_joint else 0.0
 
     def observation(self) -> np.ndarray:
-        from pace_twin.envs.spaces import encode_observation
+        from pace_twin.tasks.observation import encode_observation
 
         j, elapsed, _ = self.human_state()
         return encode_observation(self._last_robot_action, j, elapsed, self.phase_estimate(), self.policy_phase)

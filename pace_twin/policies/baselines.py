@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pace_twin.envs._timeline import EpisodeDurations, optimal_decisions
-from pace_twin.envs.spaces import ASSIST, CONTINUE
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, N_HUMAN_ACTIONS
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
+from pace_twin.tasks.observation import Decision
+from pace_twin.tasks.timeline import EpisodeDurations, optimal_decisions
 
 __all__ = ["ExplicitQuery", "Oracle"]
 
@@ -30,13 +30,13 @@ class ExplicitQuery:
 
     def act(self, observation: np.ndarray, info: dict) -> int:
         human = observation[N_ROBOT_TASK_ACTIONS:N_ROBOT_TASK_ACTIONS + N_HUMAN_ACTIONS]
-        return ASSIST if bool(_JOINT[int(np.argmax(human))]) else CONTINUE
+        return Decision.ASSIST if bool(_JOINT[int(np.argmax(human))]) else Decision.CONTINUE
 
 
 class Oracle:
     """Hindsight lower bound: the exactly optimal decision sequence for the episode's sampled timeline.
 
-    Needs ``info["timeline"]`` (the :class:`~pace_twin.envs._timeline.EpisodeDurations` as a dict) in the
+    Needs ``info["timeline"]`` (the :class:`~pace_twin.tasks.timeline.EpisodeDurations` as a dict) in the
     reset's info, and ``info["decision_count"]`` at every step.
 
     Args:
@@ -61,4 +61,4 @@ class Oracle:
         k = int(info["decision_count"])
         if not self.plan:
             raise ValueError("oracle: info['timeline'] (the episode's sampled durations) missing at reset")
-        return self.plan[k] if k < len(self.plan) else ASSIST
+        return self.plan[k] if k < len(self.plan) else Decision.ASSIST

@@ -1,4 +1,9 @@
-"""Task definitions: the chair assembly (human), cube sorting (robot), durations, workcell geometry."""
+"""The domain model every layer may import.
+
+The chair assembly (human) and cube sorting (robot) actions, the duration model, the workcell geometry, the
+collaboration timeline with its wait accounting (:mod:`~pace_twin.tasks.timeline`) and the policy's
+observation and decision (:mod:`~pace_twin.tasks.observation`).
+"""
 
 from pace_twin.tasks import workcell
 from pace_twin.tasks.chair_assembly import (
@@ -14,6 +19,16 @@ from pace_twin.tasks.chair_assembly import (
 )
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS, ROBOT_TASK_ACTIONS, RobotTaskAction
 from pace_twin.tasks.durations import DurationModel
+from pace_twin.tasks.observation import Decision, decision, encode_observation
+from pace_twin.tasks.timeline import (
+    JOINT_HUMAN_INDEX,
+    Collaboration,
+    EpisodeDurations,
+    Transition,
+    WaitLedger,
+    optimal_decisions,
+    sample_episode_durations,
+)
 
 __all__ = [
     "workcell",
@@ -30,4 +45,14 @@ __all__ = [
     "ROBOT_TASK_ACTIONS",
     "RobotTaskAction",
     "DurationModel",
+    "Decision",
+    "decision",
+    "encode_observation",
+    "JOINT_HUMAN_INDEX",
+    "Collaboration",
+    "EpisodeDurations",
+    "Transition",
+    "WaitLedger",
+    "optimal_decisions",
+    "sample_episode_durations",
 ]

@@ -12,14 +12,14 @@ until the robot is prepared, then follows the joint action's scripted motion. A 
 seat at the recorded time, lies at ``meta["fallen_position"]``, and the replayed hand picks it up there
 and seats it again (the episode's ``events`` say when). The estimator reads the
 hand's position from physics every 0.1 s. Waits are measured in physics time by
-:class:`pace_twin.envs._timeline.WaitLedger`.
+:class:`pace_twin.tasks.timeline.WaitLedger`.
 
 Everything random is drawn at reset from ``numpy.random.default_rng(seed)``: the tray arrangement and
 the order in which cubes are picked (a sorted cube returns to a free tray slot at the end of the next
 move), the demonstration of each human-only action, and how far the robot is into its first move when
 the human starts (``U(0, duration)``; the twin simulates that part before time 0). Skills are planned from
 cached IK goals, so every duration is known when the episode starts: ``timeline`` is the episode as
-:class:`~pace_twin.envs._timeline.EpisodeDurations`, which the oracle uses, and the physics reproduces it
+:class:`~pace_twin.tasks.timeline.EpisodeDurations`, which the oracle uses, and the physics reproduces it
 to the step.
 
 :class:`TwinRunner` drives a :class:`Twin` with a policy: ``advance(seconds)`` steps physics and logic
@@ -36,11 +36,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pace_twin.envs._timeline import EpisodeDurations, WaitLedger
-from pace_twin.envs.spaces import ASSIST, CONTINUE, encode_observation
 from pace_twin.tasks import workcell as wc
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
+from pace_twin.tasks.observation import Decision, encode_observation
+from pace_twin.tasks.timeline import EpisodeDurations, WaitLedger
 from pace_twin.twin.hand import (
     HAND_UP,
     FollowPath,
@@ -518,12 +518,12 @@ class Twin:
         """Apply decision ``action`` (0 continue sorting, 1 assist) at the pending decision point."""
         if not self._decision_pending:
             raise ValueError("Twin.decide: no decision is pending (call run_to_decision first)")
-        if action not in (CONTINUE, ASSIST):
+        if action not in (Decision.CONTINUE, Decision.ASSIST):
             raise ValueError(f"action: expected 0 (continue) or 1 (assist), got {action!r}")
         self._decision_pending = False
         self.decision_count += 1
         self.last_decision = int(action)
-        if action == CONTINUE:
+        if action == Decision.CONTINUE:
             self._start_robot("sorting", self._sort_skills[self._move_k])
         else:
             self._start_robot("preparing", self._prepare[self._l])
