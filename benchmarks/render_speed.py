@@ -35,7 +35,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from pace_twin.render import FrameRenderer, RenderSettings, VideoWriter, draw_hud, render_episode  # noqa: E402
-from pace_twin.twin import TwinRunner  # noqa: E402
+from pace_twin.policies import twin_runner  # noqa: E402
 
 FPS = 30
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
@@ -69,7 +69,7 @@ def triangles(model: mujoco.MjModel, settings: RenderSettings) -> dict[str, int]
 
 
 def record_states(policy: str, seed: int, frames: int, warmup_s: float):
-    runner = TwinRunner(policy, seed)
+    runner = twin_runner(policy, seed)
     runner.advance(warmup_s)  # into the episode, where the robot moves
     states, statuses = [], []
     size = mujoco.mj_stateSize(runner.model, STATE)

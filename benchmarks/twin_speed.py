@@ -79,14 +79,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     from pace_twin.data import builtin_dataset
-    from pace_twin.twin.runner import TwinRunner
+    from pace_twin.policies import twin_runner
 
     builtin_dataset()  # generated once per process, not part of an episode
-    TwinRunner(args.policy, seed=0)  # warm-up: imports, numba compilation, estimator preparation caches
+    twin_runner(args.policy, seed=0)  # warm-up: imports, numba compilation, estimator preparation caches
     episodes = []
     for seed in range(args.seeds):
         w0, c0 = time.perf_counter(), time.process_time()
-        runner = TwinRunner(args.policy, seed=seed)
+        runner = twin_runner(args.policy, seed=seed)
         build_wall = time.perf_counter() - w0
         summary = runner.run()
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0

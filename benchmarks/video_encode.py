@@ -31,13 +31,13 @@ import numpy as np  # noqa: E402
 
 from pace_twin.render import FrameRenderer, RenderSettings, draw_hud  # noqa: E402
 from pace_twin.render import video  # noqa: E402
-from pace_twin.twin import TwinRunner  # noqa: E402
+from pace_twin.policies import twin_runner  # noqa: E402
 
 FPS = 30
 
 
 def frames_of_episode(seconds: float, size: tuple[int, int]) -> list[np.ndarray]:
-    runner = TwinRunner("explicit", 0)
+    runner = twin_runner("explicit", 0)
     out = []
     with FrameRenderer(runner.model, RenderSettings(width=size[0], height=size[1])) as renderer:
         for k in range(round(seconds * FPS)):

@@ -29,9 +29,9 @@ class _Recorder:
     """The real ``TwinRunner``, noting the Panda's joint angles (7,) each time the HUD reads the status."""
 
     def __init__(self, policy: str, seed: int):
-        from pace_twin.twin import TwinRunner
+        from pace_twin.policies import twin_runner
 
-        self._runner = TwinRunner(policy, seed)
+        self._runner = twin_runner(policy, seed)
         model = self._runner.model
         self._arm = [model.joint(f"panda/joint{i}").qposadr[0] for i in range(1, 8)]
         self.arm_q: list[np.ndarray] = []

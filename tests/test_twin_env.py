@@ -8,11 +8,10 @@ import pytest
 
 import pace_twin.envs  # noqa: F401  (registers the environments)
 from pace_twin.envs.spaces import observation_space
-from pace_twin.policies import evaluate, make
+from pace_twin.policies import evaluate, make, twin_runner
 from pace_twin.tasks import Collaboration, EpisodeDurations
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
 from pace_twin.tasks.durations import DurationModel
-from pace_twin.twin import TwinRunner
 
 TWIN = "pace_twin/PaceTwin-v0"
 
@@ -60,17 +59,17 @@ def test_waits_in_physics_match_the_event_semantics_of_the_abstract_pomdp(env):
 
 
 def test_same_seed_same_episode(short):
-    first = TwinRunner("explicit", seed=7, demonstrations=short)
-    other = TwinRunner("explicit", seed=8, demonstrations=short)  # a reset in between must not matter
+    first = twin_runner("explicit", seed=7, demonstrations=short)
+    other = twin_runner("explicit", seed=8, demonstrations=short)  # a reset in between must not matter
     a = first.run()
-    b = TwinRunner("explicit", seed=7, demonstrations=short).run()
+    b = twin_runner("explicit", seed=7, demonstrations=short).run()
     for key in ("actions", "waits", "cost", "cubes_sorted", "timeline", "events", "grasps"):
         assert a[key] == b[key], key
     assert other.twin.timeline.to_dict() != a["timeline"]
 
 
 def test_runner_status_and_summary(short):
-    runner = TwinRunner(make("explicit"), seed=2, demonstrations=short)
+    runner = twin_runner(make("explicit"), seed=2, demonstrations=short)
     assert runner.camera_names == ("overview", "shoulder", "assembly")
     runner.advance(3.0)
     status = runner.status()
@@ -147,7 +146,7 @@ def test_fit_durations_writes_a_model_the_abstract_env_loads(short, tmp_path):
     out = tmp_path / "duration_model.json"
     model.save(out)
     loaded = DurationModel.load(out)
-    runner = TwinRunner("explicit", seed=0, demonstrations=short)
+    runner = twin_runner("explicit", seed=0, demonstrations=short)
     assert loaded.prepare[0][0] == pytest.approx(runner.twin.timeline.prepare[0], abs=1e-3)
     assert loaded.homing[1][0] == pytest.approx(runner.twin.timeline.homing[1], abs=1e-3)
     assert all(5.0 < m < 12.0 for m, _ in loaded.robot_task)
@@ -164,7 +163,7 @@ def test_a_rail_that_falls_in_the_demonstration_falls_in_the_twin_and_is_placed_
     events = [tuple(e) for e in traj.meta["events"]]
     fall_t, _, rail = next(e for e in events if e[1] == "fall")
     regrasp_t = next(t for t, kind, part in events if kind == "grasp" and part == rail and t > fall_t)
-    runner = TwinRunner("explicit", seed=0, demonstrations={"rail_placing": traj})
+    runner = twin_runner("explicit", seed=0, demonstrations={"rail_placing": traj})
     scene, data = runner.twin.scene, runner.data
     slot = wc.RAIL_SLOTS[int(rail[-1])] + [0.0, 0.0, wc.RAIL_LENGTH / 2]  # where it stood, seated
     runner.advance(fall_t - 0.1)

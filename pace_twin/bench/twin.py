@@ -55,14 +55,14 @@ def _robot_durations(actions: list[dict]) -> dict[str, list[float]]:
 
 
 def run_cell(cell: Cell, scratch: Path) -> dict:
-    from pace_twin.twin import TwinRunner
+    from pace_twin.policies.twin import twin_runner
 
     p = cell.params
     seed = cell.seed_list[0]
     kwargs = {"dataset": load_data(p["data"])} if p["data"] else {}
     if p["estimator"] is not None:
         kwargs["estimator"] = p["estimator"]
-    runner = TwinRunner(p["policy"], seed, split="test", **kwargs)
+    runner = twin_runner(p["policy"], seed, split="test", **kwargs)
     trace = seed == TIMELINE_SEED
     end = math.inf if p["max_time_s"] is None else p["max_time_s"]
     step = TRACE_S if trace else (60.0 if p["max_time_s"] is None else STEP_S)

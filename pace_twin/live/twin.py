@@ -29,6 +29,7 @@ import numpy as np
 
 from pace_twin.live.pipeline import DEFAULT_END_PHASE
 from pace_twin.live.receiver import StreamSample
+from pace_twin.policies.twin import resolve, twin_options
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS
 from pace_twin.twin.hand import HandPath
 from pace_twin.twin.runner import Twin, TwinRunner
@@ -121,7 +122,9 @@ class LiveTwinRunner(TwinRunner):
     :func:`pace_twin.live.sources.network_samples`). Builds the twin, then blocks until the first sample.
 
     Args:
-        policy, seed, estimator, dataset, lam: as for :class:`~pace_twin.twin.TwinRunner` (the seed draws the
+        policy: a policy name or object; its estimator and options are read as by
+            :func:`pace_twin.policies.twin_runner`.
+        seed, estimator, dataset, lam: as for :class:`~pace_twin.twin.TwinRunner` (the seed draws the
             tray and the robot's first move).
         samples: the stream.
         end_phase: the end-of-action rule's threshold.
@@ -137,7 +140,9 @@ class LiveTwinRunner(TwinRunner):
         # the twin is built and reset first (the stream waits in the receiver's queue meanwhile); the
         # first sample then becomes episode time 0, before any physics step of the human's action
         self.twin_factory = functools.partial(StreamTwin, stream=self.stream, end_phase=end_phase)
-        super().__init__(policy, seed, **kwargs)
+        policy = resolve(policy)
+        options = twin_options(policy, kwargs.pop("estimator", None), kwargs.pop("estimator_params", None))
+        super().__init__(policy, seed, **options, **kwargs)
         self._origin_s = self.twin._origin * TIMESTEP
         first = self._pull()
         if first is None:

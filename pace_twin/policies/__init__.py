@@ -13,10 +13,11 @@ from pathlib import Path
 from pace_twin.policies.base import Policy
 from pace_twin.policies.baselines import ExplicitQuery, Oracle
 from pace_twin.policies.evaluation import Evaluation, aggregate, evaluate, paired_costs, run_episode
+from pace_twin.policies.twin import run_twin_episode, twin_runner
 
 __all__ = ["Policy", "ExplicitQuery", "Oracle", "PPOPolicy", "make", "available", "evaluate", "aggregate",
            "paired_costs", "run_episode", "Evaluation", "train", "TRAINED_POLICIES", "is_policy_folder",
-           "policy_fingerprint"]
+           "policy_fingerprint", "twin_runner", "run_twin_episode"]
 
 #: The shipped PPO policies: name -> (estimator, uses the phase).
 TRAINED_POLICIES = {"no-phase": ("os-dtw-wp", False), "pace-eu": ("os-dtw-eu", True), "pace": ("os-dtw-wp", True)}

@@ -256,7 +256,7 @@ def render_episode(
     """Run one twin episode of ``policy`` on ``seed`` and render it to ``out`` (MP4) with the HUD.
 
     Args:
-        policy: a policy name (``pace``, ``explicit``, ...) or ``Policy`` object for ``TwinRunner``.
+        policy: a policy name (``pace``, ``explicit``, ...) or ``Policy`` object (:func:`pace_twin.policies.twin_runner`).
         seed: the episode seed; ``compare`` runs on the same seed.
         out: the ``.mp4`` path; the contact sheet ``.png`` and manifest ``.json`` go beside it.
         camera: ``overview``, ``shoulder`` or ``assembly`` (any camera of the twin scene).
@@ -267,18 +267,18 @@ def render_episode(
         settings: ``RenderSettings`` (shadows, reflections, ...); its size is replaced by ``size``.
         hud, sheet, progress: draw the HUD, write the contact sheet, show a progress bar.
         backend: insist on an OpenGL backend (``"egl"``/``"osmesa"``); default EGL, OSMesa fallback.
-        runner_kwargs: passed on to ``TwinRunner`` (``dataset``, ``split``, ``estimator``, ...).
+        runner_kwargs: passed on to :func:`~pace_twin.policies.twin_runner` (``dataset``, ``split``, ``estimator``, ...).
 
     Returns:
         a :class:`RenderResult`.
     """
     configure(backend)  # before pace_twin.twin imports mujoco
-    from pace_twin.twin import TwinRunner
+    from pace_twin.policies.twin import twin_runner
 
     _check_size(size)
-    runners = [TwinRunner(policy, seed, **runner_kwargs)]
+    runners = [twin_runner(policy, seed, **runner_kwargs)]
     if compare is not None:
-        runners.append(TwinRunner(compare, seed, **runner_kwargs))
+        runners.append(twin_runner(compare, seed, **runner_kwargs))
     return render_runners(
         runners,
         out,

@@ -1,10 +1,14 @@
 """The MuJoCo digital twin: the Panda, the workcell scene, the replayed human hand, skills and episodes.
 
-    from pace_twin.twin import TwinRunner, run_episode
-    runner = TwinRunner("explicit", seed=0)      # one episode of a policy on a seed
+    from pace_twin.policies import ExplicitQuery
+    from pace_twin.twin import TwinRunner
+    runner = TwinRunner(ExplicitQuery(), seed=0, phase=False, press_button=True)  # one episode on a seed
     runner.advance(5.0)                          # 5 s of physics and logic
     runner.status()                              # the HUD's numbers
-    summary = run_episode("pace", seed=0)        # one seed headless, to the end: the summary dict
+    runner.run()                                 # to the end: the summary dict
+
+The twin resolves no policy names and reads no policy's options: ``pace_twin.policies.twin_runner("pace",
+seed=0)`` does that and passes the estimator and options explicitly.
 
 Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
 ``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),

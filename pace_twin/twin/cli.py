@@ -55,11 +55,11 @@ def _run(args) -> int:
     from pathlib import Path
 
     from pace_twin.files import check_output_folder
-    from pace_twin.twin.runner import run_episode
+    from pace_twin.policies.twin import run_twin_episode
 
     if args.json and args.json != "-":
         check_output_folder(Path(args.json).parent, "--json")
-    summary = run_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
+    summary = run_twin_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
                           max_decisions=args.max_decisions, **dataset_kwargs(args))
     write_json(args.json, summary)
     if args.json == "-":
@@ -87,14 +87,14 @@ def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test",
     from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
     from pace_twin.tasks.durations import DurationModel
     from pace_twin.twin.motion import DEFAULT_ACCELERATION_SCALING, DEFAULT_VELOCITY_SCALING
-    from pace_twin.twin.runner import run_episode
+    from pace_twin.policies.twin import run_twin_episode
 
     if seeds < 1:
         raise ValueError(f"--seeds: expected at least 1 episode, got {seeds}")
     samples: dict[str, list[float]] = {}
     planned: dict[str, float] = {}
     for seed in tqdm(range(seeds), desc="twin episodes", unit="ep", disable=not progress):
-        summary = run_episode(policy, seed, split=split, **kwargs)
+        summary = run_twin_episode(policy, seed, split=split, **kwargs)
         log.info("fit-durations: seed %d: %.1f s simulated, %d actions", seed, summary["sim_time_s"],
                  len(summary["actions"]))
         for j, h in zip(JOINT_ACTIONS, summary["timeline"]["homing"]):

@@ -641,22 +641,18 @@ class Twin:
                 "per_goal": {k: {"position_m": v[0], "orientation_rad": v[1]} for k, v in sorted(res.items())}}
 
 
-def _resolve_policy(policy):
-    if isinstance(policy, str):
-        from pace_twin.policies import make
-
-        return make(policy)
-    return policy
-
-
 class TwinRunner:
     """One episode of ``policy`` in the twin on ``seed``, stepped in simulated time.
 
     Args:
-        policy: a policy name for :func:`pace_twin.policies.make` or a policy object (``act(obs, info)``).
+        policy: a policy object (``name``, ``reset(seed)``, ``act(obs, info)``); names are resolved by the
+            caller (:func:`pace_twin.policies.twin.twin_runner` does it and reads the options below from
+            the policy).
         seed: the episode's seed.
         dataset, split: the demonstrations the human replays (default: built-in, ``test``).
-        estimator, estimator_params: override the estimator the policy asks for (its ``env_kwargs``).
+        estimator, estimator_params: the progress estimator (default ``"os-dtw-wp"``) and its parameters.
+        phase: whether the observation carries the estimated phase (False: no estimator runs).
+        press_button: the human presses the assistance button at each joint action (explicit query).
         lam: weight of human idle time in the cost.
         max_decisions: decisions after which the episode is cut off.
         demonstrations: ``{action: Trajectory}`` replayed instead of drawn ones.
@@ -669,16 +665,16 @@ class TwinRunner:
     twin_factory = Twin
 
     def __init__(self, policy, seed: int, *, dataset=None, split: str = "test", estimator: str | None = None,
-                 estimator_params: dict | None = None, lam: float = 3.0, max_decisions: int = 100,
-                 demonstrations: dict | None = None, robot_xml=None):
-        self.policy = _resolve_policy(policy)
-        kwargs = dict(getattr(self.policy, "env_kwargs", {}) or {})
-        est = estimator or kwargs.get("estimator")
-        params = estimator_params if estimator_params is not None else kwargs.get("estimator_params")
-        self.twin = self.twin_factory(dataset=dataset, split=split, estimator=est, estimator_params=params,
-                         phase=bool(kwargs.get("phase", True)), lam=lam, max_decisions=max_decisions,
-                         demonstrations=demonstrations, robot_xml=robot_xml,
-                         press_button=getattr(self.policy, "name", None) == "explicit")
+                 estimator_params: dict | None = None, phase: bool = True, press_button: bool = False,
+                 lam: float = 3.0, max_decisions: int = 100, demonstrations: dict | None = None, robot_xml=None):
+        if isinstance(policy, str):
+            raise TypeError(f"policy: expected a policy object, got the name {policy!r} (resolve it with "
+                            "pace_twin.policies.twin.twin_runner or pace_twin.policies.make)")
+        self.policy = policy
+        self.twin = self.twin_factory(dataset=dataset, split=split, estimator=estimator,
+                                      estimator_params=estimator_params, phase=phase, lam=lam,
+                                      max_decisions=max_decisions, demonstrations=demonstrations,
+                                      robot_xml=robot_xml, press_button=press_button)
         self.seed = int(seed)
         self._wall = 0.0
         t0 = _time.perf_counter()
@@ -779,5 +775,6 @@ class TwinRunner:
 
 
 def run_episode(policy, seed: int, **kwargs) -> dict:
-    """One seed headless, to the end: the summary dict (what ``pace-twin twin run`` writes)."""
+    """One seed of ``policy`` (an object) headless, to the end: the summary dict (``kwargs`` as for
+    :class:`TwinRunner`); :func:`pace_twin.policies.twin.run_twin_episode` takes names too."""
     return TwinRunner(policy, seed, **kwargs).run()
