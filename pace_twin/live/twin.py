@@ -34,6 +34,7 @@ from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS
 from pace_twin.twin.hand import HandPath
 from pace_twin.twin.runner import Twin, TwinRunner
 from pace_twin.twin.scene import TIMESTEP
+from pace_twin.twin.states import HumanState
 
 __all__ = ["StreamPath", "StreamTwin", "LiveTwinRunner"]
 
@@ -102,7 +103,7 @@ class StreamTwin(Twin):
 
     def human_state(self):
         j, elapsed, end = super().human_state()
-        return j, elapsed, (end if self._human_state != "replay" else None)
+        return j, elapsed, (end if self._human_state != HumanState.REPLAY else None)
 
     def phase_true(self):
         return None  # a live human has no ground-truth phase

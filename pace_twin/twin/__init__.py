@@ -12,7 +12,7 @@ seed=0)`` does that and passes the estimator and options explicitly.
 
 Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
 ``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),
-``runner`` (episodes), ``cli`` (``pace-twin twin run | fit-durations``).
+``states`` (the robot's and human's states), ``runner`` (episodes), ``cli`` (``pace-twin twin run | fit-durations``).
 
 The names below load on first use: importing this package (or ``pace_twin.twin.cli``) does not import
 ``mujoco``, so ``pace-twin --help`` stays fast and ``pace-twin render`` can still choose ``MUJOCO_GL``.
@@ -32,7 +32,7 @@ __all__ = [
     "CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec",
     "HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic",
     "Skill", "SkillExecutor", "SkillLibrary",
-    "Twin", "TwinRunner", "run_episode",
+    "Twin", "TwinRunner", "run_episode", "RobotState", "HumanState",
 ]
 
 #: Public name -> the submodule of ``pace_twin.twin`` that defines it.
@@ -46,6 +46,7 @@ _LAZY = {
     **dict.fromkeys(("HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic"), "hand"),
     **dict.fromkeys(("Skill", "SkillExecutor", "SkillLibrary"), "skills"),
     **dict.fromkeys(("Twin", "TwinRunner", "run_episode"), "runner"),
+    **dict.fromkeys(("RobotState", "HumanState"), "states"),
 }
 
 

@@ -52,6 +52,7 @@ from pace_twin.twin.hand import (
 )
 from pace_twin.twin.scene import CUBES_PER_COLOUR, TIMESTEP, TRAY_SLOTS, Scene, build_scene
 from pace_twin.twin.skills import GRIP_OPEN_S, SkillExecutor, SkillLibrary
+from pace_twin.twin.states import HumanState, RobotState
 
 __all__ = ["Twin", "TwinRunner", "run_episode", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR"]
 
@@ -248,11 +249,11 @@ class Twin:
         self._decision_pending = False
         self._move_k = 0
         self._l = 0  # next joint action
-        self._robot_state = "sorting"
+        self._robot_state = RobotState.SORTING
         self._robot_action_start = 0
         self._last_robot_action = _COLOUR_INDEX[self._moves[0].colour]
         self._human_j = 0
-        self._human_state = "pending"  # before time 0
+        self._human_state = HumanState.PENDING  # before time 0
         self._human_start = 0
         self._hand_path = HoldPath(self.trajectories["rail_placing"].positions[0], 0.0, 0.0)
         self._placing = None
@@ -282,7 +283,7 @@ class Twin:
         self._human_start = self._n
         if action.is_joint:
             l = joint_index(j)
-            self._human_state = "waiting"
+            self._human_state = HumanState.WAITING
             self.ledger.human_reached(l, self._t())
             here = self.data.mocap_pos[self.scene.hand_mocap].copy()
             now = self._n * TIMESTEP
@@ -294,10 +295,10 @@ class Twin:
             else:
                 self._wait_paths = [HoldPath(here, now, now)]
             self.events.append((self._t(), f"human reached {action.joint.id}"))
-            if self._robot_state == "prepared" and self._l == l:
+            if self._robot_state == RobotState.PREPARED and self._l == l:
                 self._start_joint(l)
             return
-        self._human_state = "replay"
+        self._human_state = HumanState.REPLAY
         self._hand_path, self._replay_end, meta = self._human_motion(action.name)
         self._placing = {"rail_placing": rail_placing_logic, "screw_placing": screw_placing_logic}.get(
             action.name, lambda: None)()
@@ -338,7 +339,7 @@ class Twin:
         self._start_human_action(j + 1)
 
     # --- robot -----------------------------------------------------------------------------------------
-    def _start_robot(self, state: str, skill) -> None:
+    def _start_robot(self, state: RobotState, skill) -> None:
         self._robot_state = state
         self._robot_action_start = self._n
         self.executor.start(skill, self.data)
@@ -350,7 +351,7 @@ class Twin:
 
     def _robot_skill_ended(self) -> None:
         state = self._robot_state
-        if state == "sorting":
+        if state == RobotState.SORTING:
             mv = self._moves[self._move_k]
             self._log_robot(f"sort_{mv.colour}")
             self.actions[-1]["cube"] = mv.cube
@@ -360,21 +361,21 @@ class Twin:
                 self.scene.set_pose(self.data, prev.cube, TRAY_SLOTS[self._returns[self._move_k]])
             self._last_robot_action = _COLOUR_INDEX[mv.colour]
             self._move_k += 1
-            self._robot_state = "idle"
+            self._robot_state = RobotState.IDLE
             self._decision_pending = True
-        elif state == "preparing":
+        elif state == RobotState.PREPARING:
             l = self._l
             self._log_robot(f"prepare_{JOINT_ACTIONS[l].id}")
             self.ledger.robot_prepared(l, self.time)
-            self._robot_state = "prepared"
+            self._robot_state = RobotState.PREPARED
             self.events.append((self.time, f"robot prepared {JOINT_ACTIONS[l].id}"))
-            if self._human_state == "waiting" and joint_index(self._human_j) == l:
+            if self._human_state == HumanState.WAITING and joint_index(self._human_j) == l:
                 self._start_joint(l)
-        elif state == "joint":
+        elif state == RobotState.JOINT:
             self._end_joint()
-        elif state == "homing":
+        elif state == RobotState.HOMING:
             self._log_robot(f"homing_{JOINT_ACTIONS[self._l - 1].id}")
-            self._robot_state = "idle"
+            self._robot_state = RobotState.IDLE
             self._decision_pending = True
 
     def _check_sorted(self, mv: _Move) -> None:
@@ -396,8 +397,8 @@ class Twin:
         self.ledger.joint_started(l, t)
         self._joint_start = self._n
         skill = self._joint[l]
-        self._start_robot("joint", skill)
-        self._human_state = "joint"
+        self._start_robot(RobotState.JOINT, skill)
+        self._human_state = HumanState.JOINT
         js = JOINT_SCRIPT
         now = self._n * TIMESTEP
         hand = self.data.mocap_pos[self.scene.hand_mocap].copy()
@@ -443,11 +444,11 @@ class Twin:
         self._l += 1
         if self._l >= N_JOINT_ACTIONS:
             self.done = True
-            self._robot_state = "done"
-            self._human_state = "done"
+            self._robot_state = RobotState.DONE
+            self._human_state = HumanState.DONE
             self.events.append((self.time, "assembly done"))
             return
-        self._start_robot("homing", self._homing[l])
+        self._start_robot(RobotState.HOMING, self._homing[l])
         self._start_human_action(_JOINT_HUMAN[l] + 1)
 
     # --- stepping --------------------------------------------------------------------------------------
@@ -460,7 +461,7 @@ class Twin:
             if self._decision_pending or self.done:
                 return
             n = self._n
-            if self._human_state == "replay":
+            if self._human_state == HumanState.REPLAY:
                 hand = self._hand_path.position(n * TIMESTEP)
                 d.mocap_pos[mocap] = hand
                 if (n - self._human_start) % _STEPS_PER_SAMPLE == 0:
@@ -473,9 +474,9 @@ class Twin:
                     placing.update(scene, d, hand)
                     if placing.fallen and len(placing.events) > seen:
                         self._log_blunder(placing.events[seen:])
-            if self._human_state == "joint":
+            if self._human_state == RobotState.JOINT:
                 d.mocap_pos[mocap] = self._joint_hand_position()
-            elif self._human_state == "waiting" and len(self._wait_paths) > 1:
+            elif self._human_state == HumanState.WAITING and len(self._wait_paths) > 1:
                 now = n * TIMESTEP
                 if now <= self._wait_paths[-1].end:
                     path = next(p for p in self._wait_paths if now <= p.end)
@@ -524,9 +525,9 @@ class Twin:
         self.decision_count += 1
         self.last_decision = int(action)
         if action == Decision.CONTINUE:
-            self._start_robot("sorting", self._sort_skills[self._move_k])
+            self._start_robot(RobotState.SORTING, self._sort_skills[self._move_k])
         else:
-            self._start_robot("preparing", self._prepare[self._l])
+            self._start_robot(RobotState.PREPARING, self._prepare[self._l])
         self.events.append((self.time, f"decision {action}"))
 
     def charge(self) -> tuple[float, float, float]:
@@ -547,9 +548,9 @@ class Twin:
         j = self._human_j
         elapsed = (self._n - self._human_start) * TIMESTEP
         start = self._t(self._human_start)
-        if self._human_state == "replay":
+        if self._human_state == HumanState.REPLAY:
             return j, elapsed, start + self.trajectories[HUMAN_ACTIONS[j].name].duration
-        if self._human_state == "joint":
+        if self._human_state == RobotState.JOINT:
             return j, elapsed, self._t(self._joint_end)
         if self.done:
             return j, elapsed, self.time
@@ -594,14 +595,15 @@ class Twin:
 
     @property
     def robot_state(self) -> str:
+        """What the robot does, in words: its :class:`RobotState` and the joint action or colour."""
         s = self._robot_state
-        if s in ("preparing", "prepared", "joint"):
-            return f"{s} {JOINT_ACTIONS[min(self._l, N_JOINT_ACTIONS - 1)].id}"
-        if s == "homing":
+        if s in (RobotState.PREPARING, RobotState.PREPARED, RobotState.JOINT):
+            return f"{s.value} {JOINT_ACTIONS[min(self._l, N_JOINT_ACTIONS - 1)].id}"
+        if s == RobotState.HOMING:
             return f"homing {JOINT_ACTIONS[self._l - 1].id}"
-        if s == "sorting":
+        if s == RobotState.SORTING:
             return f"sorting {self._moves[self._move_k].colour}"
-        return s
+        return s.value
 
     def status(self, policy: str) -> dict:
         """The HUD's numbers: time, ``policy``, human action, phases, prediction, robot state, waits, cubes.

@@ -1,0 +1,32 @@
+"""The states of the twin's robot and human (:class:`pace_twin.twin.runner.Twin`), as enums.
+
+The values are the words the episode's ``info["robot_state"]`` and the HUD show.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+
+__all__ = ["RobotState", "HumanState"]
+
+
+class RobotState(Enum):
+    """What the Panda is doing."""
+
+    SORTING = "sorting"  #: a sorting move (pick a cube, drop it into its bin, back home)
+    IDLE = "idle"  #: at home, waiting for the policy's decision
+    PREPARING = "preparing"  #: the preparatory action of the next joint action
+    PREPARED = "prepared"  #: prepared, waiting for the human to reach the joint action
+    JOINT = "joint"  #: the joint action with the human
+    HOMING = "homing"  #: back home after a joint action
+    DONE = "done"  #: the last joint action is over
+
+
+class HumanState(Enum):
+    """What the (replayed) human is doing."""
+
+    PENDING = "pending"  #: before episode time 0
+    REPLAY = "replay"  #: a human-only action, replaying a demonstration
+    WAITING = "waiting"  #: reached a joint action, waiting for the robot
+    JOINT = "joint"  #: the joint action with the robot
+    DONE = "done"  #: the assembly is done
