@@ -11,7 +11,7 @@ from pace_twin.envs import ASSEMBLY_ENV_ID
 from pace_twin.envs._phase import sample_count, stretch
 from pace_twin.envs.assembly import PaceAssemblyEnv
 from pace_twin.envs.spaces import observation_space
-from pace_twin.tasks import HUMAN_ACTIONS, DurationModel, encode_observation
+from pace_twin.tasks import HUMAN_ACTIONS, Decision, DurationModel, decision, encode_observation
 from pace_twin.tasks.observation import ELAPSED_INDEX, OBS_SIZE, PHASE_INDEX
 
 
@@ -154,3 +154,13 @@ def test_encode_observation_and_stretch():
     assert y.shape == (21, 3) and y[0, 0] == 0 and y[-1, 0] == 10 and y[1, 0] == pytest.approx(0.5)
     np.testing.assert_allclose(stretch(x, 11), x)
     assert sample_count(22.04, 0.1) == 221
+
+
+def test_decision_accepts_integral_zero_or_one_only():
+    assert Decision.CONTINUE == 0 and Decision.ASSIST == 1
+    for value, expected in [(0, Decision.CONTINUE), (np.int64(1), Decision.ASSIST), (1.0, Decision.ASSIST),
+                            (np.array([0]), Decision.CONTINUE)]:
+        assert decision(value) is expected
+    for bad in (0.5, 2, -1, "1", None, np.array([0, 1])):
+        with pytest.raises(ValueError, match="action"):
+            decision(bad)

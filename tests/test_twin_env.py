@@ -12,6 +12,7 @@ from pace_twin.policies import evaluate, make, twin_runner
 from pace_twin.tasks import Collaboration, EpisodeDurations
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
 from pace_twin.tasks.durations import DurationModel
+from pace_twin.twin import TwinRunner
 
 TWIN = "pace_twin/PaceTwin-v0"
 
@@ -226,3 +227,13 @@ def test_the_command_line_and_the_twin_package_import_without_mujoco():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.split() == ["False", "True", "True"]
+
+
+def test_the_twin_resolves_no_policy_names():
+    with pytest.raises(TypeError, match="policy object"):
+        TwinRunner("explicit", seed=0)
+    from pace_twin.policies.twin import twin_options
+
+    assert twin_options(make("explicit")) == {"estimator": None, "estimator_params": None, "phase": False,
+                                              "press_button": True}
+    assert twin_options(make("oracle"), estimator="os-dtw-eu")["estimator"] == "os-dtw-eu"

@@ -24,4 +24,4 @@ class Policy(Protocol):
         """Forget the previous episode (called before each episode, after the environment's reset)."""
 
     def act(self, observation: np.ndarray, info: dict) -> int:
-        """The decision for observation (12,) (see :mod:`pace_twin.envs.spaces`) and the step's ``info``."""
+        """The decision for observation (12,) (see :mod:`pace_twin.tasks.observation`) and the step's ``info``."""
