@@ -79,16 +79,6 @@ def input_files() -> dict:
             "duration_model": str(durations.resolve()) if durations is not None else "task definitions"}
 
 
-def prepared_estimator(spec: str, action: str, dataset):
-    """``pace_twin.estimators.make(spec, action=action)`` prepared on the action's reference and training split."""
-    from pace_twin.estimators import make
-
-    est = make(spec, action=action)
-    est.prepare(dataset.reference(action).positions, [t.positions for t in dataset.split(action, "training")],
-                dataset.dt)
-    return est
-
-
 def fitted_predictors(estimator, action: str, dataset, label: str):
     """The completion-time predictors of a prepared ``estimator`` on ``action``, as the paper fits them:
     ``t_bar`` over the reference and training durations, and the hybrid predictor's switch points fitted

@@ -18,13 +18,13 @@ from pace_twin.bench._common import (
     fitted_predictors,
     limited,
     load_data,
-    prepared_estimator,
     rounded,
     task_estimator_cells,
 )
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.estimators.metrics import nanmean
+from pace_twin.estimators.preparation import prepared
 
 __all__ = ["plan", "run_cell", "aggregate"]
 
@@ -58,7 +58,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     action = p["action"]
     ds = limited(load_data(p["data"]), action, p["test_limit"])
     dt = ds.reference(action).dt
-    est = prepared_estimator(p["estimator"], action, ds)
+    est = prepared(p["estimator"], ds, action)
     nominal, hybrid, train_phases = fitted_predictors(est, action, ds, p["estimator"])
     test = ds.split(action, "test")
     records = [{"action": action, "estimator": p["estimator"], "trajectory": traj.name, "subject": traj.subject,

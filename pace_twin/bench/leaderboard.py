@@ -32,10 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pace_twin.bench._common import limited, load_data, prepared_estimator
+from pace_twin.bench._common import limited, load_data
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.estimators.metrics import nanmean
+from pace_twin.estimators.preparation import prepared
 
 __all__ = ["plan", "run_cell", "aggregate", "own_policy", "rank_rows"]
 
@@ -81,7 +82,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     lengths = {}
     for action in p["actions"]:
         ds = limited(dataset, action, p["test_limit"])
-        est = prepared_estimator(p["estimator"], action, ds)
+        est = prepared(p["estimator"], ds, action)
         lengths[action] = len(ds.reference(action).positions)
         for traj in ds.split(action, "test"):
             est.start()
@@ -93,7 +94,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     ds = limited(dataset, action, 1)
     tracemalloc.start()
     try:
-        est = prepared_estimator(p["estimator"], action, ds)
+        est = prepared(p["estimator"], ds, action)
         est.start()
         for x in ds.split(action, "test")[0].positions:
             est.update(x)

@@ -18,13 +18,13 @@ from pace_twin.bench._common import (
     QUARTILE_COLUMNS,
     limited,
     load_data,
-    prepared_estimator,
     rounded,
     task_estimator_cells,
 )
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.estimators.metrics import nanmean
+from pace_twin.estimators.preparation import prepared
 
 __all__ = ["plan", "run_cell", "aggregate", "TRUTHS"]
 
@@ -50,7 +50,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     # the first test trajectory's curves, for the alignment plot
     first = ds.split(action, "test")[0]
     reference = ds.reference(action)
-    estimate = estimate_phases(prepared_estimator(p["estimator"], action, ds), [first.positions],
+    estimate = estimate_phases(prepared(p["estimator"], ds, action), [first.positions],
                                names=[first.name], label=p["estimator"])[0]
     example = {"name": first.name, "dt": first.dt, "estimate": rounded(estimate)}
     for truth in records:

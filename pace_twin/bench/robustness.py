@@ -20,10 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from pace_twin.bench._common import fitted_predictors, limited, load_data, prepared_estimator
+from pace_twin.bench._common import fitted_predictors, limited, load_data
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.data.perturbations import AXES
+from pace_twin.estimators.preparation import prepared
 
 __all__ = ["plan", "run_cell", "aggregate", "levels_of", "BASELINE_ESTIMATOR"]
 
@@ -81,7 +82,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
             out["skipped"] = "needs the exact phase (synthetic data)"
             return out
         reference = ds.reference(action)
-        est = prepared_estimator(est_name, action, ds)
+        est = prepared(est_name, ds, action)
         nominal, hybrid, _ = fitted_predictors(est, action, ds, est_name)
         for level in p["levels"]:
             perturbed = [perturb(t, axis, level, seed=p["seed"], generator=generator) for t in test]

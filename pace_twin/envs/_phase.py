@@ -55,7 +55,7 @@ class PhaseStreams:
 
     def __init__(self, dataset, split: str, estimator: str, estimator_params: dict | None = None,
                  max_cached: int = 50_000):
-        from pace_twin.estimators import make
+        from pace_twin.estimators.preparation import prepared
 
         self.split = split
         self.estimator = estimator
@@ -67,13 +67,9 @@ class PhaseStreams:
             demos = dataset.split(action, split)
             if not demos:
                 raise ValueError(f"split {split!r}: no demonstrations of action {action!r}")
-            reference = dataset.reference(action)
-            training = [t.positions for t in dataset.split(action, "training")]
-            est = make(estimator, action=action, **self.estimator_params)
-            est.prepare(reference.positions, training, reference.dt)
-            self._estimators[action] = est
+            self._estimators[action] = prepared(estimator, dataset, action, self.estimator_params)
             self.demos[action] = [t.positions for t in demos]
-            self.dt[action] = float(reference.dt)
+            self.dt[action] = float(dataset.reference(action).dt)
         self._cache: OrderedDict[tuple[str, int, int], np.ndarray] = OrderedDict()
         self.max_cached = int(max_cached)
 
@@ -96,15 +92,23 @@ class PhaseStreams:
         return phases
 
 
-_SHARED: dict[tuple, PhaseStreams] = {}
+_SHARED: OrderedDict[tuple, PhaseStreams] = OrderedDict()
+_MAX_SHARED = 16
 
 
 def shared_streams(dataset, split: str, estimator: str, estimator_params: dict | None = None) -> PhaseStreams:
-    """The process-wide :class:`PhaseStreams` for this dataset, split and estimator configuration."""
-    key = (id(dataset), split, estimator, json.dumps(estimator_params or {}, sort_keys=True, default=str))
+    """The process-wide :class:`PhaseStreams` for this data, split and estimator configuration (keyed by
+    the data's content, :func:`~pace_twin.estimators.preparation.data_digest`, not by the dataset object)."""
+    from pace_twin.estimators.preparation import data_digest
+
+    data = tuple(data_digest(dataset, action, ("training", split)) for action in HUMAN_ONLY_ACTIONS)
+    key = (data, split, estimator, json.dumps(estimator_params or {}, sort_keys=True, default=str))
     streams = _SHARED.get(key)
-    if streams is None or streams._dataset_ref is not dataset:
+    if streams is None:
         streams = PhaseStreams(dataset, split, estimator, estimator_params)
-        streams._dataset_ref = dataset  # keeps id(dataset) valid while cached
         _SHARED[key] = streams
+        if len(_SHARED) > _MAX_SHARED:
+            _SHARED.popitem(last=False)
+    else:
+        _SHARED.move_to_end(key)
     return streams

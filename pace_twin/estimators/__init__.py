@@ -47,6 +47,7 @@ from pace_twin.estimators.learned import GRUPhaseEstimator
 from pace_twin.estimators.evaluation import estimate_phases, evaluate_completion, evaluate_phase, mean_phase_mse
 from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import PARAMS_ENV, load_params, tuned_params
+from pace_twin.estimators.preparation import prepared
 from pace_twin.estimators.promp import ProMPPhaseEstimator
 from pace_twin.estimators.registry import ENTRY_POINT_GROUP, available, make, register, resolve
 from pace_twin.estimators.truth import TRUTHS, phase_truth
@@ -67,6 +68,7 @@ __all__ = [
     "ProMPPhaseEstimator",
     "GRUPhaseEstimator",
     "make",
+    "prepared",
     "available",
     "register",
     "resolve",

@@ -13,28 +13,12 @@ import numpy as np
 from pace_twin.estimators.completion import HybridPredictor, completion_mae, t_bar
 from pace_twin.estimators.metrics import QUARTILES, nanmean, phase_mse
 from pace_twin.estimators.parameters import truth_params
+from pace_twin.estimators.preparation import build_estimator, prepared
 from pace_twin.estimators.truth import phase_truth
 from pace_twin.exceptions import EstimatorError
 
 __all__ = ["build_estimator", "prepare_predictor", "estimate_phases", "check_phases", "evaluate_phase",
            "evaluate_completion", "mean_phase_mse"]
-
-
-def build_estimator(estimator, action: str | None = None, params: dict | None = None):
-    """An estimator from a registry name (tuned for ``action``, ``params`` overriding), a factory
-    (called with ``**params``) or an instance (used as it is; ``params`` must then be empty)."""
-    params = dict(params or {})
-    if isinstance(estimator, str):
-        from pace_twin.estimators.registry import make
-
-        return make(estimator, action=action, **params)
-    if callable(getattr(estimator, "prepare", None)):
-        if params:
-            raise ValueError("params: an estimator instance was given; pass a name or a factory to set params")
-        return estimator
-    if callable(estimator):
-        return estimator(**params)
-    raise ValueError(f"estimator: expected a name, a factory or an estimator, got {type(estimator).__name__}")
 
 
 def _name_of(estimator, built) -> str:
@@ -126,11 +110,8 @@ def _load(dataset):
 
 
 def _prepared(estimator, dataset, action, params, training_split: str):
-    est = build_estimator(estimator, action, params)
-    ref = dataset.reference(action)
-    training = dataset.split(action, training_split)
-    est.prepare(ref.positions, [t.positions for t in training], ref.dt)
-    return est, ref, training
+    est = prepared(estimator, dataset, action, params, training_split=training_split)
+    return est, dataset.reference(action), dataset.split(action, training_split)
 
 
 def prepare_predictor(estimator, dataset=None, action: str = "rail_placing", *, params: dict | None = None,

@@ -151,7 +151,8 @@ def tuning_objective(estimator: str, dataset, action: str, truth: str = "exact",
     Each trajectory is scored with an estimator prepared on the reference and the other subjects'
     training trajectories (leave-one-subject-out). ``fixed`` parameters are added to every call.
     """
-    from pace_twin.estimators.evaluation import build_estimator, estimate_phases
+    from pace_twin.estimators.evaluation import estimate_phases
+    from pace_twin.estimators.preparation import build_estimator
 
     if truth not in TRUTHS:
         raise ValueError(f"truth: expected one of {', '.join(TRUTHS)}, got {truth!r}")
@@ -224,7 +225,7 @@ def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: 
     ``dataset`` defaults to the built-in one. Returns a :class:`TuneResult` whose ``params`` include the
     estimator's fixed parameters as tuned (e.g. ``k`` and ``metric`` of ``os-dtw-multi``).
     """
-    from pace_twin.estimators.evaluation import build_estimator
+    from pace_twin.estimators.preparation import build_estimator
     from pace_twin.tasks.chair_assembly import check_action
 
     check_action(action, where="tune(action=...)")

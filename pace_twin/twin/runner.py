@@ -28,8 +28,6 @@ together and asks the policy at every decision point.
 
 from __future__ import annotations
 
-import copy
-import json
 import time as _time
 from dataclasses import dataclass
 
@@ -38,6 +36,7 @@ import numpy as np
 
 from pace_twin.envs._timeline import EpisodeDurations, WaitLedger
 from pace_twin.envs.spaces import ASSIST, CONTINUE, encode_observation
+from pace_twin.estimators.preparation import prepared
 from pace_twin.tasks import workcell as wc
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
@@ -66,25 +65,6 @@ _STEPS_PER_SAMPLE = 50  # 0.1 s demonstrations at a 2 ms physics step
 
 def _steps(seconds: float) -> int:
     return int(round(seconds / TIMESTEP))
-
-
-_PREPARED = {}  # (id(dataset), estimator, params, action) -> prepared estimator
-
-
-def _prepared_estimator(dataset, name: str, params: dict, action: str):
-    """A prepared estimator for ``action`` (cached per process; each twin works on a copy)."""
-    key = (id(dataset), name, json.dumps(params, sort_keys=True, default=str), action)
-    est = _PREPARED.get(key)
-    if est is None:
-        from pace_twin.estimators import make
-
-        reference = dataset.reference(action)
-        training = [t.positions for t in dataset.split(action, "training")]
-        est = make(name, action=action, **params)
-        est.prepare(reference.positions, training, reference.dt)
-        _PREPARED[key] = est
-        _PREPARED[key + ("dataset",)] = dataset  # keeps id(dataset) valid while cached
-    return est
 
 
 @dataclass
@@ -154,8 +134,8 @@ class Twin:
             for a in HUMAN_ACTIONS:
                 if not a.is_joint:
                     # a copy of the prepared estimator: its online state is this episode's own
-                    self._estimators[a.name] = copy.deepcopy(_prepared_estimator(
-                        dataset, self.estimator_name, self.estimator_params, a.name))
+                    self._estimators[a.name] = prepared(
+                        self.estimator_name, dataset, a.name, self.estimator_params)
         self._t_bar = {}
         for a in HUMAN_ACTIONS:
             if not a.is_joint:
