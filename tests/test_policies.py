@@ -83,7 +83,7 @@ def test_evaluation_is_deterministic_per_seed_and_shaped_like_the_tables(results
     assert doc["oracle"]["A3"]["robot_wait"]["mean"] == pytest.approx(results.summary["oracle"]["A3"]["robot_wait"]["mean"])
     meta = doc["meta"]
     assert meta["split"] == "train" and meta["n_seeds"] == len(SEEDS)
-    assert {"pace_twin", "gymnasium", "stable_baselines3"} <= set(meta["versions"])
+    assert {"pace-twin", "gymnasium", "stable-baselines3"} <= set(meta["versions"])
     assert set(meta["durations"]["human"]) == {"rail_placing", "screw_placing", "screwing"}
     assert meta["policies"]["pace"]["config"]["seed"] == json.loads((TRAINED_DIR / "pace" / "config.json").read_text())["seed"]
     assert "| pace |" in (tmp_path / "results.md").read_text()

@@ -17,32 +17,13 @@ import csv
 import io
 import json
 import math
-import platform
-import sys
 from dataclasses import dataclass, field
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from pace_twin.files import atomic_path, atomic_write_text
 
-__all__ = ["Table", "Report", "library_versions", "fmt", "report_html"]
-
-#: Libraries whose versions every manifest records.
-KEY_LIBRARIES = ("pace-twin", "numpy", "numba", "scipy", "torch", "mujoco", "mink", "ruckig", "gymnasium",
-                 "stable-baselines3", "optuna", "ray", "matplotlib", "opencv-python-headless")
-
-
-def library_versions() -> dict[str, str | None]:
-    """Versions of Python, the platform and :data:`KEY_LIBRARIES` (None where not installed)."""
-    out: dict[str, str | None] = {"python": sys.version.split()[0], "platform": platform.platform()}
-    for name in KEY_LIBRARIES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
-
+__all__ = ["Table", "Report", "fmt", "report_html"]
 
 def fmt(value: Any, spec: str = ".4g") -> str:
     """A table cell as text: floats with ``spec`` (NaN shown as "-"), everything else with ``str``."""

@@ -37,9 +37,10 @@ from pathlib import Path
 from pace_twin.bench._common import DEFAULT_ESTIMATORS, data_fingerprint, input_files, inputs_fingerprint, load_data
 from pace_twin.bench.cells import CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
-from pace_twin.bench.report import Report, library_versions
+from pace_twin.bench.report import Report
 from pace_twin.files import atomic_write_text, output_folder, staged_folder
 from pace_twin.tasks import HUMAN_ONLY_ACTIONS
+from pace_twin.provenance import library_versions
 
 _log = logging.getLogger(__name__)
 

@@ -212,8 +212,8 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
                "b_ih": gru.bias_ih_l0.detach().numpy().copy(), "b_hh": gru.bias_hh_l0.detach().numpy().copy(),
                "w_out": head.weight.detach().numpy().copy(), "b_out": head.bias.detach().numpy().copy(),
                "anchors": np.array(anchors)}
-    from pace_twin import __version__
     from pace_twin.bench._common import data_fingerprint
+    from pace_twin.provenance import library_versions
 
     provenance = {
         "command": command or f"pace_twin.estimators.learned.train(seed={seed}, epochs={epochs})",
@@ -224,7 +224,7 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
                         "0.02 m, gain sd 5 %, noise sd 0.005 m",
         "data_fingerprint": data_fingerprint(dataset), "loss_first": losses[0], "loss_last": losses[-1],
         "seconds": round(time.perf_counter() - t0, 1),
-        "versions": {"pace_twin": __version__, "torch": torch.__version__, "numpy": np.__version__},
+        "versions": library_versions(("pace-twin", "torch", "numpy")),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
     if out is not None:

@@ -19,7 +19,6 @@ from __future__ import annotations
 import csv
 import datetime as _dt
 import io
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ import numpy as np
 from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import TRUTHS, phase_truth
+from pace_twin.provenance import library_versions
 
 __all__ = ["SEARCH_SPACES", "Space", "search_space", "tunable", "optimise", "TuneResult", "tune", "tuning_objective", "trials_csv"]
 
@@ -198,16 +198,6 @@ class TuneResult:
                 "provenance": self.provenance}
 
 
-def _versions() -> dict:
-    import numba
-    import optuna
-
-    from pace_twin import __version__
-
-    return {"pace_twin": __version__, "python": platform.python_version(), "numpy": np.__version__,
-            "numba": numba.__version__, "optuna": optuna.__version__}
-
-
 def _dataset_provenance(dataset) -> dict:
     """The scalar facts of ``dataset.meta`` (source, generator name/version/seed; not the knobs)."""
     meta = dict(getattr(dataset, "meta", {}) or {})
@@ -260,7 +250,7 @@ def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: 
         "search_space": {k: [s.kind, s.low, s.high] for k, s in space.items()},
         "dataset": _dataset_provenance(dataset),
         "date": _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
-        "seconds": round(time.perf_counter() - t0, 1), "versions": _versions(),
+        "seconds": round(time.perf_counter() - t0, 1), "versions": library_versions(("pace-twin", "numpy", "numba", "optuna")),
     }
     return TuneResult(action=action, estimator=estimator, params=params, mse=value,
                       mse_quartiles=quartiles[tuple(sorted(best.items()))], trials=table, provenance=provenance)

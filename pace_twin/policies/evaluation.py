@@ -15,11 +15,10 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from pace_twin.tasks.chair_assembly import JOINT_ACTIONS
 from pace_twin.files import atomic_write_text, staged_folder
 from pace_twin.stats import METHODS_NOTE, mean_interval, paired_difference
+from pace_twin.provenance import library_versions
 
 __all__ = ["Evaluation", "evaluate", "run_episode", "aggregate", "paired_costs"]
 
@@ -144,21 +143,6 @@ class Evaluation:
         atomic_write_text(out / "episodes.csv", "\n".join(lines) + "\n")
 
 
-def _versions() -> dict:
-    import gymnasium
-
-    import pace_twin
-
-    out = {"pace_twin": pace_twin.__version__, "gymnasium": gymnasium.__version__, "numpy": np.__version__}
-    try:
-        import stable_baselines3
-
-        out["stable_baselines3"] = stable_baselines3.__version__
-    except ImportError:  # only the learned policies need it
-        pass
-    return out
-
-
 def _fmt(s: dict) -> str:
     return f"{s['mean']:.2f} ± {(s['ci95'][1] - s['ci95'][0]) / 2:.2f}"
 
@@ -220,7 +204,7 @@ def evaluate(policy_names: Sequence[str | object], seeds: int | Iterable[int], s
                                              if k in p.config}} if hasattr(p, "config") else {})} for p in policies},
         "durations": durations,
         "env_kwargs": {k: (v if isinstance(v, (int, float, str, bool)) else repr(v)) for k, v in env_kwargs.items()},
-        "versions": _versions(),
+        "versions": library_versions(("pace-twin", "gymnasium", "numpy", "stable-baselines3")),
         "wall_time_s": round(time.perf_counter() - t0, 2),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "ci95": METHODS_NOTE,

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import json
 import math
-import platform
 import sys
 import time
 import warnings
@@ -38,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from pace_twin.files import atomic_write_text, output_folder, staged_folder
+from pace_twin.provenance import library_versions
 
 __all__ = ["PPOPolicy", "UntrustedPolicyWarning", "train", "training_env", "vecnormalize_from_config", "TRAINED_DIR",
            "DEFAULT_HYPERPARAMS", "VECNORMALIZE_FILE"]
@@ -63,14 +63,6 @@ DEFAULT_HYPERPARAMS = {
     "ent_coef": 0.01,
     "net_arch": [64, 64],
 }
-
-
-def _versions() -> dict:
-    import torch
-
-    from pace_twin.policies.evaluation import _versions as base
-
-    return {**base(), "torch": torch.__version__, "python": platform.python_version()}
 
 
 def _resolved_estimators(estimator: str, params: dict | None) -> dict:
@@ -289,7 +281,7 @@ def _train(out: Path, estimator, phase, timesteps, seed, split, lam, estimator_p
         "epsilon": float(venv.epsilon),
         "wall_time_s": round(wall, 1),
         "command": command or " ".join(sys.argv),
-        "versions": _versions(),
+        "versions": library_versions(("pace-twin", "gymnasium", "numpy", "stable-baselines3", "torch")),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "final_mean_episode_cost": (float(np.mean([r[1] for r in curve.rows[-10:]])) if curve.rows else math.nan),
         **({"dataset": dataset.meta} if dataset is not None else {}),

@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from pace_twin.render.gl import configure
+from pace_twin.provenance import library_versions
 
 __all__ = ["RenderResult", "render_episode", "render_runners"]
 
@@ -84,22 +85,6 @@ def _check_size(size: Any) -> tuple[int, int]:
     if width < 16 or height < 16 or width % 2 or height % 2:
         raise ValueError(f"size={size!r}: expected even width and height of at least 16 pixels")
     return width, height
-
-
-def _versions() -> dict[str, str]:
-    import cv2
-    import mujoco
-
-    from pace_twin import __version__
-
-    versions = {"pace_twin": __version__, "mujoco": mujoco.__version__, "opencv": cv2.__version__}
-    try:
-        import av
-
-        versions["av"] = av.__version__
-    except ImportError:  # the mp4v fallback
-        pass
-    return versions
 
 
 def render_runners(
@@ -228,7 +213,7 @@ def render_runners(
         )
         manifest = {
             **result.to_dict(),
-            "versions": _versions(),
+            "versions": library_versions(("pace-twin", "mujoco", "opencv-python-headless", "av")),
             "summaries": [r.summary() if hasattr(r, "summary") else None for r in runners],
             **(extra or {}),
         }
