@@ -36,13 +36,15 @@ from pace_twin.data.synthetic import (
     generate_trajectory,
 )
 from pace_twin.data.sensor import XSENS_MVN, SensorModel
-from pace_twin.data.trajectory import MIN_SAMPLES, SPLITS, STORED_SPLITS, Dataset, Trajectory
+from pace_twin.data.trajectory import MIN_SAMPLES, REPLAY_SPLITS, SPLITS, STORED_SPLITS, Dataset, Trajectory, min_jerk
 
 __all__ = [
     "Trajectory",
     "Dataset",
     "SPLITS",
     "STORED_SPLITS",
+    "REPLAY_SPLITS",
+    "min_jerk",
     "MIN_SAMPLES",
     "builtin_dataset",
     "load_dataset",

@@ -57,7 +57,7 @@ import numpy as np
 
 from pace_twin.data.anthropometry import ANSUR_II, Body
 from pace_twin.data.sensor import XSENS_MVN, SensorModel
-from pace_twin.data.trajectory import Dataset, Trajectory
+from pace_twin.data.trajectory import Dataset, Trajectory, min_jerk
 from pace_twin.tasks import workcell as wc
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
 
@@ -358,16 +358,12 @@ class SubjectStyle:
         back = self.shoulder[:2] - point[:2]
         back = back / max(np.linalg.norm(back), 1e-9)
         scale = self.body.hand_length / _MEAN_HAND_LENGTH
-        return point + np.array([*(0.1 * self.body.hand_length * back), _HAND_UP * scale])
+        return point + np.array([*(0.1 * self.body.hand_length * back), wc.HAND_UP * scale])
 
 
 # --- path primitives: each maps s in [0, 1] (k,) to positions (k, 3) -------------------------------------
 
 Path = Callable[[np.ndarray], np.ndarray]
-
-
-def _min_jerk(s: np.ndarray) -> np.ndarray:
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 def _turn(axis: np.ndarray, radius: float, height: float, azimuth: float, sweep: float,
@@ -382,13 +378,13 @@ def _turn(axis: np.ndarray, radius: float, height: float, azimuth: float, sweep:
         s = np.asarray(s, dtype=float)
         forward = s < go
         u = np.where(forward, s / go, (s - go) / (1.0 - go))
-        angle = np.where(forward, azimuth - sweep * _min_jerk(u), azimuth - sweep + sweep * _min_jerk(u))
+        angle = np.where(forward, azimuth - sweep * min_jerk(u), azimuth - sweep + sweep * min_jerk(u))
         bump = np.where(forward, 0.0, np.sin(np.pi * u) ** 2) * (1.0 if regrip else 0.2)
         r = radius + 0.012 * bump
         out = np.empty((s.size, 3))
         out[:, 0] = axis[0] + r * np.cos(angle)
         out[:, 1] = axis[1] + r * np.sin(angle)
-        out[:, 2] = axis[2] + height + 0.02 * bump - sink * np.where(forward, _min_jerk(u), 1.0)
+        out[:, 2] = axis[2] + height + 0.02 * bump - sink * np.where(forward, min_jerk(u), 1.0)
         return out
 
     return path
@@ -399,7 +395,7 @@ def _curve(p0: np.ndarray, p1: np.ndarray, via: np.ndarray | None, lift: float) 
     (straight when None), plus a vertical arc of height ``lift`` (zero velocity at both ends)."""
 
     def path(s: np.ndarray) -> np.ndarray:
-        u = _min_jerk(s)[:, None]
+        u = min_jerk(s)[:, None]
         if via is None:
             out = p0 + u * (p1 - p0)
         else:
@@ -518,7 +514,6 @@ class _Script:
 
 # --- the three scripts (nominal durations in s) ---------------------------------------------------------
 
-_HAND_UP = 0.03  # the tracked hand point (wrist) sits above what the fingers hold, m (for a mean hand)
 _MEAN_HAND_LENGTH = (ANSUR_II["male"]["hand_length"][0] + ANSUR_II["female"]["hand_length"][0]) / 2
 _MEAN_STATURE = (ANSUR_II["male"]["stature"][0] + ANSUR_II["female"]["stature"][0]) / 2
 _RAIL_GRIP = 0.02  # the hand holds a rail this far below its top end, m

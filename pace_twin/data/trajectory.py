@@ -24,14 +24,22 @@ import numpy as np
 
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
 
-__all__ = ["Trajectory", "Dataset", "SPLITS", "STORED_SPLITS", "MIN_SAMPLES"]
+__all__ = ["Trajectory", "Dataset", "SPLITS", "STORED_SPLITS", "REPLAY_SPLITS", "MIN_SAMPLES", "min_jerk"]
 
 #: Splits stored in a dataset (each trajectory belongs to exactly one).
 STORED_SPLITS = ("reference", "train", "validation", "test")
 #: Every split name `Dataset.split` accepts; ``training`` is ``train`` + ``validation``.
 SPLITS = ("reference", "train", "validation", "training", "test")
+#: The splits whose demonstrations an episode can replay (every split but the reference).
+REPLAY_SPLITS = tuple(s for s in SPLITS if s != "reference")
 #: A trajectory needs at least this many samples to be usable (estimators and DTW windows need a few).
 MIN_SAMPLES = 10
+
+
+def min_jerk(s):
+    """The minimum-jerk time scaling ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` in [0, 1] (a float or an array):
+    0 to 1 with zero velocity and acceleration at both ends."""
+    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 def _freeze(value):

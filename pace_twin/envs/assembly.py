@@ -20,18 +20,18 @@ import math
 import gymnasium as gym
 import numpy as np
 
+from pace_twin.data.trajectory import REPLAY_SPLITS
 from pace_twin.envs._phase import sample_count, shared_streams
 from pace_twin.envs._timeline import Collaboration, EpisodeDurations, sample_episode_durations
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, decision, encode_observation, observation_space
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
+from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.durations import DurationModel
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
 
-DEFAULT_ESTIMATOR = "os-dtw-wp"
-_SPLITS = ("train", "validation", "training", "test")
 _HUD_CANVAS = (640, 480)  # (width, height) the rgb_array HUD is drawn at, then cropped to its panel
 
 
@@ -79,8 +79,8 @@ class PaceAssemblyEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
         self.render_mode = render_mode
-        if split not in _SPLITS:
-            raise ValueError(f"split: expected one of {', '.join(_SPLITS)}, got {split!r}")
+        if split not in REPLAY_SPLITS:
+            raise ValueError(f"split: expected one of {', '.join(REPLAY_SPLITS)}, got {split!r}")
         if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 0):
             raise ValueError(f"lam: expected a finite weight > 0, got {lam!r}")
         if not (isinstance(max_decisions, int) and max_decisions >= 1):

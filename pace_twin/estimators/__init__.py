@@ -49,7 +49,7 @@ from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import PARAMS_ENV, load_params, tuned_params
 from pace_twin.estimators.preparation import prepared
 from pace_twin.estimators.promp import ProMPPhaseEstimator
-from pace_twin.estimators.registry import ENTRY_POINT_GROUP, available, make, register, resolve
+from pace_twin.estimators.registry import DEFAULT_ESTIMATOR, ENTRY_POINT_GROUP, available, make, register, resolve
 from pace_twin.estimators.truth import TRUTHS, phase_truth
 from pace_twin.estimators.tuning import TuneResult, tune
 
@@ -73,6 +73,7 @@ __all__ = [
     "register",
     "resolve",
     "ENTRY_POINT_GROUP",
+    "DEFAULT_ESTIMATOR",
     "check_estimator",
     "CheckReport",
     "EstimatorCheckError",

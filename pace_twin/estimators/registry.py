@@ -31,10 +31,12 @@ from pace_twin.estimators.parameters import tuned_params
 from pace_twin.exceptions import EstimatorError
 from pace_twin.plugins import load_attr
 
-__all__ = ["ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
+__all__ = ["DEFAULT_ESTIMATOR", "ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
            "fingerprint"]
 
 ENTRY_POINT_GROUP = "pace_twin.estimators"
+#: The estimator the twin and the environments use unless told otherwise (OS-DTW-WP, the paper's choice).
+DEFAULT_ESTIMATOR = "os-dtw-wp"
 
 _REGISTRY: dict[str, Callable[..., ProgressEstimator]] = {}
 

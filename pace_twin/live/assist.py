@@ -23,13 +23,13 @@ import time
 
 import numpy as np
 
-from pace_twin.envs._timeline import JOINT_HUMAN_INDEX, WaitLedger, sample_episode_durations
+from pace_twin.envs._timeline import WaitLedger, sample_episode_durations
 from pace_twin.envs.spaces import ASSIST, encode_observation
 from pace_twin.live.messages import SCHEMA_VERSION
 from pace_twin.live.pipeline import DEFAULT_END_PHASE, ActionModel, HumanProgress
 from pace_twin.live.receiver import StreamSample
 from pace_twin.live.resampling import GridSample, TimeCodeResampler
-from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, N_JOINT_ACTIONS
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_HUMAN_INDEX, N_JOINT_ACTIONS
 
 __all__ = ["AssistLoop", "N_ROBOT_MOVES"]
 

@@ -15,14 +15,13 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pace_twin.tasks.chair_assembly import JOINT_ACTIONS
+from pace_twin.tasks.chair_assembly import JOINT_IDS
 from pace_twin.files import atomic_write_text, staged_folder
 from pace_twin.stats import METHODS_NOTE, mean_interval, paired_difference
 from pace_twin.provenance import library_versions
 
 __all__ = ["Evaluation", "evaluate", "run_episode", "aggregate", "paired_costs"]
 
-JOINT_IDS = tuple(j.id for j in JOINT_ACTIONS)
 WAIT_KEYS = ("human_wait", "robot_wait")
 #: The policy others are compared with, seed by seed, where it was evaluated (the paper's method).
 REFERENCE = "pace"

@@ -17,6 +17,8 @@ __all__ = [
     "JOINT_ACTIONS",
     "N_HUMAN_ACTIONS",
     "N_JOINT_ACTIONS",
+    "JOINT_IDS",
+    "JOINT_HUMAN_INDEX",
     "joint_index",
     "check_action",
 ]
@@ -76,6 +78,10 @@ HUMAN_ACTIONS = (
 HUMAN_ONLY_ACTIONS = tuple(a.name for a in HUMAN_ACTIONS if not a.is_joint)
 N_HUMAN_ACTIONS = len(HUMAN_ACTIONS)
 N_JOINT_ACTIONS = len(JOINT_ACTIONS)
+#: The joint actions' ids ("A1", "A2", "A3"), in task order.
+JOINT_IDS = tuple(j.id for j in JOINT_ACTIONS)
+#: The index in :data:`HUMAN_ACTIONS` of each joint action, in task order.
+JOINT_HUMAN_INDEX = tuple(a.index for a in HUMAN_ACTIONS if a.is_joint)
 
 
 def joint_index(human_index: int) -> int | None:

@@ -33,6 +33,7 @@ __all__ = [
     "ASSEMBLY_TABLE",
     "TABLES",
     "BUTTON",
+    "HAND_UP",
     "CUBE_SIZE",
     "CUBE_COLOURS",
     "CUBE_RGBA",
@@ -89,6 +90,9 @@ TABLES = (SORTING_TABLE, WAREHOUSE_TABLE, ASSEMBLY_TABLE)
 
 #: The explicit-assistance button, on the assembly table's near corner (centre of its cap).
 BUTTON = np.array([0.46, -1.12, TABLE_HEIGHT + 0.02])
+#: The tracked hand point (the wrist) sits this far above what the fingers hold, m (for a mean hand; the
+#: synthetic data scale it by hand length, the twin's hand uses it as it is).
+HAND_UP = 0.03
 
 # --- cube sorting -----------------------------------------------------------------------------------
 

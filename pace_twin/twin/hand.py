@@ -30,7 +30,9 @@ import mujoco
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from pace_twin.data.trajectory import min_jerk
 from pace_twin.tasks import workcell as wc
+from pace_twin.tasks.workcell import HAND_UP
 
 __all__ = [
     "HandPath",
@@ -44,8 +46,6 @@ __all__ = [
     "HAND_UP",
 ]
 
-#: The tracked hand point sits this far above what the fingers hold (as in the synthetic data), m.
-HAND_UP = 0.03
 
 
 class HandPath:
@@ -104,7 +104,7 @@ class MinJerkPath(HandPath):
 
     def position(self, t: float, data=None) -> np.ndarray:
         s = min(max((t - self.start) / (self.end - self.start), 0.0), 1.0)
-        return self.p0 + (self.p1 - self.p0) * (s * s * s * (10.0 + s * (-15.0 + 6.0 * s)))
+        return self.p0 + (self.p1 - self.p0) * min_jerk(s)
 
 
 class HoldPath(HandPath):
