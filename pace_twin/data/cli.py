@@ -87,7 +87,8 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from pace_twin.data.io import IMPORT_LIMITS, import_files
+    from pace_twin.data.io import import_files
+    from pace_twin.data.recording import IMPORT_LIMITS
     from pace_twin.exceptions import ConfigurationError
 
     limits = IMPORT_LIMITS

@@ -28,7 +28,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from pace_twin.data.io import IMPORT_LIMITS, ImportLimits, _finish
+from pace_twin.data.recording import IMPORT_LIMITS, ImportLimits, recorded_trajectory
 from pace_twin.exceptions import DataError
 from pace_twin.data.trajectory import Trajectory
 from pace_twin.files import atomic_write_text
@@ -118,7 +118,7 @@ def read_mvnx(path: str | os.PathLike, action: str, subject: int = 0, trial: int
     if column is None:
         raise DataError(f"{where}: no <frames> element (and so no segment {segment!r} positions)")
     meta = {"mvnx_version": version, "frame_rate_hz": frame_rate, "frames": len(times)}
-    return _finish(path, action, subject, trial, dt, np.array(times), np.array(rows).reshape(-1, 3), None,
+    return recorded_trajectory(path, action, subject, trial, dt, np.array(times), np.array(rows).reshape(-1, 3), None,
                    source=where, meta=meta, what="normal frame", limits=limits, check_units=check_units,
                    name=lambda i: f"normal frame {i}")
 

@@ -30,7 +30,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from pace_twin.data.io import UNITS
+from pace_twin.data.recording import UNITS
 
 __all__ = ["DEFAULT_UNITS", "Y_UP_TYPES", "position_scale", "to_project", "from_project", "WorkcellTransform"]
 

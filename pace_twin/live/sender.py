@@ -56,7 +56,7 @@ def _check_rate(rate) -> float:
 
 def _demo(spec: str, rate: float, dataset=None) -> Recording:
     from pace_twin.data import builtin_dataset
-    from pace_twin.data.io import resample
+    from pace_twin.data.recording import resample
     from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, check_action
     from pace_twin.tasks.durations import DurationModel
 
