@@ -50,7 +50,7 @@ def test_cache_is_keyed_by_the_data_not_by_the_dataset_object():
     E.prepared("os-dtw-wp", same, ACTION)
     assert len(preparation._CACHE) == size
     other = _shifted_reference(ds, 0.01)  # other data: a miss, prepared on its own reference
-    assert preparation.data_digest(other, ACTION) != preparation.data_digest(ds, ACTION)
+    assert other.fingerprint() != ds.fingerprint() and same.fingerprint() == ds.fingerprint()
     est = E.prepared("os-dtw-wp", other, ACTION)
     assert len(preparation._CACHE) == size + 1
     np.testing.assert_array_equal(est.reference, other.reference(ACTION).positions)

@@ -34,17 +34,6 @@ def load_data(path: str | None):
     return builtin_dataset() if path is None else load_dataset(path)
 
 
-def data_fingerprint(dataset) -> str:
-    """sha256 (16 hex digits) over every trajectory's action, split, name, dt, positions and phase."""
-    h = hashlib.sha256()
-    for split, traj in dataset.trajectories():
-        h.update(f"{traj.action}|{split}|{traj.name}|{traj.dt!r}|".encode())
-        h.update(np.ascontiguousarray(traj.positions, dtype=np.float64).tobytes())
-        if traj.phase is not None:
-            h.update(np.ascontiguousarray(traj.phase, dtype=np.float64).tobytes())
-    return h.hexdigest()[:16]
-
-
 def inputs_fingerprint() -> str:
     """sha256 (16 hex digits) of what decides the numbers besides the data and the cell's own parameters:
     the pace-twin version, the estimator parameter files (packaged + ``$PACE_TWIN_PARAMS``), the duration

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
-from pace_twin.bench._common import DEFAULT_ESTIMATORS, data_fingerprint, input_files, inputs_fingerprint, load_data
+from pace_twin.bench._common import DEFAULT_ESTIMATORS, input_files, inputs_fingerprint, load_data
 from pace_twin.bench.cells import CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report
@@ -338,7 +338,7 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
     if missing:
         raise ValueError(f"--data {config.data or '(built-in)'}: no demonstrations of {', '.join(missing)}")
     # the data's and the other inputs' fingerprints go into every cell's parameters, hence its id
-    config = config.replace(data_key=f"{data_fingerprint(dataset)}-{inputs_fingerprint()}")
+    config = config.replace(data_key=f"{dataset.fingerprint()}-{inputs_fingerprint()}")
     gl_backend = prepare_gl(config)
     own = executor is None
     executor = executor or make_executor("local")

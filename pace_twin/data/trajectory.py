@@ -16,6 +16,7 @@ Splits (the paper's protocol, FACTS.md), per action:
 from __future__ import annotations
 
 import copy
+import hashlib
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
@@ -240,6 +241,20 @@ class Dataset:
 
     def __len__(self) -> int:
         return sum(1 for _ in self.trajectories())
+
+    def fingerprint(self) -> str:
+        """sha256 (16 hex digits) over every trajectory's action, split, name, dt, positions and phase: equal
+        for equal data, whichever object holds it (computed once: trajectories are read-only)."""
+        memo = self.__dict__.get("_fingerprint")
+        if memo is None:
+            h = hashlib.sha256()
+            for split, traj in self.trajectories():
+                h.update(f"{traj.action}|{split}|{traj.name}|{traj.dt!r}|".encode())
+                h.update(np.ascontiguousarray(traj.positions, dtype=np.float64).tobytes())
+                if traj.phase is not None:
+                    h.update(np.ascontiguousarray(traj.phase, dtype=np.float64).tobytes())
+            memo = self.__dict__["_fingerprint"] = h.hexdigest()[:16]
+        return memo
 
     def __repr__(self) -> str:
         counts = ", ".join(

@@ -98,11 +98,8 @@ _MAX_SHARED = 16
 
 def shared_streams(dataset, split: str, estimator: str, estimator_params: dict | None = None) -> PhaseStreams:
     """The process-wide :class:`PhaseStreams` for this data, split and estimator configuration (keyed by
-    the data's content, :func:`~pace_twin.estimators.preparation.data_digest`, not by the dataset object)."""
-    from pace_twin.estimators.preparation import data_digest
-
-    data = tuple(data_digest(dataset, action, ("training", split)) for action in HUMAN_ONLY_ACTIONS)
-    key = (data, split, estimator, json.dumps(estimator_params or {}, sort_keys=True, default=str))
+    the data's content, :meth:`~pace_twin.data.Dataset.fingerprint`, not by the dataset object)."""
+    key = (dataset.fingerprint(), split, estimator, json.dumps(estimator_params or {}, sort_keys=True, default=str))
     streams = _SHARED.get(key)
     if streams is None:
         streams = PhaseStreams(dataset, split, estimator, estimator_params)

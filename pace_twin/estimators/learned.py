@@ -212,7 +212,6 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
                "b_ih": gru.bias_ih_l0.detach().numpy().copy(), "b_hh": gru.bias_hh_l0.detach().numpy().copy(),
                "w_out": head.weight.detach().numpy().copy(), "b_out": head.bias.detach().numpy().copy(),
                "anchors": np.array(anchors)}
-    from pace_twin.bench._common import data_fingerprint
     from pace_twin.provenance import library_versions
 
     provenance = {
@@ -222,7 +221,7 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
         "labels": "offline Soft-DTW alignment to the reference (gamma 0.01, squared Euclidean)",
         "augmentation": "per epoch: smooth monotone time warp (speed 0.8-1.25x, a in [-0.25, 0.25]), offset sd "
                         "0.02 m, gain sd 5 %, noise sd 0.005 m",
-        "data_fingerprint": data_fingerprint(dataset), "loss_first": losses[0], "loss_last": losses[-1],
+        "data_fingerprint": dataset.fingerprint(), "loss_first": losses[0], "loss_last": losses[-1],
         "seconds": round(time.perf_counter() - t0, 1),
         "versions": library_versions(("pace-twin", "torch", "numpy")),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

@@ -4,9 +4,9 @@ An estimator is prepared on the action's reference demonstration and a training 
 reference, training, dt)``). Every caller (the twin, the environments' phase streams, evaluation, the
 live pipeline and the benchmark suites) goes through :func:`prepared`, which keeps the prepared
 estimators of the process in a small least-recently-used cache keyed by what preparing depends on: the
-registry name, the parameters, the action, the split and a digest of the data it was prepared with
-(never ``id()`` of a dataset, so a dataset that is garbage-collected and another allocated at the same
-address cannot be confused). Each call returns its own copy, whose online state is the caller's.
+registry name, the parameters, the action, the split and the dataset's content fingerprint
+(:meth:`~pace_twin.data.Dataset.fingerprint`; never ``id()`` of a dataset, so a dataset that is
+garbage-collected and another allocated at the same address cannot be confused). Each call returns its own copy, whose online state is the caller's.
 
 This is the in-memory cache of prepared estimators; the on-disk cache of their phase streams is
 :mod:`~pace_twin.estimators.phase_cache`.
@@ -15,11 +15,10 @@ This is the in-memory cache of prepared estimators; the on-disk cache of their p
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 from collections import OrderedDict
 
-__all__ = ["prepared", "build_estimator", "data_digest"]
+__all__ = ["prepared", "build_estimator"]
 
 _CACHE: OrderedDict[tuple, object] = OrderedDict()
 _MAX_CACHED = 64
@@ -42,23 +41,6 @@ def build_estimator(estimator, action: str | None = None, params: dict | None = 
     raise ValueError(f"estimator: expected a name, a factory or an estimator, got {type(estimator).__name__}")
 
 
-def data_digest(dataset, action: str, splits: tuple[str, ...] = ("training",)) -> str:
-    """32 hex digits naming ``action``'s reference and the trajectories of ``splits`` in ``dataset``
-    (their float64 samples, shapes and ``dt``): equal for equal data, whichever object holds it."""
-    from pace_twin.estimators.phase_cache import _update_array
-
-    h = hashlib.sha256()
-    reference = dataset.reference(action)
-    h.update(f"{action}|dt {reference.dt!r}|".encode())
-    _update_array(h, reference.positions)
-    for split in splits:
-        trajectories = dataset.split(action, split)
-        h.update(f"|{split} {len(trajectories)}|".encode())
-        for t in trajectories:
-            _update_array(h, t.positions)
-    return h.hexdigest()[:32]
-
-
 def prepared(spec, dataset, action: str, params: dict | None = None, *, training_split: str = "training"):
     """An estimator for ``action``, prepared on ``dataset``'s reference and ``training_split``.
 
@@ -73,12 +55,13 @@ def prepared(spec, dataset, action: str, params: dict | None = None, *, training
 
     Returns:
         The prepared estimator. For a registry name it is a fresh copy of a cached one (the cache key is
-        name, parameters, action, split and :func:`data_digest`); factories and instances are not cached.
+        name, parameters, action, split and the dataset's fingerprint); factories and instances are not
+        cached.
     """
     if not isinstance(spec, str):
         return _prepare(build_estimator(spec, action, params), dataset, action, training_split)
     key = (spec, action, json.dumps(params or {}, sort_keys=True, default=str), training_split,
-           data_digest(dataset, action, (training_split,)))
+           dataset.fingerprint())
     est = _CACHE.get(key)
     if est is None:
         est = _prepare(build_estimator(spec, action, params), dataset, action, training_split)
