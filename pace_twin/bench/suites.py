@@ -33,9 +33,18 @@ import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Protocol
 
+import pace_twin.bench.assembly as assembly_part
+import pace_twin.bench.completion as completion_part
+import pace_twin.bench.findings as findings_part
+import pace_twin.bench.leaderboard as leaderboard_part
+import pace_twin.bench.phase as phase_part
+import pace_twin.bench.robustness as robustness_part
+import pace_twin.bench.twin as twin_part
+import pace_twin.bench.video as video_part
 from pace_twin.bench._common import DEFAULT_ESTIMATORS, input_files, inputs_fingerprint, load_data
-from pace_twin.bench.cells import CellRun, run_cells
+from pace_twin.bench.cells import Cell, CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report
 from pace_twin.files import atomic_write_text, output_folder, staged_folder
@@ -44,22 +53,37 @@ from pace_twin.provenance import library_versions
 
 _log = logging.getLogger(__name__)
 
-__all__ = ["SuiteConfig", "SUITES", "PARTS", "PAPER_POLICIES", "suite_config", "run_suite", "SuiteResult",
+__all__ = ["SuiteConfig", "SUITES", "Part", "PARTS", "PAPER_POLICIES", "suite_config", "run_suite", "SuiteResult",
            "prepare_gl"]
 
 #: The policies of the paper's Tables 2-4, in its order.
 PAPER_POLICIES = ("explicit", "no-phase", "pace-eu", "pace", "oracle")
 
-#: Part name -> module with ``plan(config)``, ``run_cell(cell, scratch)`` and ``aggregate(config, run, report)``.
-PARTS = {
-    "phase": "pace_twin.bench.phase",
-    "completion": "pace_twin.bench.completion",
-    "assembly": "pace_twin.bench.assembly",
-    "twin": "pace_twin.bench.twin",
-    "robustness": "pace_twin.bench.robustness",
-    "findings": "pace_twin.bench.findings",
-    "video": "pace_twin.bench.video",
-    "leaderboard": "pace_twin.bench.leaderboard",
+
+
+class Part(Protocol):
+    """One part of a suite (each module ``pace_twin.bench.<part>`` is one).
+
+    ``plan(config)`` gives the part's cells; each cell names the ``run_cell(cell, scratch) -> dict`` that a
+    worker runs (:attr:`Cell.fn <pace_twin.bench.cells.Cell>`); ``aggregate(config, run, report)`` turns
+    the completed cells into the part's tables and figures and returns its summary.
+    """
+
+    def plan(self, config: SuiteConfig) -> list[Cell]: ...
+
+    def aggregate(self, config: SuiteConfig, run: CellRun, report: Report) -> dict: ...
+
+
+#: Part name -> the :class:`Part`, in report order.
+PARTS: dict[str, Part] = {
+    "phase": phase_part,
+    "completion": completion_part,
+    "assembly": assembly_part,
+    "twin": twin_part,
+    "robustness": robustness_part,
+    "findings": findings_part,
+    "video": video_part,
+    "leaderboard": leaderboard_part,
 }
 
 
@@ -226,12 +250,6 @@ def prepare_gl(config: SuiteConfig) -> str | None:
         return None
 
 
-def _module(part: str):
-    import importlib
-
-    return importlib.import_module(PARTS[part])
-
-
 def run_suite(config: SuiteConfig, out: str | os.PathLike, *, executor: Executor | None = None,
               progress: bool = True, command: list[str] | None = None, force: bool = False) -> SuiteResult:
     """Check the estimators, plan ``config``'s cells, run the ones not cached under ``out`` (all of them
@@ -349,7 +367,7 @@ def _run_suite(config: SuiteConfig, out: Path, executor: Executor | None, progre
         config = _checked(config, checks)
         if config.retrain_policies and "leaderboard" in config.parts:
             config = config.replace(own_policies=retrain_policies(config, out, progress))
-        cells = [cell for part in config.parts for cell in _module(part).plan(config)]
+        cells = [cell for part in config.parts for cell in PARTS[part].plan(config)]
         t_plan = time.perf_counter() - t0
         run = run_cells(cells, out, executor, progress=progress, desc=f"bench {config.name}", force=force)
         executor_info = executor.describe()
@@ -376,7 +394,7 @@ def _aggregate(config, out, stage, run, dataset, executor_info, gl_backend, comm
     aggregate_errors = []
     for part in config.parts:
         try:
-            _module(part).aggregate(config, run, report)
+            PARTS[part].aggregate(config, run, report)
         except Exception as exc:  # one broken aggregation must not lose the other parts' tables
             import traceback
 
