@@ -54,3 +54,6 @@ def test_cache_is_keyed_by_the_data_not_by_the_dataset_object():
     est = E.prepared("os-dtw-wp", other, ACTION)
     assert len(preparation._CACHE) == size + 1
     np.testing.assert_array_equal(est.reference, other.reference(ACTION).positions)
+    fresh = E.prepared("os-dtw-wp", _shifted_reference(ds, 0.02), ACTION, cache=False)  # keeps nothing
+    assert len(preparation._CACHE) == size + 1
+    np.testing.assert_array_equal(fresh.reference, ds.reference(ACTION).positions + [0.0, 0.0, 0.02])

@@ -94,7 +94,7 @@ def run_cell(cell: Cell, scratch: Path) -> dict:
     ds = limited(dataset, action, 1)
     tracemalloc.start()
     try:
-        est = prepared(p["estimator"], ds, action)
+        est = prepared(p["estimator"], ds, action, cache=False)  # preparing's own memory, as a user pays it
         est.start()
         for x in ds.split(action, "test")[0].positions:
             est.update(x)

@@ -41,7 +41,8 @@ def build_estimator(estimator, action: str | None = None, params: dict | None = 
     raise ValueError(f"estimator: expected a name, a factory or an estimator, got {type(estimator).__name__}")
 
 
-def prepared(spec, dataset, action: str, params: dict | None = None, *, training_split: str = "training"):
+def prepared(spec, dataset, action: str, params: dict | None = None, *, training_split: str = "training",
+             cache: bool = True):
     """An estimator for ``action``, prepared on ``dataset``'s reference and ``training_split``.
 
     Args:
@@ -52,13 +53,15 @@ def prepared(spec, dataset, action: str, params: dict | None = None, *, training
         action: the human action.
         params: keyword parameters for the estimator.
         training_split: the split passed to ``prepare`` as its training trajectories.
+        cache: False prepares a new estimator and keeps nothing (what a measurement of preparing's
+            memory or time needs).
 
     Returns:
         The prepared estimator. For a registry name it is a fresh copy of a cached one (the cache key is
         name, parameters, action, split and the dataset's fingerprint); factories and instances are not
         cached.
     """
-    if not isinstance(spec, str):
+    if not cache or not isinstance(spec, str):
         return _prepare(build_estimator(spec, action, params), dataset, action, training_split)
     key = (spec, action, json.dumps(params or {}, sort_keys=True, default=str), training_split,
            dataset.fingerprint())
