@@ -34,17 +34,6 @@ def load_data(path: str | None):
     return builtin_dataset() if path is None else load_dataset(path)
 
 
-def data_fingerprint(dataset) -> str:
-    """sha256 (16 hex digits) over every trajectory's action, split, name, dt, positions and phase."""
-    h = hashlib.sha256()
-    for split, traj in dataset.trajectories():
-        h.update(f"{traj.action}|{split}|{traj.name}|{traj.dt!r}|".encode())
-        h.update(np.ascontiguousarray(traj.positions, dtype=np.float64).tobytes())
-        if traj.phase is not None:
-            h.update(np.ascontiguousarray(traj.phase, dtype=np.float64).tobytes())
-    return h.hexdigest()[:16]
-
-
 def inputs_fingerprint() -> str:
     """sha256 (16 hex digits) of what decides the numbers besides the data and the cell's own parameters:
     the pace-twin version, the estimator parameter files (packaged + ``$PACE_TWIN_PARAMS``), the duration
@@ -77,16 +66,6 @@ def input_files() -> dict:
     durations = duration_model_path()
     return {"estimator_params": [str(p.resolve()) for p in params_files()],
             "duration_model": str(durations.resolve()) if durations is not None else "task definitions"}
-
-
-def prepared_estimator(spec: str, action: str, dataset):
-    """``pace_twin.estimators.make(spec, action=action)`` prepared on the action's reference and training split."""
-    from pace_twin.estimators import make
-
-    est = make(spec, action=action)
-    est.prepare(dataset.reference(action).positions, [t.positions for t in dataset.split(action, "training")],
-                dataset.dt)
-    return est
 
 
 def fitted_predictors(estimator, action: str, dataset, label: str):

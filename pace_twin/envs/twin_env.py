@@ -22,13 +22,13 @@ import math
 
 import gymnasium as gym
 
+from pace_twin.data.trajectory import REPLAY_SPLITS
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, observation_space
 from pace_twin.tasks.observation import decision
 
 __all__ = ["PaceTwinEnv"]
 
-_SPLITS = ("train", "validation", "training", "test")
 
 
 class PaceTwinEnv(gym.Env):
@@ -58,8 +58,8 @@ class PaceTwinEnv(gym.Env):
                  max_decisions: int = MAX_DECISIONS, demonstrations: dict | None = None, robot_xml=None,
                  render_mode: str | None = None, camera: str = "overview", width: int = 640, height: int = 480):
         super().__init__()
-        if split not in _SPLITS:
-            raise ValueError(f"split: expected one of {', '.join(_SPLITS)}, got {split!r}")
+        if split not in REPLAY_SPLITS:
+            raise ValueError(f"split: expected one of {', '.join(REPLAY_SPLITS)}, got {split!r}")
         if not (isinstance(lam, (int, float)) and math.isfinite(lam) and lam > 0):
             raise ValueError(f"lam: expected a finite weight > 0, got {lam!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

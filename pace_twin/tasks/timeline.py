@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_HUMAN_INDEX, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 
@@ -38,8 +38,6 @@ __all__ = [
     "optimal_decisions",
 ]
 
-#: ``alpha(l)``: the human-action index of joint action ``l``.
-JOINT_HUMAN_INDEX = tuple(a.index for a in HUMAN_ACTIONS if a.is_joint)
 
 
 @dataclass(frozen=True)

@@ -28,16 +28,16 @@ together and asks the policy at every decision point.
 
 from __future__ import annotations
 
-import copy
-import json
 import time as _time
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
+from pace_twin.estimators.preparation import prepared
+from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks import workcell as wc
-from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, N_JOINT_ACTIONS, joint_index
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, JOINT_HUMAN_INDEX, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.observation import Decision, encode_observation
 from pace_twin.tasks.timeline import EpisodeDurations, WaitLedger
@@ -56,9 +56,7 @@ from pace_twin.twin.states import HumanState, RobotState
 
 __all__ = ["Twin", "TwinRunner", "run_episode", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR"]
 
-DEFAULT_ESTIMATOR = "os-dtw-wp"
 _COLOUR_INDEX = {a.colour: a.index for a in ROBOT_TASK_ACTIONS}
-_JOINT_HUMAN = tuple(a.index for a in HUMAN_ACTIONS if a.is_joint)
 #: Scripted joint actions, s: the hand's reach to the part, what follows the robot's part, the hand's
 #: move on to the start of its next action.
 JOINT_SCRIPT = {"reach_s": 2.0, "settle_s": 0.5, "after_s": 1.5, "key_reach_s": 1.6, "key_after_s": 1.3}
@@ -67,25 +65,6 @@ _STEPS_PER_SAMPLE = 50  # 0.1 s demonstrations at a 2 ms physics step
 
 def _steps(seconds: float) -> int:
     return int(round(seconds / TIMESTEP))
-
-
-_PREPARED = {}  # (id(dataset), estimator, params, action) -> prepared estimator
-
-
-def _prepared_estimator(dataset, name: str, params: dict, action: str):
-    """A prepared estimator for ``action`` (cached per process; each twin works on a copy)."""
-    key = (id(dataset), name, json.dumps(params, sort_keys=True, default=str), action)
-    est = _PREPARED.get(key)
-    if est is None:
-        from pace_twin.estimators import make
-
-        reference = dataset.reference(action)
-        training = [t.positions for t in dataset.split(action, "training")]
-        est = make(name, action=action, **params)
-        est.prepare(reference.positions, training, reference.dt)
-        _PREPARED[key] = est
-        _PREPARED[key + ("dataset",)] = dataset  # keeps id(dataset) valid while cached
-    return est
 
 
 @dataclass
@@ -155,8 +134,8 @@ class Twin:
             for a in HUMAN_ACTIONS:
                 if not a.is_joint:
                     # a copy of the prepared estimator: its online state is this episode's own
-                    self._estimators[a.name] = copy.deepcopy(_prepared_estimator(
-                        dataset, self.estimator_name, self.estimator_params, a.name))
+                    self._estimators[a.name] = prepared(
+                        self.estimator_name, dataset, a.name, self.estimator_params)
         self._t_bar = {}
         for a in HUMAN_ACTIONS:
             if not a.is_joint:
@@ -402,7 +381,7 @@ class Twin:
         js = JOINT_SCRIPT
         now = self._n * TIMESTEP
         hand = self.data.mocap_pos[self.scene.hand_mocap].copy()
-        next_j = _JOINT_HUMAN[l] + 1
+        next_j = JOINT_HUMAN_INDEX[l] + 1
         if next_j < len(HUMAN_ACTIONS):
             target_after = self._next_start(next_j)
         else:
@@ -438,7 +417,7 @@ class Twin:
         l = self._l
         jid = JOINT_ACTIONS[l].id
         start = self._t(self._joint_start)
-        self.actions.append({"actor": "joint", "action": HUMAN_ACTIONS[_JOINT_HUMAN[l]].name, "id": jid,
+        self.actions.append({"actor": "joint", "action": HUMAN_ACTIONS[JOINT_HUMAN_INDEX[l]].name, "id": jid,
                              "start": start, "end": self.time, "duration": self.time - start})
         self.joint_done += 1
         self._l += 1
@@ -449,7 +428,7 @@ class Twin:
             self.events.append((self.time, "assembly done"))
             return
         self._start_robot(RobotState.HOMING, self._homing[l])
-        self._start_human_action(_JOINT_HUMAN[l] + 1)
+        self._start_human_action(JOINT_HUMAN_INDEX[l] + 1)
 
     # --- stepping --------------------------------------------------------------------------------------
     def _advance(self, n_steps: int) -> None:
