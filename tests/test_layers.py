@@ -18,7 +18,7 @@ PACKAGE = Path(pace_twin.__file__).parent
 #: Lowest first. ``foundation``: helpers with no domain knowledge; ``cli``: the command line, on top.
 LAYERS = ("foundation", "dtw", "tasks", "data", "estimators", "twin", "envs", "policies", "render", "live",
           "bench", "cli")
-FOUNDATION = ("exceptions", "files", "stats", "userdata", "plugins", "assets")
+FOUNDATION = ("exceptions", "files", "stats", "userdata", "plugins", "provenance", "assets")
 CLI = ("cli", "cli_options", "__main__")
 
 #: (importer, imported) -> why it is still there.
@@ -32,9 +32,6 @@ UPWARD_EXCEPTIONS = {
     ("pace_twin.envs.twin_env", "pace_twin.render"):
         "PaceTwin-v0's render('rgb_array') uses the off-screen FrameRenderer, the GL configuration and the "
         "HUD; same remedy as above",
-    ("pace_twin.estimators.learned", "pace_twin.bench._common"):
-        "the GRU weights' provenance uses bench's data_fingerprint; a provenance module below both replaces "
-        "it (issue 11, the estimator/provenance part of the restructuring)",
 }
 
 
