@@ -1,4 +1,4 @@
-"""Demonstration data: generation speed and the synthetic dataset's statistics against FACTS.md.
+"""Demonstration data: generation speed and the synthetic dataset's statistics against docs/workcell.md.
 
     .venv/bin/python benchmarks/data_stats.py [--seeds 20] [--population 300]
 

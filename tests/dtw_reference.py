@@ -4,7 +4,7 @@ import numpy as np
 
 
 def accumulated_cost(dm: np.ndarray, gamma: float) -> np.ndarray:
-    """R of METHODS.md section 1 from a distance matrix ``dm`` (m, n), with its infinite boundary.
+    """R of docs/methods.md section 1 from a distance matrix ``dm`` (m, n), with its infinite boundary.
 
     Returns the (m + 1, n + 1) matrix whose entry [i + 1, j + 1] is R[i, j]; gamma = 0 is classic DTW.
     """

@@ -1,4 +1,4 @@
-"""Idle accounting of the collaboration POMDP on timelines worked out by hand (METHODS.md section 3)."""
+"""Idle accounting of the collaboration POMDP on timelines worked out by hand (docs/methods.md section 3)."""
 
 import itertools
 
@@ -18,7 +18,7 @@ from pace_twin.tasks import (
 
 
 def worked(**changes) -> EpisodeDurations:
-    """METHODS.md's worked timeline: moves 8 s, rail placing 22 s, J1 10 s, P1 11 s, E1 5 s, robot 3 s in."""
+    """docs/methods.md's worked timeline: moves 8 s, rail placing 22 s, J1 10 s, P1 11 s, E1 5 s, robot 3 s in."""
     base = dict(human=(22.0, 10.0, 18.0, 3.0, 40.0, 3.0), prepare=(11.0, 8.0, 9.0), homing=(5.0, 4.0, 4.0),
                 robot_task=(8.0,) * 40, first_robot_action=0, robot_offset=3.0)
     base.update(changes)

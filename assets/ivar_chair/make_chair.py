@@ -4,7 +4,7 @@ Run from the repository root::
 
     .venv/bin/python assets/ivar_chair/make_chair.py
 
-Every number comes from ``pace_twin.tasks.workcell`` (the Ivar dimensions of FACTS.md: W 0.39, D 0.50,
+Every number comes from ``pace_twin.tasks.workcell`` (the Ivar dimensions of docs/workcell.md: W 0.39, D 0.50,
 H 0.88, seat height 0.45 m). Parts, each in its own body frame:
 
 - ``right_side`` / ``left_side``: a ladder-like side frame: a front and a back leg (square section

@@ -21,7 +21,7 @@ def fit_human_durations(dataset: Dataset, split: str = "training", *, include_re
         dataset: the demonstrations.
         split: which split to fit (default ``training``: train + validation, 20 per action).
         include_reference: also count the reference demonstration (default True: the paper tunes and
-            trains on 21 trajectories per action, and METHODS.md's nominal duration ``t_bar`` averages
+            trains on 21 trajectories per action, and docs/methods.md's nominal duration ``t_bar`` averages
             the training trajectories and the reference). Ignored when ``split`` is ``reference``.
 
     Returns:

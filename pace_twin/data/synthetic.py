@@ -84,7 +84,7 @@ DEFAULT_SEED = 2025
 #: Extra stream id for the per-subject style draws (distinct from action indices 0..2).
 STYLE_STREAM = 1000  # (and STYLE_STREAM + 1, + 2 for the orders of the stratified speeds and turn rates)
 
-#: The paper's protocol (FACTS.md): 5 training subjects x 4 trials (trials 1-3 train, trial 4 validates),
+#: The paper's protocol (docs/workcell.md): 5 training subjects x 4 trials (trials 1-3 train, trial 4 validates),
 #: one extra demonstration of subject 1 as the reference, 12 test subjects x 2 trials, two of them
 #: (subjects 2 and 3) also training subjects.
 TRAIN_SUBJECTS = (1, 2, 3, 4, 5)
@@ -136,7 +136,7 @@ class GeneratorConfig:
             axis, centred on the direction to the working shoulder, rad.
         turn_sweep_range: (lo, hi) uniform range of a subject's wrist rotation per key turn, rad (bounded
             by the forearm's functional 50 + 50 deg and typical 70 + 85 deg pronation-supination range,
-            Morrey 1981 / Rickert 2008 via PEOPLE_SAFETY_SENSING.md).
+            Morrey 1981 / Rickert 2008).
         screw_rotation: how far a screw is turned to drive it home, rad: a subject needs about
             ``screw_rotation / sweep`` turns, one more or less per trial.
         turns_per_set_range: (lo, hi) inclusive range of a subject's key turns between regrips (within a
@@ -631,7 +631,7 @@ _MEAN_SWEEP = 2.05  # rad, the middle of the default turn_sweep_range
 
 
 _SCRIPTS = {"rail_placing": _rail_placing, "screw_placing": _screw_placing, "screwing": _screwing}
-#: Calibration of each script's nominal durations so that the population mean duration is FACTS.md's
+#: Calibration of each script's nominal durations so that the population mean duration is docs/workcell.md's
 #: (22 / 18 / 40 s) with the default knobs (measured over 300 subjects: ``benchmarks/data_stats.py``).
 _TIME_SCALE = {"rail_placing": 0.985, "screw_placing": 0.908, "screwing": 1.118}
 

@@ -4,7 +4,7 @@ A trajectory is the right hand's position in the workcell frame (metres, z up), 
 seconds, for one human-only action (``rail_placing``, ``screw_placing``, ``screwing``) done by one
 subject in one trial. Synthetic trajectories also carry their exact ground-truth phase.
 
-Splits (the paper's protocol, FACTS.md), per action:
+Splits (the paper's protocol, docs/workcell.md), per action:
 
 - ``reference``: one extra demonstration, the DTW reference;
 - ``train``: 5 training subjects x 3 trials (15), trains the policy;

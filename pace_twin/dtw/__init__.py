@@ -1,4 +1,4 @@
-"""pace_twin.dtw: the alignment core (METHODS.md section 1).
+"""pace_twin.dtw: the alignment core (docs/methods.md section 1).
 
 Offline Soft-DTW (value and expected alignment), open-end DTW / Soft-DTW phases over whole queries and
 batches of queries, and the online estimator :class:`OnlineOSDTW`, for the Euclidean, squared Euclidean

@@ -1,4 +1,4 @@
-"""``pace_twin/PaceAssembly-v0``: the PACE collaboration POMDP (paper 2.4, METHODS.md section 3).
+"""``pace_twin/PaceAssembly-v0``: the PACE collaboration POMDP (paper 2.4, docs/methods.md section 3).
 
 The robot sorts cubes; at the end of each sorting move (and of each homing action) the policy decides
 0 (one more sorting move) or 1 (assist: prepare the next joint action, do it with the human, home). The

@@ -1,4 +1,4 @@
-"""Completion-time prediction from a phase estimate (paper Section 2.3; METHODS.md section 2).
+"""Completion-time prediction from a phase estimate (paper Section 2.3; docs/methods.md section 2).
 
 With ``t`` the elapsed time of the action (s), ``tau`` the estimated phase and ``t_bar`` the nominal
 duration (mean duration of the reference and the training trajectories):

@@ -5,7 +5,7 @@ elapsed time, estimated phase, the end-of-action rule). The robot side is the ro
 robot whose sorting, preparatory, joint and homing durations are drawn from the duration model with the
 seed (:func:`pace_twin.tasks.timeline.sample_episode_durations`, the abstract environment's draw, the
 twin-fitted model), running on the stream's clock; a controller of a real robot replaces it by
-reporting its own state. The semantics are the POMDP's (METHODS.md section 3, :mod:`pace_twin.tasks.timeline`):
+reporting its own state. The semantics are the POMDP's (docs/methods.md section 3, :mod:`pace_twin.tasks.timeline`):
 decisions at the end of each sorting move and of each homing action; on ``assist`` the robot prepares
 the next joint action, which starts once both the robot is prepared and the human has finished its part,
 lasts its drawn duration, and is followed by the robot's homing while the human starts its next action.

@@ -28,7 +28,7 @@ __all__ = [
 class JointAction:
     """A joint action ``a^J_l`` with its robot-side preparatory and homing actions.
 
-    Durations are Gaussian (mean, std) in seconds. Preparation means are the paper's (FACTS.md: 11, 8,
+    Durations are Gaussian (mean, std) in seconds. Preparation means are the paper's (docs/workcell.md: 11, 8,
     9 s); joint and homing durations are this project's estimates until the twin measures them
     (``pace-twin twin fit-durations``).
     """
@@ -48,7 +48,7 @@ class HumanAction:
     index: int
     name: str
     description: str
-    duration: tuple[float, float] | None  # (mean, std) s for human-only actions (FACTS.md)
+    duration: tuple[float, float] | None  # (mean, std) s for human-only actions (docs/workcell.md)
     joint: JointAction | None = None
 
     @property

@@ -2,7 +2,7 @@
 
 M = 4 robot-task actions ``a^R_1..a^R_4``: "sort a red / green / blue / yellow cube" (pick it from the
 tray, drop it into its bin; the twin recycles sorted cubes to the tray). Each move lasts about 8 s
-(FACTS.md); the far bins take a little longer. The twin measures these (``pace-twin twin
+(docs/workcell.md); the far bins take a little longer. The twin measures these (``pace-twin twin
 fit-durations``).
 """
 

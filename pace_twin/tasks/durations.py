@@ -90,7 +90,7 @@ class DurationModel:
 
     @classmethod
     def from_task(cls) -> "DurationModel":
-        """The task definitions' durations (FACTS.md means; this project's spreads)."""
+        """The task definitions' durations (docs/workcell.md means; this project's spreads)."""
         return cls(
             human={a.name: a.duration for a in HUMAN_ACTIONS if not a.is_joint},
             joint=[j.joint for j in JOINT_ACTIONS],

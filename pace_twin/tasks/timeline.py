@@ -1,4 +1,4 @@
-"""The collaboration's event timeline and its idle-time accounting (METHODS.md section 3), pure Python.
+"""The collaboration's event timeline and its idle-time accounting (docs/methods.md section 3), pure Python.
 
 Two pieces, usable on their own:
 
@@ -198,7 +198,7 @@ class Transition:
 
 
 class Collaboration:
-    """The POMDP's dynamics driven by explicit durations (METHODS.md section 3, worked timeline).
+    """The POMDP's dynamics driven by explicit durations (docs/methods.md section 3, worked timeline).
 
     The state between decisions: time ``t`` of the current decision, the next joint action ``l``, the
     number ``k`` of sorting moves started so far, and the time ``reach`` at which the human reaches joint

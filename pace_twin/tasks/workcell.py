@@ -8,8 +8,8 @@ Frame: the workcell frame, metres, z up, origin on the floor below the robot bas
 pedestal whose top is level with the tables; the sorting table is in front of it (+x), the warehouse table
 to its left (+y), the assembly table to its right (-y), where the human works, facing +y.
 
-Chair dimensions are the IKEA Ivar chair's (FACTS.md): W 0.39, D 0.50, H 0.88, seat height 0.45. The chair
-is assembled lying on its right side (a choice of this project; FACTS.md puts every part but the right side
+Chair dimensions are the IKEA Ivar chair's (docs/workcell.md): W 0.39, D 0.50, H 0.88, seat height 0.45. The chair
+is assembled lying on its right side (a choice of this project; docs/workcell.md puts every part but the right side
 on the warehouse table, here the parts the human handles alone, rails and screws, wait on a tray at the
 assembly table's far end, within the human's reach, and the robot fetches the left side and the keys from
 the warehouse table): the right side lies flat on the assembly table, the four rails are

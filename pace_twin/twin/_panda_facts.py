@@ -1,4 +1,4 @@
-"""Franka Emika Panda numbers (FACTS.md): kinematics, joint limits, masses, gripper, home pose.
+"""Franka Emika Panda numbers (docs/workcell.md): kinematics, joint limits, masses, gripper, home pose.
 
 The one place these numbers live in code: ``assets/panda/make_panda.py`` builds the MJCF from them, the
 robot adapter (``pace_twin.twin.robot``) and the motion planner (``pace_twin.twin.motion``) read the

@@ -74,7 +74,7 @@ class JointLimits:
     torque: np.ndarray
 
 
-#: The Panda datasheet limits (FACTS.md).
+#: The Panda datasheet limits (docs/workcell.md).
 PANDA_LIMITS = JointLimits(Q_MIN, Q_MAX, V_MAX, A_MAX, J_MAX, TAU_MAX)
 
 

@@ -2,7 +2,7 @@
 
 :class:`Twin` is the episode's state machine at the physics rate (2 ms). The robot runs planned skills
 (:mod:`pace_twin.twin.skills`): a sorting move picks a cube from the tray and drops it into the bin of its
-colour, starting and ending at the home pose, after which the policy decides (METHODS.md section 3):
+colour, starting and ending at the home pose, after which the policy decides (docs/methods.md section 3):
 0 one more sorting move, 1 assist: the preparatory action (fetch the left side or a key from the warehouse
 table), the joint action with the human as soon as both are ready (co-transport of the side into its seat,
 or the key hand-over at ``HANDOVER_POINT``), then homing, which ends at a decision point too. The human
