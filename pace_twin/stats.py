@@ -114,9 +114,15 @@ def mean_interval(values: Sequence[float], confidence: float = 0.95, *, seed: in
 
 
 def paired_difference(a: Mapping[int, float], b: Mapping[int, float], confidence: float = 0.95, *,
-                      seed: int = 0) -> Interval:
-    """Interval of the mean of ``a[s] - b[s]`` over the seeds ``s`` in both mappings (seed -> value)."""
+                      seed: int = 0, method: str = "auto") -> Interval:
+    """Interval of the mean of ``a[s] - b[s]`` over the seeds ``s`` in both mappings (seed -> value).
+
+    ``method``: ``"auto"`` (:func:`mean_interval`: t, or the BCa bootstrap for a skewed sample) or ``"t"``
+    (always the paired Student t interval)."""
+    if method not in ("auto", "t"):
+        raise ValueError(f"paired difference: method expected 'auto' or 't', got {method!r}")
     shared = sorted(set(a) & set(b))
     if not shared:
         raise ValueError("paired difference: the two samples share no seed")
-    return mean_interval([a[s] - b[s] for s in shared], confidence, seed=seed)
+    diffs = [a[s] - b[s] for s in shared]
+    return t_interval(diffs, confidence) if method == "t" else mean_interval(diffs, confidence, seed=seed)

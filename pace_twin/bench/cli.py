@@ -1,4 +1,4 @@
-"""``pace-twin bench SUITE [--estimator NAME|module:attr ...] [--data DIR] [--seeds N] [--executor local|ray]
+"""``pace-twin bench SUITE [--estimator NAME|module:attr ...] [--data DIR] [--seeds N] [--episodes N] [--executor local|ray]
 [--address ADDR] [--workers N] [--cell-timeout S] [--out DIR] [--force]``."""
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ def add_commands(subparsers) -> None:
     p.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="evaluation seeds per policy (assembly; twin: its episode count, at most the suite's "
                         "own in quick/paper); default per suite (1000 for assembly and paper)")
+    p.add_argument("--episodes", type=int, default=None, metavar="N",
+                   help="twin episodes per policy (seeds 0..N-1) in every suite with a twin part, replacing the "
+                        "suite's own (e.g. `bench twin --episodes 200`)")
     p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool or Ray")
     p.add_argument("--address", default=None, metavar="ADDR",
                    help="Ray cluster address (auto or HOST:PORT); without it a local Ray instance is started")
@@ -78,6 +81,10 @@ def _bench(args) -> int:
     if args.data is not None and not Path(args.data).is_dir():
         raise FileNotFoundError(f"--data {args.data}: no such dataset folder")
     extra = {"policies": (*SUITES[args.suite].policies, *args.policy)} if args.policy else {}
+    if args.episodes is not None:
+        if args.episodes < 1:
+            raise ValueError(f"--episodes: expected an integer >= 1, got {args.episodes}")
+        extra["twin_seeds"] = args.episodes
     if args.retrain_policies is not None:
         extra["retrain_policies"] = args.retrain_policies
     if args.retrain_timesteps is not None:
@@ -93,7 +100,7 @@ def _bench(args) -> int:
         command.append("--retrain-policies" if args.retrain_policies else "--no-retrain-policies")
     if args.retrain_timesteps is not None:
         command.append(f"--retrain-timesteps={args.retrain_timesteps}")
-    for flag in ("data", "seeds", "executor", "address", "workers", "cell_timeout", "out"):
+    for flag in ("data", "seeds", "episodes", "executor", "address", "workers", "cell_timeout", "out"):
         if getattr(args, flag) is not None:
             command.append(f"--{flag.replace('_', '-')}={getattr(args, flag)}")
     prepare_gl(config)  # before Ray starts its workers with this environment

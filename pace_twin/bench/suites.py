@@ -8,7 +8,8 @@ part           reproduces
 phase          Fig. 9 (phase MSE per quartile, task and estimator; exact and Soft-DTW truth), Figs. 7-8
 completion     Table 1 (completion-time MAE per quartile) and Fig. 10 (error curves)
 assembly       Tables 3 (train split) and 4 (test split): waits and cost of every policy over N seeds
-twin           the same policies in the MuJoCo twin (fewer seeds): waits, cost, robot durations
+twin           the same policies in the MuJoCo twin: waits, cost, safety, robot durations, paired
+               differences against PACE w/o phase, and the twin against the POMDP on the same seeds
 robustness     (beyond the paper) phase MSE and completion MAE of every estimator under perturbations
 findings       (no cells) the paper's findings checked against the tables above, one row each
 video          one evaluation video of the twin with the HUD (and its contact sheet)
@@ -99,8 +100,11 @@ class SuiteConfig:
         policies: policies of assembly/twin (plug-ins add ``pace`` variants fed their phase).
         assembly_seeds, assembly_chunk: seeds per policy and split, seeds per cell. assembly_splits:
             ``("train", "test")`` for Tables 3 and 4.
-        twin_seeds: episodes per policy in physics. twin_max_time_s: stop an episode after this much
-            simulated time (None: run to the end).
+        twin_seeds: episodes per policy in physics; twin_chunk: seeds per twin cell. twin_max_time_s: stop
+            an episode after this much simulated time (None: run to the end). twin_faults: the twin's fault
+            options for the faults-on episodes (``grasp_slip`` probability, ``part_offset`` m,
+            ``hand_late`` s; chosen for a visible effect, not from a source), run only where the twin takes
+            a ``faults`` option; twin_fault_seeds: faults-on episodes per policy (None: ``twin_seeds``).
         video: ``{"policy", "seed", "seconds", "size", "fps", "camera"}`` of the evaluation video.
         robustness_levels: ``"full"`` (every level of each perturbation axis) or ``"quick"`` (none and
             the most severe).
@@ -125,7 +129,10 @@ class SuiteConfig:
     assembly_chunk: int = 100
     assembly_splits: tuple[str, ...] = ("train", "test")
     twin_seeds: int = 10
+    twin_chunk: int = 10
     twin_max_time_s: float | None = None
+    twin_faults: dict = field(default_factory=lambda: {"grasp_slip": 0.1, "part_offset": 0.02, "hand_late": 2.0})
+    twin_fault_seeds: int | None = None
     video: dict = field(default_factory=lambda: {"policy": "pace", "seed": 0, "seconds": 30.0,
                                                   "size": [480, 360], "fps": 15, "camera": "overview"})
     robustness_levels: str = "full"
@@ -153,15 +160,17 @@ SUITES: dict[str, SuiteConfig] = {
     "phase": SuiteConfig("phase", ("phase",)),
     "completion": SuiteConfig("completion", ("completion",)),
     "assembly": SuiteConfig("assembly", ("assembly",), assembly_seeds=1000, assembly_chunk=100),
-    "twin": SuiteConfig("twin", ("twin",), twin_seeds=20),
+    "twin": SuiteConfig("twin", ("twin",), twin_seeds=20, twin_chunk=5),
     "robustness": SuiteConfig("robustness", ("robustness",)),
     "leaderboard": SuiteConfig("leaderboard", ("phase", "completion", "leaderboard"), leaderboard_seeds=1000,
                                assembly_chunk=100, leaderboard_twin_seeds=10),
-    "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3, robustness_levels="quick",
+    "quick": SuiteConfig("quick", _ALL, assembly_seeds=200, assembly_chunk=50, twin_seeds=3, twin_chunk=1,
+                         twin_fault_seeds=2, robustness_levels="quick",
                          leaderboard_seeds=100, leaderboard_twin_seeds=1,
                          video={"policy": "pace", "seed": 0, "seconds": 60.0, "size": [480, 360], "fps": 15,
                                 "camera": "overview"}),
-    "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=20,
+    "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=200, twin_chunk=10,
+                         twin_fault_seeds=100,
                          leaderboard_seeds=1000, leaderboard_twin_seeds=10, retrain_policies=True,
                          video={"policy": "pace", "seed": 0, "seconds": None, "size": [640, 480], "fps": 30,
                                 "camera": "overview"}),
