@@ -38,6 +38,12 @@ def assembly_rows(pace_cost: float):
             ["pace", 0.9, 2.0, 0.0, 2.0, 0.5, 2.0, pace_cost, 0.3, 1000]]
 
 
+def twin_paired_rows(cost: float):
+    # policy, then mean, 95 % lo, hi of human wait, robot wait and cost minus no-phase's, shared seeds
+    return [["explicit", 30.0, 28.0, 32.0, -9.0, -9.5, -8.5, 81.0, 75.0, 87.0, 200],
+            ["pace", 0.0, -0.2, 0.2, cost, cost - 1.5, cost + 1.5, cost, cost - 1.5, cost + 1.5, 200]]
+
+
 def run(tmp_path, **tables):
     report = Report(tmp_path, "t")
     for name, rows in tables.items():
@@ -48,13 +54,15 @@ def run(tmp_path, **tables):
 
 def test_findings_follow_the_tables(tmp_path):
     rows = run(tmp_path, phase_mse_exact=phase_rows("os-dtw-wp"), completion_mae=completion_rows(True),
-               assembly_test=assembly_rows(13.0))
+               assembly_test=assembly_rows(13.0), twin_paired=twin_paired_rows(0.4))
     assert list(rows) == list(FINDINGS)
     assert {k: v[1] for k, v in rows.items()} == {
         "OE-DTW poor": "yes", "OS-DTW-EU best in rail and screw placing": "yes", "OS-DTW-WP best in screwing": "yes",
         "hybrid at least as good as nominal and linear": "yes", "baseline error grows with the quartile": "yes",
         "PACE < PACE w/o phase": "yes", "PACE w/EU no better than PACE w/o phase": "no",
-        "robot idle cut vs PACE w/o phase without more human waiting": "yes"}
+        "robot idle cut vs PACE w/o phase without more human waiting": "yes",
+        "PACE < PACE w/o phase in the twin": "no"}
+    assert "cost +0.40 [-1.10, +1.90] s, paired over 200 seeds" in rows["PACE < PACE w/o phase in the twin"][2]
     assert "(45 % less;" in rows["robot idle cut vs PACE w/o phase without more human waiting"][2]
 
 
@@ -63,3 +71,9 @@ def test_findings_that_do_not_hold_or_were_not_measured(tmp_path):
     assert rows["OS-DTW-WP best in screwing"][1] == "no"
     assert rows["hybrid at least as good as nominal and linear"][1] == "no"
     assert rows["PACE < PACE w/o phase"][1] == "not measured"
+    assert rows["PACE < PACE w/o phase in the twin"][1] == "not measured"
+
+
+def test_the_twin_finding_holds_when_the_paired_interval_lies_below_zero(tmp_path):
+    rows = run(tmp_path, twin_paired=twin_paired_rows(-2.0))
+    assert rows["PACE < PACE w/o phase in the twin"][1] == "yes"

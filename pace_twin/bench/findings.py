@@ -2,7 +2,8 @@
 the numbers that decide it.
 
 No cells of its own: it runs after the other parts and reads the tables they wrote (``phase_mse_exact``,
-``completion_mae``, ``assembly_test``); a finding whose table is missing is reported as not measured.
+``completion_mae``, ``assembly_test``, ``twin_paired``); a finding whose table is missing is reported as not
+measured.
 
 =======================================================  =================================================
 finding (paper)                                          reproduced when (this run's tables)
@@ -22,6 +23,9 @@ PACE w/EU no better than PACE w/o phase                  PACE w/EU's mean cost i
 robot idle cut vs PACE w/o phase, no more human waiting  PACE's robot wait (A1-A3) below PACE w/o phase's
                                                          and its human wait not above it (paper: about a
                                                          third less with real users)
+PACE < PACE w/o phase in the twin                        in physics, PACE's cost minus PACE w/o phase's on
+                                                         the same seeds: its paired t 95 % interval lies
+                                                         below 0 (``twin_paired``)
 =======================================================  =================================================
 """
 
@@ -37,7 +41,7 @@ __all__ = ["plan", "aggregate", "FINDINGS"]
 FINDINGS = ("OE-DTW poor", "OS-DTW-EU best in rail and screw placing", "OS-DTW-WP best in screwing",
             "hybrid at least as good as nominal and linear", "baseline error grows with the quartile",
             "PACE < PACE w/o phase", "PACE w/EU no better than PACE w/o phase",
-            "robot idle cut vs PACE w/o phase without more human waiting")
+            "robot idle cut vs PACE w/o phase without more human waiting", "PACE < PACE w/o phase in the twin")
 _DTW = ("oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp")
 #: Relative difference of two MAEs counted as equal (a hybrid that never switches can differ from nominal
 #: in the last digits).
@@ -130,10 +134,21 @@ def _assembly_rows(assembly) -> list[tuple[bool | None, str]]:
     return out
 
 
+def _twin_row(paired) -> tuple[bool | None, str]:
+    """From ``twin_paired`` (policy, then mean, lo, hi of human wait, robot wait and cost, shared seeds)."""
+    pace = next((r for r in paired or [] if r[0] == "pace"), None)
+    if pace is None:
+        return None, "twin_paired not measured"
+    cost, lo, hi, n = pace[7], pace[8], pace[9], pace[10]
+    if lo is None or hi is None:
+        return None, f"cost difference {cost:+.2f} s on {n} seed(s): too few for an interval"
+    return hi < 0, f"PACE minus PACE w/o phase, cost {cost:+.2f} [{lo:+.2f}, {hi:+.2f}] s, paired over {n} seeds"
+
+
 def aggregate(config, run: CellRun, report: Report) -> dict:
     phase = _phase_rows(_load(report, "phase_mse_exact"))  # in FINDINGS order, the completion row 4th
     results = [*phase[:3], _completion_row(_load(report, "completion_mae")), phase[3],
-               *_assembly_rows(_load(report, "assembly_test"))]
+               *_assembly_rows(_load(report, "assembly_test")), _twin_row(_load(report, "twin_paired"))]
     rows = [[name, {True: "yes", False: "no", None: "not measured"}[ok], note]
             for name, (ok, note) in zip(FINDINGS, results)]
     table = Table("paper_findings", "The paper's findings in this run (phase: test split against the exact phase; "

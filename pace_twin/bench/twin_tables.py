@@ -342,10 +342,12 @@ def _agreement_sentence(verdicts: dict[bool, list], rows: list[list]) -> str:
         if not judged:
             text.append(f"With {where} there are too few shared seeds for an interval.")
             continue
-        widths = sorted(iv.half_width for _, m, iv in judged if m == "cost")
+        widths = sorted(iv.half_width for _, m, iv in judged if m == "cost") or [float("nan")]
+        ns = sorted({iv.n for *_, iv in judged})
+        seeds = f"{ns[0]}" if len(ns) == 1 else f"{ns[0]}-{ns[-1]}"
         s = (f"With {where}, the twin and the POMDP agree within the paired 95 % interval (it contains 0) for "
              f"{len(agree)} of {len(judged)} (policy, measure) pairs (cost half-widths {widths[0]:.1f}-"
-             f"{widths[-1]:.1f} s over {min(iv.n for *_, iv in judged)}-{max(iv.n for *_, iv in judged)} seeds)")
+             f"{widths[-1]:.1f} s over {seeds} seeds; by chance alone about 1 in 20 pairs would differ)")
         if apart:
             worst = max(apart, key=lambda x: abs(x[2].mean))
             s += (f"; they differ for {', '.join(f'{p} {_WORDS[m]}' for p, m, _ in apart)}, most in {worst[0]}'s "
