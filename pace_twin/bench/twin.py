@@ -11,9 +11,9 @@ Cells (all cached, spread over the executor's workers or a Ray cluster):
   durations the POMDP drew, for the twin-vs-POMDP table.
 
 Plug-in estimators get a ``pace[...]`` variant fed their phase, as in the assembly part. Keys of the twin's
-summary that older drivers lack (``safety``, ``sensor``, ``reason``) are read where present: absent ones
+summary that older drivers lack (``safety``, ``sensor``, ``end_reason``) are read where present: absent ones
 show as n/a, never as zeros. An episode *ended early* when it did not complete the three joint actions; its
-reason is the driver's ``reason`` where it gives one, else what the summary shows (truncated at the
+reason is the driver's ``end_reason`` where it gives one, else what the summary shows (truncated at the
 decision limit, cut at ``twin_max_time_s``).
 """
 
@@ -124,8 +124,9 @@ def _end_reason(s: dict, end: float) -> str | None:
     """None for an episode that completed the assembly, else why it ended early."""
     if int(s["joint_actions_done"]) >= N_JOINT_ACTIONS:
         return None
-    if s.get("reason"):
-        return str(s["reason"])
+    for key in ("end_reason", "reason"):  # the driver's own words, where it gives them
+        if s.get(key):
+            return str(s[key])
     if s["truncated"]:
         return "truncated at the decision limit"
     if math.isfinite(end) and float(s["sim_time_s"]) >= end - 1e-9:
