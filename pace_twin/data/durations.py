@@ -9,8 +9,9 @@ from __future__ import annotations
 import numpy as np
 
 from pace_twin.data.trajectory import SPLITS, Dataset
+from pace_twin.tasks.durations import DurationModel
 
-__all__ = ["fit_human_durations"]
+__all__ = ["fit_human_durations", "default_durations"]
 
 
 def fit_human_durations(dataset: Dataset, split: str = "training", *, include_reference: bool = True
@@ -41,3 +42,10 @@ def fit_human_durations(dataset: Dataset, split: str = "training", *, include_re
         std = float(durations.std(ddof=1)) if len(durations) > 1 else 0.0
         fits[action] = (float(durations.mean()), std)
     return fits
+
+
+def default_durations(dataset: Dataset, split: str) -> DurationModel:
+    """``DurationModel.load()`` with the human-only durations fitted from ``split`` of ``dataset``: the
+    model ``PaceAssembly-v0`` samples its episodes from (and the twin, to sample the same human timings)."""
+    human = fit_human_durations(dataset, split=split)
+    return DurationModel.load().with_human(human, source=f"DurationModel.load() + human fitted on split {split!r}")

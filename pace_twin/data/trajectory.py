@@ -25,7 +25,8 @@ import numpy as np
 
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
 
-__all__ = ["Trajectory", "Dataset", "SPLITS", "STORED_SPLITS", "REPLAY_SPLITS", "MIN_SAMPLES", "min_jerk"]
+__all__ = ["Trajectory", "Dataset", "SPLITS", "STORED_SPLITS", "REPLAY_SPLITS", "MIN_SAMPLES", "min_jerk",
+           "sample_count", "stretch"]
 
 #: Splits stored in a dataset (each trajectory belongs to exactly one).
 STORED_SPLITS = ("reference", "train", "validation", "test")
@@ -41,6 +42,26 @@ def min_jerk(s):
     """The minimum-jerk time scaling ``10 s^3 - 15 s^4 + 6 s^5`` of ``s`` in [0, 1] (a float or an array):
     0 to 1 with zero velocity and acceleration at both ends."""
     return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def sample_count(duration_s: float, dt: float) -> int:
+    """Samples of a stream lasting ``duration_s`` at period ``dt``: ``round(duration / dt) + 1`` (>= 2)."""
+    return max(2, int(round(duration_s / dt)) + 1)
+
+
+def stretch(positions: np.ndarray, n: int) -> np.ndarray:
+    """Resample ``positions`` (m, d) linearly onto ``n`` samples spanning the same (stretched) time axis.
+
+    Sample ``i`` of the result is the demonstration at fraction ``i / (n - 1)`` of its duration, so with
+    the original period kept the trajectory lasts ``(n - 1) * dt`` seconds. The first and last samples are
+    kept exactly; ``n == m`` gives the samples back unchanged. Returns (n, d) float64.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    m = positions.shape[0]
+    src = np.linspace(0.0, m - 1.0, n)
+    lo = np.minimum(np.floor(src).astype(np.int64), m - 2)
+    w = (src - lo)[:, None]
+    return positions[lo] * (1.0 - w) + positions[lo + 1] * w
 
 
 def _freeze(value):
@@ -150,6 +171,42 @@ class Trajectory:
     def name(self) -> str:
         """A short id, e.g. ``rail_placing/s01_t02``."""
         return f"{self.action}/s{self.subject:02d}_t{self.trial:02d}"
+
+    def warped(self, duration: float) -> "Trajectory":
+        """This demonstration time-warped (uniformly) to last ``duration`` seconds at the same ``dt``.
+
+        The sample count is ``sample_count(duration, dt)``, so the result lasts ``(n - 1) * dt``, at most
+        ``dt / 2`` off ``duration``: exactly the stretched demonstration whose samples ``PaceAssembly-v0``
+        reveals to its estimator (:func:`stretch`, linear), so a twin replaying it with an ideal sensor
+        feeds the estimator the POMDP's samples. Positions and phase are resampled with :func:`stretch`
+        (the phase stays 0 first, 1 last, non-decreasing); the times of ``meta["events"]`` are scaled by
+        the same factor, and ``meta["warped_from_s"]`` records the original duration. Other fields are
+        kept (``fallen_position`` and ``transient_end_phase`` do not depend on time).
+
+        The twin calls it as ``trajectory.warped(draw.human_duration(action))`` with the draw of
+        ``pace_twin.tasks.timeline.draw_episode``; an unstretched replay uses the trajectory itself.
+
+        Raises:
+            ValueError: ``duration`` not a finite number of seconds > 0, or too short for ``MIN_SAMPLES``
+                samples at this ``dt``.
+        """
+        where = f"Trajectory.warped ({self.name})"
+        if isinstance(duration, bool) or not isinstance(duration, (int, float, np.integer, np.floating)) \
+                or not (np.isfinite(duration) and duration > 0):
+            raise ValueError(f"{where}: field 'duration' must be a finite number of seconds > 0, got {duration!r}")
+        n = sample_count(float(duration), self.dt)
+        if n < MIN_SAMPLES:
+            raise ValueError(f"{where}: field 'duration' must give at least {MIN_SAMPLES} samples at dt = "
+                             f"{self.dt} s (>= {(MIN_SAMPLES - 1.5) * self.dt:.3g} s), got {duration!r} s")
+        factor = (n - 1) / (len(self) - 1)
+        meta = dict(self.meta)
+        if "events" in meta:
+            meta["events"] = [[float(event[0]) * factor, *event[1:]] for event in meta["events"]]
+        meta.setdefault("warped_from_s", self.duration)
+        # a * (1 - w) + a * w can round 1 ulp below a on a hold: keep the phase non-decreasing
+        phase = None if self.phase is None else np.maximum.accumulate(stretch(self.phase[:, None], n)[:, 0])
+        return Trajectory(self.action, self.subject, self.trial, self.dt, stretch(self.positions, n), phase,
+                          self.source, meta)
 
     def __repr__(self) -> str:
         return (f"Trajectory({self.name}, m={len(self)}, dt={self.dt}, duration={self.duration:.1f} s, "

@@ -18,28 +18,10 @@ from collections import OrderedDict
 
 import numpy as np
 
+from pace_twin.data.trajectory import sample_count, stretch
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
 
 __all__ = ["stretch", "sample_count", "PhaseStreams", "shared_streams"]
-
-
-def sample_count(duration_s: float, dt: float) -> int:
-    """Samples of a stream lasting ``duration_s`` at period ``dt``: ``round(duration / dt) + 1`` (>= 2)."""
-    return max(2, int(round(duration_s / dt)) + 1)
-
-
-def stretch(positions: np.ndarray, n: int) -> np.ndarray:
-    """Resample ``positions`` (m, d) linearly onto ``n`` samples spanning the same (stretched) time axis.
-
-    Sample ``i`` of the result is the demonstration at fraction ``i / (n - 1)`` of its duration, so with
-    the original period kept the trajectory lasts ``(n - 1) * dt`` seconds. Returns (n, d) float64.
-    """
-    positions = np.asarray(positions, dtype=np.float64)
-    m = positions.shape[0]
-    src = np.linspace(0.0, m - 1.0, n)
-    lo = np.minimum(np.floor(src).astype(np.int64), m - 2)
-    w = (src - lo)[:, None]
-    return positions[lo] * (1.0 - w) + positions[lo + 1] * w
 
 
 class PhaseStreams:

@@ -9,7 +9,9 @@ episode ends when the last joint action is done, so its return is ``-cost``.
 Everything random is drawn at ``reset``: the durations (:class:`~pace_twin.tasks.timeline.EpisodeDurations`),
 the demonstration replayed for each human-only action, and the initial state, from a generator seeded by
 the reset's seed (or, for a seedless reset, by a draw from the env's own generator): the same seed gives
-the same episode whatever came before, and every policy faces the same world on it. ``info`` at reset
+the same episode whatever came before, and every policy faces the same world on it. Those draws are
+:func:`pace_twin.tasks.timeline.draw_episode`'s, which the physics twin calls with the same seed to face the
+same human timings. ``info`` at reset
 carries the whole sampled timeline (``info["timeline"]``), which is how the oracle gets its hindsight.
 """
 
@@ -20,6 +22,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
+from pace_twin.data.durations import default_durations
 from pace_twin.data.trajectory import REPLAY_SPLITS
 from pace_twin.envs._phase import sample_count, shared_streams
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
@@ -29,19 +32,11 @@ from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import decision, encode_observation
-from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, sample_episode_durations
+from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, draw_episode
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
 
 _HUD_CANVAS = (640, 480)  # (width, height) the rgb_array HUD is drawn at, then cropped to its panel
-
-
-def default_durations(dataset, split: str) -> DurationModel:
-    """``DurationModel.load()`` with the human-only durations fitted from ``split`` of ``dataset``."""
-    from pace_twin.data import fit_human_durations
-
-    human = fit_human_durations(dataset, split=split)
-    return DurationModel.load().with_human(human, source=f"DurationModel.load() + human fitted on split {split!r}")
 
 
 class PaceAssemblyEnv(gym.Env):
@@ -116,11 +111,8 @@ class PaceAssemblyEnv(gym.Env):
     # -- gymnasium API -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        episode_seed = int(self.np_random.integers(0, 2**63 - 1))
-        rng = np.random.default_rng(episode_seed)
-        # a fixed number of draws first (the demonstrations), then the durations (their count last)
-        self.demonstrations = {a: int(rng.integers(self.n_demos[a])) for a in HUMAN_ONLY_ACTIONS}
-        self.episode = sample_episode_durations(self.durations, rng, n_robot_moves=self.max_decisions + 1)
+        draw = draw_episode(self.np_random, self.durations, self.n_demos, n_robot_moves=self.max_decisions + 1)
+        episode_seed, self.demonstrations, self.episode = draw
         self._sim = Collaboration(self.episode, lam=self.lam, max_decisions=self.max_decisions)
         self._cost = 0.0
         obs, info = self._observe()

@@ -23,9 +23,11 @@ from pace_twin.tasks.observation import Decision, decision, encode_observation
 from pace_twin.tasks.timeline import (
     JOINT_HUMAN_INDEX,
     Collaboration,
+    EpisodeDraw,
     EpisodeDurations,
     Transition,
     WaitLedger,
+    draw_episode,
     optimal_decisions,
     sample_episode_durations,
 )
@@ -50,9 +52,11 @@ __all__ = [
     "encode_observation",
     "JOINT_HUMAN_INDEX",
     "Collaboration",
+    "EpisodeDraw",
     "EpisodeDurations",
     "Transition",
     "WaitLedger",
+    "draw_episode",
     "optimal_decisions",
     "sample_episode_durations",
 ]

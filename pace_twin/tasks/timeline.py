@@ -20,17 +20,21 @@ Time is in seconds from the moment the human starts its first action (``t = 0``)
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_HUMAN_INDEX, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
+from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_HUMAN_INDEX, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 
 __all__ = [
     "EpisodeDurations",
     "sample_episode_durations",
+    "EpisodeDraw",
+    "draw_episode",
     "WaitLedger",
     "Transition",
     "Collaboration",
@@ -129,6 +133,74 @@ def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_r
     moves = (first_duration, *more.tolist())
     return EpisodeDurations(tuple(human), tuple(prepare), tuple(homing), moves, first,
                             min(offset, first_duration * (1 - 1e-12)))
+
+
+#: The index in :data:`HUMAN_ACTIONS` of each human-only action, by id.
+HUMAN_ONLY_INDEX = {a.name: a.index for a in HUMAN_ACTIONS if not a.is_joint}
+
+
+class EpisodeDraw(NamedTuple):
+    """What one episode's seed decides about the world: the draws of ``PaceAssembly-v0.reset(seed=...)``.
+
+    Attributes:
+        episode_seed: the int drawn from the reset's generator that seeds everything else.
+        demonstrations: ``{action: index}`` per human-only action, an index into the replay split's list
+            (``Dataset.split(action, split)``).
+        durations: the episode's :class:`EpisodeDurations`.
+    """
+
+    episode_seed: int
+    demonstrations: dict[str, int]
+    durations: EpisodeDurations
+
+    def human_duration(self, action: str) -> float:
+        """The sampled duration (s) of the human-only ``action``: what its demonstration is warped to."""
+        if action not in HUMAN_ONLY_ACTIONS:
+            raise ValueError(f"human_duration: action must be one of {', '.join(HUMAN_ONLY_ACTIONS)}, got {action!r}")
+        return float(self.durations.human[HUMAN_ONLY_INDEX[action]])
+
+
+def draw_episode(seed: int | np.random.Generator, model: DurationModel, n_demos: Mapping[str, int],
+                 n_robot_moves: int) -> EpisodeDraw:
+    """The episode of ``seed``: the same draws, in the same order, as ``PaceAssembly-v0.reset(seed=seed)``.
+
+    Args:
+        seed: an int >= 0, turned into a generator exactly as Gymnasium's ``Env.reset(seed=seed)`` does
+            (``gymnasium.utils.seeding.np_random``); or that generator itself (the POMDP passes its
+            ``self.np_random``, which also covers seedless resets).
+        model: the duration model (the POMDP's default is ``pace_twin.data.durations.default_durations``
+            of its split: pass the same to match it).
+        n_demos: ``{action: number of demonstrations}`` in the replay split, per human-only action.
+        n_robot_moves: how many sorting moves to draw (the POMDP draws ``max_decisions + 1``); drawn last,
+            so their count changes no other draw.
+
+    Order of the draws: ``episode_seed`` from the reset's generator; from ``default_rng(episode_seed)`` one
+    demonstration index per human-only action (task order), then :func:`sample_episode_durations`.
+
+    The physics twin on seed ``s`` calls ``draw_episode(s, model, n_demos, n_robot_moves)`` with the
+    POMDP's model and split, replays ``Dataset.split(action, split)[draw.demonstrations[action]]`` for
+    each human-only action, time-warped (``Trajectory.warped``) to ``draw.human_duration(action)``, so the
+    twin and the POMDP face the same human timings on the same seed; ``--unstretched`` replays the
+    demonstration at its recorded duration (the durations are still drawn, so nothing else changes).
+    """
+    if isinstance(seed, np.random.Generator):
+        np_random = seed
+    else:
+        from gymnasium.utils import seeding  # the generator Gymnasium's reset(seed=...) makes
+
+        np_random, _ = seeding.np_random(seed)
+    missing = [a for a in HUMAN_ONLY_ACTIONS if a not in n_demos]
+    if missing:
+        raise ValueError(f"draw_episode: n_demos lacks action(s) {', '.join(missing)}")
+    for action in HUMAN_ONLY_ACTIONS:
+        n = n_demos[action]
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"draw_episode: n_demos[{action!r}] must be an integer >= 1, got {n!r}")
+    episode_seed = int(np_random.integers(0, 2**63 - 1))
+    rng = np.random.default_rng(episode_seed)
+    # a fixed number of draws first (the demonstrations), then the durations (their count last)
+    demonstrations = {a: int(rng.integers(n_demos[a])) for a in HUMAN_ONLY_ACTIONS}
+    return EpisodeDraw(episode_seed, demonstrations, sample_episode_durations(model, rng, n_robot_moves))
 
 
 def _overlap(a: float, b: float, lo: float | None, hi: float | None) -> float:
