@@ -84,6 +84,23 @@ class Body:
             values[name] = float(mean + sd * zk)
         return cls(sex=sex, left_handed=left, **values)
 
+    @classmethod
+    def given_stature(cls, sex: str, stature: float | None = None, *, left_handed: bool = False) -> "Body":
+        """The expected body of a ``sex`` subject of ``stature`` m (None: the sex's mean stature): each
+        dimension at its mean conditional on stature under the model :meth:`draw` samples from,
+        ``mean + rho * sd * (stature - mean_stature) / sd_stature`` (what a recording's metadata, which
+        gives sex, hand and stature, says about the rest of the body)."""
+        if sex not in ANSUR_II:
+            raise ValueError(f"Body: sex must be one of {sorted(ANSUR_II)}, got {sex!r}")
+        mean0, sd0 = ANSUR_II[sex]["stature"]
+        stature = mean0 if stature is None else float(stature)
+        if not (np.isfinite(stature) and 0.5 < stature < 2.6):
+            raise ValueError(f"Body: stature must be a finite height in metres (0.5 to 2.6), got {stature!r}")
+        z = (stature - mean0) / sd0
+        values = {name: float(mean + STATURE_CORRELATION[name] * sd * z) for name, (mean, sd) in ANSUR_II[sex].items()}
+        values["stature"] = stature
+        return cls(sex=sex, left_handed=bool(left_handed), **values)
+
     @property
     def side(self) -> float:
         """+1 for the right hand (+x, the subject faces +y), -1 for the left: the working hand's side."""

@@ -1,12 +1,13 @@
-"""Composition of the workcell scene with MjSpec: floor, tables, pedestal, button, cubes, bins, chair, hand.
+"""Composition of the workcell scene with MjSpec: floor, tables, pedestal, button, cubes, bins, chair, human.
 
 Nothing here is a hand-edited monolithic XML: every element is added by code, every placement comes from
 ``pace_twin.tasks.workcell``, the chair parts come from the generated fragment
 ``assets/ivar_chair/chair.xml`` (``make_chair.py``), and the Panda from ``pace_twin.twin.robot``.
 
 Contacts are filtered by bit masks so that physics only computes what matters: cubes touch the tables,
-bins, each other and the robot; chair parts touch only the robot (so a grasp can feel them); everything
-else is held by weld equality constraints, which is also how the magnet seats work:
+bins, each other and the robot; chair parts touch only the robot (so a grasp can feel them); the human's
+body (mocap capsules, :mod:`pace_twin.twin.body`) touches only the robot; everything else is held by weld
+equality constraints, which is also how the magnet seats work:
 
 - ``{part}_rest``: the part lies where it is (weld to the world; active at the start),
 - ``{part}_robot``: held by the gripper (weld to the Panda's hand),
@@ -25,6 +26,7 @@ import numpy as np
 
 from pace_twin.assets import asset_path
 from pace_twin.tasks import workcell as wc
+from pace_twin.twin.body import add_human_body
 
 __all__ = [
     "ROBOT_PREFIX",
@@ -55,8 +57,9 @@ ATTACHMENTS = ("rest", "robot", "human", "seat")
 
 #: Name prefix of the Panda's elements in the scene.
 ROBOT_PREFIX = "panda/"
-# contact bits: cubes touch the world, the robot and each other; chair parts touch only the fingers
-_WORLD, _ROBOT, _CUBE, _CHAIR, _FINGER = 1, 2, 4, 8, 16
+# contact bits: cubes touch the world, the robot and each other; chair parts touch only the fingers; the
+# human's body touches only the robot
+_WORLD, _ROBOT, _CUBE, _CHAIR, _FINGER, _HUMAN = 1, 2, 4, 8, 16, 32
 _HAND_RGBA = (0.93, 0.75, 0.62, 1.0)
 _QUAT_Z_TO_Y = (np.sqrt(0.5), -np.sqrt(0.5), 0.0, 0.0)  # rotation about x by -90 deg: local z -> world y
 _QUAT_Z_TO_X = (np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0)  # rotation about y by +90 deg: local z -> world x
@@ -136,15 +139,6 @@ def _add_statics(spec: mujoco.MjSpec) -> None:
                                     ((0, sy / 2 - wall / 2, sz / 2), (sx, wall, sz)),
                                     ((0, -sy / 2 + wall / 2, sz / 2), (sx, wall, sz)))):
             _box(body, f"bin_{colour}_wall{k}", c, s, rgba)
-    # the human: a simple static figure at its stance, facing +y (visual only)
-    human = world.add_body(name="human", pos=list(wc.HUMAN_STANCE))
-    skin, cloth = list(_HAND_RGBA), [0.2, 0.3, 0.45, 1.0]
-    _visual(human.add_geom(name="human_legs", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0.1, 0, 0, 0.85],
-                           size=[0.12, 0, 0], rgba=[0.2, 0.2, 0.25, 1]))
-    _visual(human.add_geom(name="human_torso", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0.95, 0, 0, 1.40],
-                           size=[0.17, 0, 0], rgba=cloth))
-    _visual(human.add_geom(name="human_head", type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=[0, 0, 1.66], size=[0.11, 0, 0],
-                           rgba=skin))
 
 
 def _add_cubes(spec: mujoco.MjSpec) -> list[tuple[str, str]]:
@@ -219,7 +213,8 @@ def _filter_robot_contacts(spec: mujoco.MjSpec, robot) -> None:
 
 
 def _add_hand(spec: mujoco.MjSpec) -> None:
-    """The mocap human hand: palm (its origin is the tracked hand position), fingers, thumb, forearm."""
+    """The mocap human hand: palm (its origin is the tracked hand position), fingers, thumb (the arm and
+    the hand's collision capsule: :mod:`pace_twin.twin.body`)."""
     hand = spec.worldbody.add_body(name="human_hand", mocap=True, pos=list(wc.HUMAN_REST))
     skin = list(_HAND_RGBA)
     _visual(hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.04, 0.045, 0.012], rgba=skin))
@@ -229,8 +224,6 @@ def _add_hand(spec: mujoco.MjSpec) -> None:
                               rgba=skin))
     _visual(hand.add_geom(name="thumb", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[-0.04, 0.0, 0, -0.07, 0.04, -0.01],
                           size=[0.009, 0, 0], rgba=skin))
-    _visual(hand.add_geom(name="forearm", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, -0.05, 0.0, 0, -0.28, -0.08],
-                          size=[0.028, 0, 0], rgba=[0.2, 0.3, 0.45, 1]))
     hand.add_site(name="human_hand", size=[0.01, 0.01, 0.01])
 
 
@@ -303,6 +296,7 @@ def build_spec(*, robot=True, robot_xml=None) -> tuple[mujoco.MjSpec, list[tuple
     cubes = _add_cubes(spec)
     _place_chair(spec)
     _add_hand(spec)
+    add_human_body(spec, robot_bit=_ROBOT, human_bit=_HUMAN)
     _add_cameras_and_lights(spec)
     adapter = None
     if robot:
