@@ -9,12 +9,14 @@ A :class:`HandPath` is the hand's position (3,) m as a function of time over ``[
 - :class:`MinJerkPath` moves from one point to another with a minimum-jerk profile (scripted reaches);
 - :class:`FollowPath` follows a point of the scene (e.g. the left side's handle while it is carried).
 
-:class:`PlacingLogic` moves parts with the hand during the placing actions: a part resting at its start
-is picked up when the hand comes within ``radius`` of its grasp point (a weld to the hand, whose pose
-turns from how the part lay into the carry pose within ``turn_s``), and snaps
-into the nearest free magnet seat (a weld to the seat) when the hand brings it within ``radius`` of that
-seat's hand point; whatever is still unplaced when the action ends snaps into the free seats then (the
-action is done: its parts are in place). A demonstration's blunder is replayed too
+:class:`PlacingLogic` moves parts with the hand during the placing actions, from what ``MjData`` says: a
+part is picked up when the hand is at it (within ``grasp_radius`` of its grasp point, which moves with
+the part; then a weld to the hand, whose pose turns from how the part lay into the carry pose within
+``turn_s``), and it is seated in the nearest free seat when the part's pose is within ``seat_tolerance``
+(position) and ``angle_tolerance`` (orientation) of that seat's (the seat's weld engages only then,
+holding a part already in place). Nothing is seated by force when the action ends: a part still in the
+hand is let go where it is and every part not in a seat is reported (``unseated`` events).
+A demonstration's blunder is replayed too
 (:meth:`PlacingLogic.schedule_falls`): at the time of its ``fall`` event a seated rail leaves its seat and
 tips over about its foot, within ``fall_s``, onto the side frame, lying flat at the demonstration's
 ``fallen_position`` (a kinematic fall: the part's ``rest`` weld, to the world, is moved along the tipping
@@ -24,6 +26,7 @@ and seated like the others.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -41,11 +44,26 @@ __all__ = [
     "FollowPath",
     "HoldPath",
     "PlacingLogic",
+    "GRASP_RADIUS",
+    "SEAT_TOLERANCE",
+    "ANGLE_TOLERANCE",
     "rail_placing_logic",
     "screw_placing_logic",
     "HAND_UP",
 ]
 
+#: The hand picks a part up when the tracked wrist is within this distance of where it grasps the part, m.
+GRASP_RADIUS = 0.06
+#: A carried part is seated when its origin is within this distance of its seat's, m: the capture range of
+#: a hand guiding a part into a slot or hole.
+#: Both are choices, set by the replayed demonstrations: at a grasp or a release their recorded hand is 2
+#: to 5 cm from the part's or seat's hand point (the wrist sits about 2 cm behind what the fingers hold,
+#: plus each trial's target jitter and the recording's sensor errors). With 6 cm every part of the 44 rail
+#: placing and 44 screw placing demonstrations of the built-in dataset is picked up and seated; with 5 cm,
+#: 2 of the 132 screws are not (measured 2026-12-16 by replaying each in the scene).
+SEAT_TOLERANCE = 0.06
+#: ... and its orientation within this angle of the seat's, rad (15 deg; a choice).
+ANGLE_TOLERANCE = math.radians(15.0)
 
 
 class HandPath:
@@ -140,7 +158,11 @@ class PlacingLogic:
         seat_points: (S, 3) where the hand is when a part sits in each seat, m.
         seat_relposes: (S, 7) the part's pose in the seat body's frame for each seat.
         carry_relpose: (7,) the part's pose in the hand's frame while carried.
-        radius: pick-up / seating distance, m.
+        grasp_radius: the hand (the tracked wrist) picks a part up within this distance of its grasp
+            point, which moves with the part (read from ``MjData``), m.
+        seat_tolerance: a carried part is seated when its origin is within this distance of a free
+            seat's pose, m ...
+        angle_tolerance: ... and its orientation within this angle of the seat's, rad.
         turn_s: after a pick-up the part turns from how it lay into its carry pose in this time, s.
         fall_s: a part that falls (:meth:`schedule_falls`) tips over from its seat onto where it lies in
             this time, s.
@@ -153,7 +175,9 @@ class PlacingLogic:
     seat_points: np.ndarray
     seat_relposes: np.ndarray
     carry_relpose: np.ndarray
-    radius: float = 0.08
+    grasp_radius: float = GRASP_RADIUS
+    seat_tolerance: float = SEAT_TOLERANCE
+    angle_tolerance: float = ANGLE_TOLERANCE
     turn_s: float = 0.6
     fall_s: float = 0.35
     foot: np.ndarray | None = None  # (3,) the point a part tips over about, in its frame, m
@@ -162,7 +186,9 @@ class PlacingLogic:
     events: list[tuple[str, str, int]] = field(default_factory=list)  # (kind, part, seat or -1)
     falls: list[tuple[float, str, np.ndarray]] = field(default_factory=list)  # (time s, part, lying at (3,) m)
     fallen: set[str] = field(default_factory=set)  # parts that fell at least once
+    unseated: list[str] = field(default_factory=list)  # parts not in a seat when the action ended
     _falling: dict | None = None  # the fall in progress
+    _grasp_local: np.ndarray | None = None  # (P, 3) each grasp point in its part's frame, m
 
     def free_seats(self) -> list[int]:
         return [s for s in range(len(self.seat_points)) if s not in self.placed.values()]
@@ -214,7 +240,8 @@ class PlacingLogic:
         self._falling = {"part": part, "start": float(data.time), "pivot": pivot, "foot": foot, "from": q0,
                          "axis": axis, "tip": tip, "roll": roll, "to": q1,
                          "at": np.asarray(position, dtype=float), "tree": tree, "policy": policy}
-        self.grasp_points[self.parts.index(part)] = position + np.array([0.0, 0.0, HAND_UP])  # grasped there
+        # grasped where it comes to lie: HAND_UP above its origin, in its own (lying) frame
+        self._grasp_offsets(scene, data)[self.parts.index(part)] = _rotate(_conj(q1), [0.0, 0.0, HAND_UP])
         self.fallen.add(part)
         self.events.append(("fall", part, -1))
 
@@ -235,8 +262,37 @@ class PlacingLogic:
             scene.model.tree_sleep_policy[self._falling["tree"]] = self._falling["policy"]
             self._falling = None
 
+    def _grasp_offsets(self, scene, data: mujoco.MjData) -> np.ndarray:
+        """(P, 3) each part's grasp point in the part's own frame, m: from ``grasp_points`` and where the
+        parts lie the first time it is asked (the action's start), so the grasp point moves with the part."""
+        if self._grasp_local is None:
+            self._grasp_local = np.array([
+                _rotate(_conj(data.xquat[scene.body[p]]), self.grasp_points[k] - data.xpos[scene.body[p]])
+                for k, p in enumerate(self.parts)])
+        return self._grasp_local
+
+    def grasp_point(self, scene, data: mujoco.MjData, part: str) -> np.ndarray:
+        """(3,) m: where the hand is when it grasps ``part`` as the part lies now (in ``data``)."""
+        b = scene.body[part]
+        return data.xpos[b] + _rotate(data.xquat[b], self._grasp_offsets(scene, data)[self.parts.index(part)])
+
+    def seat_error(self, scene, data: mujoco.MjData, part: str, seat: int) -> tuple[float, float]:
+        """(m, rad): how far ``part``'s pose in ``data`` is from sitting in ``seat`` (position of its origin,
+        angle of the rotation between the two orientations)."""
+        holder = int(scene.model.eq_obj1id[scene.eq[f"{part}_seat"]])  # the seat's body
+        rel = self.seat_relposes[seat]
+        pos = data.xpos[holder] + _rotate(data.xquat[holder], rel[:3])
+        quat = _mul(data.xquat[holder], rel[3:])
+        b = scene.body[part]
+        dot = min(1.0, abs(float(np.dot(quat, data.xquat[b]))))
+        return float(np.linalg.norm(data.xpos[b] - pos)), 2.0 * math.acos(dot)
+
     def update(self, scene, data: mujoco.MjData, hand: np.ndarray) -> None:
-        """Pick up, seat or drop a part given the hand position (3,) m (call every few physics steps)."""
+        """Pick up or seat a part given the hand position (3,) m (call every few physics steps).
+
+        A part is picked up when the hand is within ``grasp_radius`` of its grasp point where it lies now;
+        a carried part is seated in the nearest free seat once its pose is within ``seat_tolerance`` and
+        ``angle_tolerance`` of that seat's (the seat's weld then holds a part already in place)."""
         if self._falling is not None:
             self._fall_step(scene, data)
         while self.falls and float(data.time) >= self.falls[0][0] - 1e-9:
@@ -244,14 +300,13 @@ class PlacingLogic:
             self._start_fall(scene, data, part, position)
         if self.carried is None:
             falling = self._falling["part"] if self._falling is not None else None
-            waiting = [k for k, p in enumerate(self.parts) if p not in self.placed and p != falling]
+            waiting = [p for p in self.parts if p not in self.placed and p != falling and p not in self.unseated]
             if not waiting:
                 return
-            diff = self.grasp_points[waiting] - hand
-            d = (diff * diff).sum(axis=1)
-            k = int(d.argmin())
-            if d[k] < self.radius ** 2:
-                self.carried = self.parts[waiting[k]]
+            d = [float(np.sum((self.grasp_point(scene, data, p) - hand) ** 2)) for p in waiting]
+            k = int(np.argmin(d))
+            if d[k] < self.grasp_radius ** 2:
+                self.carried = waiting[k]
                 scene.attach(data, self.carried, "human")  # held as it lies, then turned into the carry pose
                 self._eq = scene.eq[f"{self.carried}_human"]
                 self._from = scene.model.eq_data[self._eq, 3:10].copy()
@@ -269,10 +324,11 @@ class PlacingLogic:
                 if u >= 1.0:
                     self._from = None
             free = self.free_seats()
-            diff = self.seat_points[free] - hand
-            d = (diff * diff).sum(axis=1)
-            s = int(d.argmin())
-            if d[s] < self.radius ** 2:
+            if not free:
+                return
+            errors = [self.seat_error(scene, data, self.carried, s) for s in free]
+            s = int(np.argmin([e[0] for e in errors]))
+            if errors[s][0] <= self.seat_tolerance and errors[s][1] <= self.angle_tolerance:
                 self.seat(scene, data, self.carried, free[s])
                 self.carried = None
 
@@ -282,15 +338,19 @@ class PlacingLogic:
         self.events.append(("seat", part, seat))
 
     def finish(self, scene, data: mujoco.MjData) -> int:
-        """Seat every part not yet in place (the action is over); returns how many had to be."""
-        forced = 0
+        """The action is over: nothing is seated by force. A part still in the hand is let go where it is
+        (held by the world there: chair parts touch only the robot's fingers), a falling part ends its
+        fall; every part not in a seat is reported, an ``("unseated", part, -1)`` event each, and listed
+        in :attr:`unseated`. Returns how many were left unseated."""
         self._end_fall(scene)
+        if self.carried is not None:
+            scene.attach(data, self.carried, "rest", relpose=scene.pose(data, self.carried))
+            self.carried = None
         for part in self.parts:
-            if part not in self.placed:
-                self.seat(scene, data, part, self.free_seats()[0])
-                forced += 1
-        self.carried = None
-        return forced
+            if part not in self.placed and part not in self.unseated:
+                self.unseated.append(part)
+                self.events.append(("unseated", part, -1))
+        return len(self.unseated)
 
 
 def _rotate(quat, vec) -> np.ndarray:
@@ -360,4 +420,4 @@ def screw_placing_logic() -> PlacingLogic:
     seat_points = wc.SCREW_HOLES + np.array([0.0, 0.0, HAND_UP])
     seats = np.array([_relpose(h - wc.LEFT_SIDE_SEAT) for h in wc.SCREW_HOLES])
     carry = _relpose([0.0, 0.0, -HAND_UP])
-    return PlacingLogic(tuple(f"screw_{k}" for k in range(3)), grasp, seat_points, seats, carry, radius=0.06)
+    return PlacingLogic(tuple(f"screw_{k}" for k in range(3)), grasp, seat_points, seats, carry)
