@@ -11,7 +11,8 @@ The twin resolves no policy names and reads no policy's options: ``pace_twin.pol
 seed=0)`` does that and passes the estimator and options explicitly.
 
 Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
-``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),
+``scene`` (the workcell composed with MjSpec), ``body`` (the human's kinematic upper body), ``hand`` (the
+mocap hand and the parts it places), ``skills`` (robot skills),
 ``states`` (the robot's and human's states), ``runner`` (episodes), ``cli`` (``pace-twin twin run | fit-durations``).
 
 The names below load on first use: importing this package (or ``pace_twin.twin.cli``) does not import
@@ -31,6 +32,7 @@ __all__ = [
     # scene, hand, skills, episodes
     "CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec",
     "HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic",
+    "HumanBody", "BodyPose", "add_human_body",
     "Skill", "SkillExecutor", "SkillLibrary",
     "Twin", "TwinRunner", "run_episode", "RobotState", "HumanState",
 ]
@@ -44,6 +46,7 @@ _LAZY = {
                      "top_down_rotation"), "motion"),
     **dict.fromkeys(("CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec"), "scene"),
     **dict.fromkeys(("HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic"), "hand"),
+    **dict.fromkeys(("HumanBody", "BodyPose", "add_human_body"), "body"),
     **dict.fromkeys(("Skill", "SkillExecutor", "SkillLibrary"), "skills"),
     **dict.fromkeys(("Twin", "TwinRunner", "run_episode"), "runner"),
     **dict.fromkeys(("RobotState", "HumanState"), "states"),
