@@ -56,8 +56,11 @@ import math
 from collections.abc import Mapping
 from typing import NamedTuple
 
+import functools
+
 import mujoco
 import numpy as np
+from numba import njit
 
 from pace_twin.data.anthropometry import Body
 from pace_twin.tasks import workcell as wc
@@ -89,7 +92,7 @@ _COLLIDING = ("torso", "shoulders", "head", "upper_arm", "forearm", "hand")
 # about x by +90 deg: the capsule's axis along y (a capsule is symmetric; the quaternion MuJoCo compiles
 # the hand's ``fromto`` to, so that bind() matches a compiled model)
 _ALONG_Y = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
-_Z_TO_X = (math.sqrt(0.5), 0.0, math.sqrt(0.5), 0.0)  # rotation about y by +90 deg: local z -> world x
+jit = functools.partial(njit, cache=True, error_model="numpy")
 _SKIN, _CLOTH, _TROUSERS = (0.93, 0.75, 0.62, 1.0), (0.2, 0.3, 0.45, 1.0), (0.2, 0.2, 0.25, 1.0)
 _RGBA = {"torso": _CLOTH, "shoulders": _CLOTH, "head": _SKIN, "upper_arm": _CLOTH, "forearm": _CLOTH,
          "hand": (0.93, 0.75, 0.62, 0.0), "legs": _TROUSERS}  # the hand's collision capsule is invisible
@@ -159,6 +162,11 @@ class HumanBody:
         if not math.isfinite(self.front):
             raise ValueError(f"HumanBody: field 'front' must be a finite y in m, got {front!r}")
         self._halves = self.half_lengths()
+        hx, hy, hz = self.hip
+        self._params = np.array([hx, hy, hz, self.side, self.half_breadth, self.trunk, self.head_up,
+                                 self.upper_arm, self.forearm, self.lean, math.cos(self.swivel),
+                                 math.sin(self.swivel), self.front, COMFORT * self.reach, MAX_LEAN])
+        self._apply = np.array([self._halves["torso"], self._halves["legs"]])
         self.clamped = 0
         self.max_clamp_m = 0.0
         self._ids: dict[str, int] | None = None
@@ -214,64 +222,14 @@ class HumanBody:
     def pose(self, hand_position) -> BodyPose:
         """The body for the hand (wrist) at ``hand_position`` (3,) m: lean and step as needed, then the
         two-link arm with its elbow by the swivel rule; a target out of reach is clamped and counted."""
-        tx, ty, tz = (float(v) for v in hand_position)
-        hx, hy, hz = self.hip
-        a, b, trunk = self.upper_arm, self.forearm, self.trunk
-        comfort = COMFORT * (a + b)
-        lean, step_x, step_y = self.lean, 0.0, 0.0
-        sx = hx + self.side * self.half_breadth
-        wx, wy, wz = tx - sx, ty - hy, tz - hz  # the target from the hip, lateral offset taken out
-        d2 = wx * wx + (trunk * math.sin(lean) - wy) ** 2 + (trunk * math.cos(lean) - wz) ** 2
-        if d2 > comfort * comfort:
-            # lean forward: |S(lean) - T| = comfort  <=>  wy sin(lean) + wz cos(lean) = c
-            c = (wx * wx + trunk * trunk + wy * wy + wz * wz - comfort * comfort) / (2.0 * trunk)
-            rho, phi = math.hypot(wy, wz), math.atan2(wy, wz)
-            target_lean = phi - math.acos(max(-1.0, min(1.0, c / rho))) if rho > 0 else MAX_LEAN
-            lean = min(max(target_lean, self.lean), MAX_LEAN)
-            vx, vy, vz = wx, wy - trunk * math.sin(lean), wz - trunk * math.cos(lean)
-            if vx * vx + vy * vy + vz * vz > comfort * comfort:
-                # step towards the target, just enough (the hips stay behind ``front``)
-                h = math.hypot(vx, vy)
-                t = h - math.sqrt(max(comfort * comfort - vz * vz, 0.0))
-                if h > 0:
-                    step_x, step_y = t * vx / h, min(t * vy / h, self.front - hy)
-        sx += step_x
-        sy, sz = hy + step_y + trunk * math.sin(lean), hz + trunk * math.cos(lean)
-        vx, vy, vz = tx - sx, ty - sy, tz - sz
-        d = math.sqrt(vx * vx + vy * vy + vz * vz)
-        if d < 1e-12:  # on the shoulder: any direction is as good; reach forward
-            ux, uy, uz = 0.0, 1.0, 0.0
-        else:
-            ux, uy, uz = vx / d, vy / d, vz / d
-        lo, hi = abs(a - b), a + b
-        clamped = not lo <= d <= hi
-        if clamped:
-            reachable = min(max(d, lo), hi)
+        out = np.empty(_OUT)
+        _solve(float(hand_position[0]), float(hand_position[1]), float(hand_position[2]), self._params, out)
+        miss = out[24]
+        if miss > 0.0:
             self.clamped += 1
-            self.max_clamp_m = max(self.max_clamp_m, abs(d - reachable))
-            d = reachable
-            tx, ty, tz = sx + d * ux, sy + d * uy, sz + d * uz
-        # the elbow circle: centre on the shoulder-wrist axis, radius from the law of cosines
-        x = (a * a - b * b + d * d) / (2.0 * d) if d > 0 else 0.0
-        r = math.sqrt(max(a * a - x * x, 0.0))
-        # towards the lowest point of the circle: -z minus its part along u (straight up or down: back)
-        lx, ly, lz = uz * ux, uz * uy, uz * uz - 1.0
-        n = math.sqrt(lx * lx + ly * ly + lz * lz)
-        if n < 1e-9:
-            lx, ly, lz = uy * ux, uy * uy - 1.0, uy * uz
-            n = math.sqrt(lx * lx + ly * ly + lz * lz)
-        lx, ly, lz = lx / n, ly / n, lz / n
-        # away from the trunk, in the circle's plane: side * (low x u)
-        ox, oy, oz = (self.side * (ly * uz - lz * uy), self.side * (lz * ux - lx * uz), self.side * (lx * uy - ly * ux))
-        cs, sn = r * math.cos(self.swivel), r * math.sin(self.swivel)
-        elbow = np.array([sx + x * ux + cs * lx + sn * ox, sy + x * uy + cs * ly + sn * oy, sz + x * uz + cs * lz + sn * oz])
-        shoulder = np.array([sx, sy, sz])
-        hip = np.array([hx + step_x, hy + step_y, hz])
-        axis = np.array([0.0, math.sin(lean), math.cos(lean)])
-        neck = hip + trunk * axis
-        other = shoulder - np.array([2.0 * self.side * self.half_breadth, 0.0, 0.0])
-        return BodyPose(hip, neck, neck + self.head_up * axis, shoulder, other, elbow, np.array([tx, ty, tz]),
-                        lean, np.array([step_x, step_y]), clamped)
+            self.max_clamp_m = max(self.max_clamp_m, float(miss))
+        return BodyPose(out[0:3], out[3:6], out[6:9], out[9:12], out[12:15], out[15:18], out[18:21],
+                        float(out[21]), out[22:24], bool(miss > 0.0))
 
     def segments(self, pose: BodyPose) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """``{segment: (p0, p1)}`` (3,) m each: the end points of every segment's capsule axis in ``pose``
@@ -316,28 +274,121 @@ class HumanBody:
             model.geom_rbound[geom] = radius + half
             model.geom_aabb[geom, 3:] = [radius, radius, radius + half]
         self._ids = ids
+        self._mocap = np.array([ids[name] for name in SEGMENTS], dtype=np.int64)
         return self
 
     def apply(self, data: mujoco.MjData, pose: BodyPose) -> None:
         """Write ``pose`` into ``data``'s mocap poses: every segment's mocap body at its capsule's middle,
         its z axis along the capsule; the hand at ``pose.hand`` (its orientation unchanged)."""
-        ids = self._ids
-        if ids is None:
+        if self._ids is None:
             raise RuntimeError("HumanBody.apply: call bind(model) first")
-        pos, quat = data.mocap_pos, data.mocap_quat
-        halves = self._halves
-        s, c = math.sin(pose.lean), math.cos(pose.lean)
-        trunk_quat = (math.cos(pose.lean / 2), -math.sin(pose.lean / 2), 0.0, 0.0)  # z onto (0, sin, cos)
-        pos[ids["torso"]] = pose.hip + halves["torso"] * np.array([0.0, s, c])
-        quat[ids["torso"]] = trunk_quat
-        pos[ids["shoulders"]] = (pose.shoulder + pose.other_shoulder) / 2
-        quat[ids["shoulders"]] = _Z_TO_X
-        pos[ids["head"]] = pose.head
-        pos[ids["legs"]] = pose.hip - np.array([0.0, 0.0, halves["legs"]])
-        for name, p0, p1 in (("upper_arm", pose.shoulder, pose.elbow), ("forearm", pose.elbow, pose.hand)):
-            pos[ids[name]] = (p0 + p1) / 2
-            mujoco.mju_quatZ2Vec(quat[ids[name]], p1 - p0)
-        pos[ids["hand"]] = pose.hand
+        _write(pose.hip, pose.head, pose.shoulder, pose.other_shoulder, pose.elbow, pose.hand, pose.lean,
+               self._apply, self._mocap, data.mocap_pos, data.mocap_quat)
+
+
+_OUT = 25  # hip, neck, head, shoulder, other shoulder, elbow, hand (3 each), lean, step (2), miss
+
+
+@jit
+def _solve(tx, ty, tz, p, out):
+    """The pose for the hand target (tx, ty, tz) m into ``out`` (25,); ``p`` as ``HumanBody._params``:
+    hip (3), side, half breadth, trunk, head offset, upper arm, forearm, rest lean, cos and sin of the
+    swivel, front, comfortable reach, maximum lean. ``out[24]``: how far the target was clamped, m (0: not)."""
+    hx, hy, hz, side, half_breadth, trunk, head_up = p[0], p[1], p[2], p[3], p[4], p[5], p[6]
+    a, b, lean, cos_sw, sin_sw, front, comfort, max_lean = p[7], p[8], p[9], p[10], p[11], p[12], p[13], p[14]
+    step_x, step_y = 0.0, 0.0
+    sx = hx + side * half_breadth
+    wx, wy, wz = tx - sx, ty - hy, tz - hz  # the target from the hip, lateral offset taken out
+    d2 = wx * wx + (trunk * math.sin(lean) - wy) ** 2 + (trunk * math.cos(lean) - wz) ** 2
+    if d2 > comfort * comfort:
+        # lean forward: |S(lean) - T| = comfort  <=>  wy sin(lean) + wz cos(lean) = c
+        c = (wx * wx + trunk * trunk + wy * wy + wz * wz - comfort * comfort) / (2.0 * trunk)
+        rho, phi = math.hypot(wy, wz), math.atan2(wy, wz)
+        target_lean = phi - math.acos(max(-1.0, min(1.0, c / rho))) if rho > 0 else max_lean
+        lean = min(max(target_lean, lean), max_lean)
+        vx, vy, vz = wx, wy - trunk * math.sin(lean), wz - trunk * math.cos(lean)
+        if vx * vx + vy * vy + vz * vz > comfort * comfort:
+            # step towards the target, just enough (the hips stay behind ``front``)
+            h = math.hypot(vx, vy)
+            t = h - math.sqrt(max(comfort * comfort - vz * vz, 0.0))
+            if h > 0:
+                step_x, step_y = t * vx / h, min(t * vy / h, front - hy)
+    sin_l, cos_l = math.sin(lean), math.cos(lean)
+    sx += step_x
+    sy, sz = hy + step_y + trunk * sin_l, hz + trunk * cos_l
+    vx, vy, vz = tx - sx, ty - sy, tz - sz
+    d = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if d < 1e-12:  # on the shoulder: any direction is as good; reach forward
+        ux, uy, uz = 0.0, 1.0, 0.0
+    else:
+        ux, uy, uz = vx / d, vy / d, vz / d
+    lo, hi = abs(a - b), a + b
+    miss = 0.0
+    if d < lo or d > hi:
+        reachable = min(max(d, lo), hi)
+        miss = abs(d - reachable)
+        d = reachable
+        tx, ty, tz = sx + d * ux, sy + d * uy, sz + d * uz
+    # the elbow circle: centre on the shoulder-wrist axis, radius from the law of cosines
+    x = (a * a - b * b + d * d) / (2.0 * d) if d > 0 else 0.0
+    r = math.sqrt(max(a * a - x * x, 0.0))
+    # towards the lowest point of the circle: -z minus its part along u (straight up or down: back)
+    lx, ly, lz = uz * ux, uz * uy, uz * uz - 1.0
+    n = math.sqrt(lx * lx + ly * ly + lz * lz)
+    if n < 1e-9:
+        lx, ly, lz = uy * ux, uy * uy - 1.0, uy * uz
+        n = math.sqrt(lx * lx + ly * ly + lz * lz)
+    lx, ly, lz = lx / n, ly / n, lz / n
+    # away from the trunk, in the circle's plane: side * (low x u)
+    ox, oy, oz = side * (ly * uz - lz * uy), side * (lz * ux - lx * uz), side * (lx * uy - ly * ux)
+    cs, sn = r * cos_sw, r * sin_sw
+    hipx, hipy = hx + step_x, hy + step_y
+    neck = (hipx, hipy + trunk * sin_l, hz + trunk * cos_l)
+    values = (hipx, hipy, hz, neck[0], neck[1], neck[2], neck[0], neck[1] + head_up * sin_l, neck[2] + head_up * cos_l,
+              sx, sy, sz, sx - 2.0 * side * half_breadth, sy, sz,
+              sx + x * ux + cs * lx + sn * ox, sy + x * uy + cs * ly + sn * oy, sz + x * uz + cs * lz + sn * oz,
+              tx, ty, tz, lean, step_x, step_y, miss)
+    for i in range(_OUT):
+        out[i] = values[i]
+
+
+@jit
+def _z_onto(qpos, qquat, k, p0, p1):
+    """Mocap ``k`` at the middle of ``p0``-``p1`` with its z axis along it (the shortest rotation)."""
+    vx, vy, vz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
+    n = math.sqrt(vx * vx + vy * vy + vz * vz)
+    for i in range(3):
+        qpos[k, i] = (p0[i] + p1[i]) / 2
+    if n < 1e-12:
+        return
+    vx, vy, vz = vx / n, vy / n, vz / n
+    if vz < -1.0 + 1e-12:  # straight down: half a turn about x
+        qquat[k, 0], qquat[k, 1], qquat[k, 2], qquat[k, 3] = 0.0, 1.0, 0.0, 0.0
+        return
+    w, x, y = 1.0 + vz, -vy, vx  # (1 + z.v, z x v), normalised
+    m = math.sqrt(w * w + x * x + y * y)
+    qquat[k, 0], qquat[k, 1], qquat[k, 2], qquat[k, 3] = w / m, x / m, y / m, 0.0
+
+
+@jit
+def _write(hip, head, shoulder, other, elbow, hand, lean, halves, ids, qpos, qquat):
+    """Every segment's mocap pose (``ids`` in :data:`SEGMENTS` order; ``halves``: the torso's and legs'
+    half lengths, m)."""
+    sin_l, cos_l = math.sin(lean), math.cos(lean)
+    k = ids[0]  # torso: from the hip along the trunk, its z axis (0, sin, cos): about x by -lean
+    for i in range(3):
+        qpos[k, i] = hip[i]
+    qpos[k, 1] += halves[0] * sin_l
+    qpos[k, 2] += halves[0] * cos_l
+    qquat[k, 0], qquat[k, 1], qquat[k, 2], qquat[k, 3] = math.cos(lean / 2), -math.sin(lean / 2), 0.0, 0.0
+    _z_onto(qpos, qquat, ids[1], other, shoulder)
+    for i in range(3):
+        qpos[ids[2], i] = head[i]
+        qpos[ids[5], i] = hand[i]
+        qpos[ids[6], i] = hip[i]
+    qpos[ids[6], 2] -= halves[1]
+    _z_onto(qpos, qquat, ids[3], shoulder, elbow)
+    _z_onto(qpos, qquat, ids[4], elbow, hand)
 
 
 def _z_to(vec: np.ndarray) -> np.ndarray:
