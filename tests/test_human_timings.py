@@ -130,3 +130,17 @@ def test_warped_rejects_a_duration_too_short_for_the_estimators(dataset):
     with pytest.raises(ValueError, match=rf"at least {MIN_SAMPLES} samples"):
         traj.warped((MIN_SAMPLES - 2) * traj.dt)
     assert len(traj.warped((MIN_SAMPLES - 1) * traj.dt)) == MIN_SAMPLES
+
+
+def test_episode_trajectories_are_what_the_pomdp_replays(env, dataset):
+    draw = draw_episode(7, env.durations, env.n_demos, env.max_decisions + 1)
+    warped = dataset.episode_trajectories(draw, "train")
+    raw = dataset.episode_trajectories(draw, "train", unstretched=True)
+    _, info = env.reset(seed=7)
+    for action in HUMAN_ONLY_ACTIONS:
+        demo = dataset.split(action, "train")[info["demonstrations"][action]]
+        assert raw[action] is demo
+        n = sample_count(draw.human_duration(action), demo.dt)
+        np.testing.assert_array_equal(warped[action].positions, stretch(demo.positions, n))
+    with pytest.raises(ValueError, match="was the draw made for this split"):
+        dataset.episode_trajectories(draw._replace(demonstrations={"screwing": 99}), "train")

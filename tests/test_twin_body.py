@@ -10,7 +10,7 @@ import pytest
 from pace_twin.data import builtin_dataset
 from pace_twin.data.anthropometry import ANSUR_II, STATURE_CORRELATION, Body
 from pace_twin.tasks import workcell as wc
-from pace_twin.twin.body import COMFORT, MAX_LEAN, SEGMENTS, BodyPose, HumanBody, add_human_body
+from pace_twin.twin.body import COMFORT, MAX_LEAN, SEGMENTS, BodyPose, HumanBody, add_human_body, collision_geoms
 from pace_twin.twin.scene import ROBOT_PREFIX, build_scene
 
 ROBOT_BIT, HUMAN_BIT = 2, 32
@@ -167,6 +167,7 @@ def test_the_scene_has_the_body_colliding_with_the_robot_only(scene):
         else:
             assert (m.geom_contype[g], m.geom_conaffinity[g]) == (HUMAN_BIT, ROBOT_BIT)
     human = set(geoms.values())
+    assert set(collision_geoms(m)) == human - {geoms["legs"]}
     robot = {g for g in range(m.ngeom) if m.geom(g).name.startswith(ROBOT_PREFIX)
              or m.body(m.geom_bodyid[g]).name.startswith(ROBOT_PREFIX)}
     n_robot = 0
@@ -223,6 +224,8 @@ def test_bind_sizes_the_geoms_as_compiling_for_that_subject_would():
         for field in ("geom_size", "geom_rbound", "geom_aabb", "geom_pos", "geom_quat"):
             np.testing.assert_allclose(getattr(model, field)[b], getattr(reference, field)[a], atol=1e-12,
                                        err_msg=f"{name} {field}")
+    with pytest.raises(ValueError, match="no human body"):
+        collision_geoms(mujoco.MjSpec().compile())
     with pytest.raises(ValueError, match="needs the mocap body 'human_hand'"):
         add_human_body(mujoco.MjSpec(), robot_bit=ROBOT_BIT, human_bit=HUMAN_BIT)
 

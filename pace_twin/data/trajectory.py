@@ -288,6 +288,20 @@ class Dataset:
             return list(per["train"] + per["validation"])
         return list(per[name])
 
+    def episode_trajectories(self, draw, split: str, *, unstretched: bool = False) -> dict[str, Trajectory]:
+        """``{action: Trajectory}``: what an episode replays for each human-only action, given ``draw``
+        (a :class:`pace_twin.tasks.timeline.EpisodeDraw`, e.g. ``draw_episode(seed, ...)``) and the replay
+        ``split`` it was drawn for: demonstration ``draw.demonstrations[action]`` of the split, warped to
+        ``draw.human_duration(action)`` (:meth:`Trajectory.warped`), or as recorded with ``unstretched``."""
+        out = {}
+        for action, index in draw.demonstrations.items():
+            demos = self.split(action, split)
+            if not 0 <= index < len(demos):
+                raise ValueError(f"episode_trajectories: demonstration {index} of {action!r} is not in split "
+                                 f"{split!r} ({len(demos)} demonstrations): was the draw made for this split?")
+            out[action] = demos[index] if unstretched else demos[index].warped(draw.human_duration(action))
+        return out
+
     def trajectories(self, action: str | None = None) -> Iterator[tuple[str, Trajectory]]:
         """Yield ``(split, trajectory)`` over stored splits, for one action or all."""
         for act in (self.actions if action is None else (action,)):

@@ -178,10 +178,12 @@ def draw_episode(seed: int | np.random.Generator, model: DurationModel, n_demos:
     demonstration index per human-only action (task order), then :func:`sample_episode_durations`.
 
     The physics twin on seed ``s`` calls ``draw_episode(s, model, n_demos, n_robot_moves)`` with the
-    POMDP's model and split, replays ``Dataset.split(action, split)[draw.demonstrations[action]]`` for
-    each human-only action, time-warped (``Trajectory.warped``) to ``draw.human_duration(action)``, so the
-    twin and the POMDP face the same human timings on the same seed; ``--unstretched`` replays the
-    demonstration at its recorded duration (the durations are still drawn, so nothing else changes).
+    POMDP's model (``pace_twin.data.durations.default_durations(dataset, split)``) and ``n_demos`` of its
+    replay split, then replays ``dataset.episode_trajectories(draw, split)``: for each human-only action
+    demonstration ``draw.demonstrations[action]`` of the split time-warped (``Trajectory.warped``) to
+    ``draw.human_duration(action)``, so the twin and the POMDP face the same human timings on the same
+    seed; ``--unstretched`` (``episode_trajectories(..., unstretched=True)``) replays the demonstrations at
+    their recorded durations (the durations are still drawn, so nothing else changes).
     """
     if isinstance(seed, np.random.Generator):
         np_random = seed

@@ -65,7 +65,7 @@ from numba import njit
 from pace_twin.data.anthropometry import Body
 from pace_twin.tasks import workcell as wc
 
-__all__ = ["BodyPose", "HumanBody", "add_human_body", "SEGMENTS", "RADII", "DEFAULT_SWIVEL", "DEFAULT_LEAN",
+__all__ = ["BodyPose", "HumanBody", "add_human_body", "collision_geoms", "SEGMENTS", "RADII", "DEFAULT_SWIVEL", "DEFAULT_LEAN",
            "MAX_LEAN", "COMFORT"]
 
 #: Swivel angle of the arm's plane, outwards from the lowest elbow position, rad (a choice: see the module).
@@ -433,3 +433,12 @@ def add_human_body(spec: mujoco.MjSpec, *, robot_bit: int, human_bit: int, body:
             geom.contype = geom.conaffinity = 0
             geom.group = 2
     return body
+
+
+def collision_geoms(model: mujoco.MjModel) -> list[int]:
+    """The ids of the body's colliding geoms in ``model`` (torso, shoulders, head, upper arm, forearm,
+    hand): the human side of a separation monitor."""
+    try:
+        return [int(model.geom(f"human_{name}").id) for name in _COLLIDING]
+    except KeyError:
+        raise ValueError("collision_geoms: the model has no human body (build the scene with add_human_body)") from None
