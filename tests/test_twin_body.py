@@ -31,7 +31,7 @@ def _check_arm(body: HumanBody, pose: BodyPose, target=None):
 
 def test_the_arm_reaches_targets_within_reach_exactly_with_its_lengths_kept():
     rng = np.random.default_rng(0)
-    for body in (HumanBody.default(), HumanBody(Body.given_stature("female", 1.55, left_handed=True), lean=0.1)):
+    for body in (HumanBody(), HumanBody(Body.given_stature("female", 1.55, left_handed=True), lean=0.1)):
         for _ in range(300):
             direction = rng.normal(size=3)
             direction /= np.linalg.norm(direction)
@@ -96,7 +96,7 @@ def test_a_left_handed_subject_is_the_mirror_image():
 
 
 def test_targets_out_of_reach_are_clamped_onto_the_reach_and_counted():
-    body = HumanBody.default()
+    body = HumanBody()
     above = body.shoulder_at(body.lean) + np.array([0.0, 0.0, 1.5])  # far over the head: no lean helps
     pose = body.pose(above)
     assert pose.clamped and body.clamped == 1
@@ -115,7 +115,7 @@ def test_targets_out_of_reach_are_clamped_onto_the_reach_and_counted():
 
 
 def test_a_far_target_makes_the_subject_lean_then_step():
-    body = HumanBody.default()
+    body = HumanBody()
     s = body.shoulder_at(body.lean)
     leaning = body.pose(s + np.array([0.0, 0.62, -0.25]))  # over the table: leaning suffices
     assert body.lean < leaning.lean <= MAX_LEAN and not leaning.step.any() and not leaning.clamped
@@ -206,7 +206,7 @@ def test_apply_places_the_capsules_on_the_segments(scene):
         np.testing.assert_allclose(ends[1], p1, atol=1e-9, err_msg=name)
     np.testing.assert_allclose(d.mocap_pos[scene.hand_mocap], pose.hand, atol=0)
     with pytest.raises(RuntimeError, match="call bind"):
-        HumanBody.default().apply(d, pose)
+        HumanBody().apply(d, pose)
 
 
 def test_bind_sizes_the_geoms_as_compiling_for_that_subject_would():
@@ -217,7 +217,7 @@ def test_bind_sizes_the_geoms_as_compiling_for_that_subject_would():
         return spec.compile()
 
     small = HumanBody(Body.given_stature("female", 1.52))
-    reference, model = compiled(small), compiled(HumanBody.default())
+    reference, model = compiled(small), compiled(HumanBody())
     small.bind(model)
     for name in SEGMENTS:
         a, b = reference.geom(f"human_{name}").id, model.geom(f"human_{name}").id
@@ -233,7 +233,7 @@ def test_bind_sizes_the_geoms_as_compiling_for_that_subject_would():
 def test_the_robot_touches_the_body_and_the_tables_do_not(scene):
     m = scene.model
     d = mujoco.MjData(m)
-    body = HumanBody.default().bind(m)
+    body = HumanBody().bind(m)
     ids = _human_geoms(m)
     # the hand on the assembly table's top and into it: no contact with the table
     body.apply(d, body.pose([-0.1, -1.05, wc.TABLE_HEIGHT + 0.01]))

@@ -19,19 +19,19 @@ demonstration; the rest of the body is placed around it every step:
   "Redundancy resolution of the human arm and an upper limb exoskeleton", *IEEE Trans. Biomed. Eng.*
   59(6):1770-1779, 2012), turned outwards, away from the trunk, by :data:`DEFAULT_SWIVEL` (20 deg; a choice
   of this project, not a fitted value);
-- a hand target out of reach (farther than ``upper_arm + forearm`` or nearer than ``|upper_arm -
-  forearm|``) is clamped onto the reachable shell along the shoulder-target line, and counted
-  (:attr:`HumanBody.clamped`, the largest miss in :attr:`HumanBody.max_clamp_m`).
-
 - a target beyond :data:`COMFORT` (90 %) of the reach makes the subject lean further forward (solved in
   closed form, up to :data:`MAX_LEAN`), then step towards it just enough, the hips staying behind the
   assembly table's edge (the demonstrations' hands go farther over the table than a standing arm
-  reaches).
+  reaches);
+- a hand target still out of reach (farther than ``upper_arm + forearm`` or nearer than ``|upper_arm -
+  forearm|``) is clamped onto the reachable shell along the shoulder-target line, and counted
+  (:attr:`HumanBody.clamped`, the largest miss in :attr:`HumanBody.max_clamp_m`); none of the built-in
+  dataset's samples is.
 
 Subjects: a demonstration's ``meta["subject"]`` gives sex, working hand, stature and stance (synthetic data);
 the other dimensions are their expectation given stature (:meth:`Body.given_stature`); it does not give
 the trunk's resting lean, which is :data:`DEFAULT_LEAN`. Without subject metadata (recorded data) the body
-is ANSUR II's mean man, right-handed, at ``workcell.HUMAN_STANCE`` (:meth:`HumanBody.default`).
+is ANSUR II's mean man, right-handed, at ``workcell.HUMAN_STANCE`` (``HumanBody()``).
 
 Collision geometry (capsules, one mocap body each so that a subject's sizes are set by
 :meth:`HumanBody.bind` without recompiling): ``human_torso`` (hips to the shoulder line), ``human_shoulders``
@@ -47,16 +47,16 @@ bodies are kinematic: a contact pushes only the robot).
 
     body = HumanBody.for_trajectory(trajectory)   # per replayed demonstration
     body.bind(model)                              # sizes and ids
-    body.apply(data, body.pose(target))           # every physics step, before mj_step
+    body.apply(data, body.pose(target))           # every physics step, before mj_step (numba kernels:
+                                                  # about 2 us a pose, 4 us with apply)
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
 from typing import NamedTuple
-
-import functools
 
 import mujoco
 import numpy as np
@@ -65,12 +65,12 @@ from numba import njit
 from pace_twin.data.anthropometry import Body
 from pace_twin.tasks import workcell as wc
 
-__all__ = ["BodyPose", "HumanBody", "add_human_body", "collision_geoms", "SEGMENTS", "RADII", "DEFAULT_SWIVEL", "DEFAULT_LEAN",
-           "MAX_LEAN", "COMFORT"]
+__all__ = ["BodyPose", "HumanBody", "add_human_body", "collision_geoms", "SEGMENTS", "RADII", "DEFAULT_SWIVEL",
+           "DEFAULT_LEAN", "MAX_LEAN", "COMFORT"]
 
 #: Swivel angle of the arm's plane, outwards from the lowest elbow position, rad (a choice: see the module).
 DEFAULT_SWIVEL = math.radians(20.0)
-#: The trunk's forward lean without a demonstration to fit it to, rad (the middle of the synthetic
+#: The trunk's resting forward lean, rad (demonstrations do not record it: the middle of the synthetic
 #: subjects' range, ``GeneratorConfig.lean_range`` = 0.05 to 0.35 rad).
 DEFAULT_LEAN = 0.2
 #: The farthest the trunk leans forward to bring the hand within reach, rad (60 deg of trunk and hip
@@ -92,7 +92,7 @@ _COLLIDING = ("torso", "shoulders", "head", "upper_arm", "forearm", "hand")
 # about x by +90 deg: the capsule's axis along y (a capsule is symmetric; the quaternion MuJoCo compiles
 # the hand's ``fromto`` to, so that bind() matches a compiled model)
 _ALONG_Y = (math.sqrt(0.5), math.sqrt(0.5), 0.0, 0.0)
-jit = functools.partial(njit, cache=True, error_model="numpy")
+_jit = functools.partial(njit, cache=True, error_model="numpy")
 _SKIN, _CLOTH, _TROUSERS = (0.93, 0.75, 0.62, 1.0), (0.2, 0.3, 0.45, 1.0), (0.2, 0.2, 0.25, 1.0)
 _RGBA = {"torso": _CLOTH, "shoulders": _CLOTH, "head": _SKIN, "upper_arm": _CLOTH, "forearm": _CLOTH,
          "hand": (0.93, 0.75, 0.62, 0.0), "legs": _TROUSERS}  # the hand's collision capsule is invisible
@@ -124,7 +124,7 @@ class HumanBody:
     """One subject's upper body: trunk from stance and lean, a two-link arm solved for the hand.
 
     Args:
-        body: the subject's anthropometry (default: :meth:`HumanBody.default`'s).
+        body: the subject's anthropometry (default: ANSUR II's mean man, right-handed).
         stance: (3,) floor point the subject stands on, m (default ``workcell.HUMAN_STANCE``).
         lean: the trunk's forward pitch about the hips at rest, rad.
         swivel: the arm's swivel angle outwards from the lowest elbow position, rad.
@@ -173,15 +173,10 @@ class HumanBody:
 
     # -- construction ---------------------------------------------------------------------------------
     @classmethod
-    def default(cls, **kwargs) -> "HumanBody":
-        """ANSUR II's mean man, right-handed, at ``workcell.HUMAN_STANCE``, leaning :data:`DEFAULT_LEAN`."""
-        return cls(**kwargs)
-
-    @classmethod
     def for_subject(cls, subject: Mapping | None, lean: float = DEFAULT_LEAN, swivel: float = DEFAULT_SWIVEL,
                     where: str = "trajectory meta") -> "HumanBody":
         """The body described by a demonstration's ``meta["subject"]`` (``sex``, ``hand`` ``"left"`` or
-        ``"right"``, ``stature`` m, ``stance`` (3,) m); None: :meth:`default`."""
+        ``"right"``, ``stature`` m, ``stance`` (3,) m); None: the default body (``HumanBody()``)."""
         if subject is None:
             return cls(lean=lean, swivel=swivel)
         for key in ("sex", "hand", "stature", "stance"):
@@ -198,7 +193,7 @@ class HumanBody:
     @classmethod
     def for_trajectory(cls, trajectory, swivel: float = DEFAULT_SWIVEL) -> "HumanBody":
         """The body of the subject who recorded ``trajectory`` (a :class:`pace_twin.data.Trajectory`):
-        :meth:`for_subject` of its ``meta["subject"]`` (:meth:`default` without one)."""
+        :meth:`for_subject` of its ``meta["subject"]`` (the default body without one)."""
         return cls.for_subject(trajectory.meta.get("subject"), swivel=swivel,
                                where=f"trajectory {trajectory.name} meta")
 
@@ -289,7 +284,7 @@ class HumanBody:
 _OUT = 25  # hip, neck, head, shoulder, other shoulder, elbow, hand (3 each), lean, step (2), miss
 
 
-@jit
+@_jit
 def _solve(tx, ty, tz, p, out):
     """The pose for the hand target (tx, ty, tz) m into ``out`` (25,); ``p`` as ``HumanBody._params``:
     hip (3), side, half breadth, trunk, head offset, upper arm, forearm, rest lean, cos and sin of the
@@ -352,7 +347,7 @@ def _solve(tx, ty, tz, p, out):
         out[i] = values[i]
 
 
-@jit
+@_jit
 def _z_onto(qpos, qquat, k, p0, p1):
     """Mocap ``k`` at the middle of ``p0``-``p1`` with its z axis along it (the shortest rotation)."""
     vx, vy, vz = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
@@ -370,7 +365,7 @@ def _z_onto(qpos, qquat, k, p0, p1):
     qquat[k, 0], qquat[k, 1], qquat[k, 2], qquat[k, 3] = w / m, x / m, y / m, 0.0
 
 
-@jit
+@_jit
 def _write(hip, head, shoulder, other, elbow, hand, lean, halves, ids, qpos, qquat):
     """Every segment's mocap pose (``ids`` in :data:`SEGMENTS` order; ``halves``: the torso's and legs'
     half lengths, m)."""
@@ -400,12 +395,12 @@ def _z_to(vec: np.ndarray) -> np.ndarray:
 
 def add_human_body(spec: mujoco.MjSpec, *, robot_bit: int, human_bit: int, body: HumanBody | None = None) -> HumanBody:
     """Add the body's mocap bodies and geoms to ``spec``, which must have the mocap body ``human_hand``;
-    sized and posed as ``body`` (default :meth:`HumanBody.default`) with the hand where ``human_hand`` is.
+    sized and posed as ``body`` (default ``HumanBody()``) with the hand where ``human_hand`` is.
 
     Colliding geoms get ``contype = human_bit`` and ``conaffinity = robot_bit``: they touch only geoms whose
     ``contype`` has ``robot_bit`` (the robot's). Returns the body used (bind it to the compiled model).
     """
-    body = body if body is not None else HumanBody.default()
+    body = body if body is not None else HumanBody()
     hand_body = spec.body("human_hand")
     if hand_body is None or not hand_body.mocap:
         raise ValueError("add_human_body: the spec needs the mocap body 'human_hand'")
