@@ -116,6 +116,9 @@ def _targets():
     return found, sorted(set(absent) - {c for c, *_ in found})
 
 
+_INHERITED = object()  # a timed method its class inherits: restored by deleting the wrapper
+
+
 @contextmanager
 def timed(timers: Timers):
     """Wrap every timed function (also where a module imported it by name) for the block; restore after."""
@@ -123,7 +126,7 @@ def timed(timers: Timers):
     patched = []
     originals = {id(orig): (component, orig) for component, _, _, orig in found}
     for component, owner, name, orig in found:
-        patched.append((owner, name, owner.__dict__[name] if isinstance(owner, type) else orig))
+        patched.append((owner, name, vars(owner).get(name, _INHERITED)))
         setattr(owner, name, timers.wrap(component, orig))
     for modname, module in list(sys.modules.items()):  # `from pace_twin.twin.motion import plan` and the like
         if module is None or not modname.startswith("pace_twin"):
@@ -136,7 +139,10 @@ def timed(timers: Timers):
         yield
     finally:
         for owner, name, value in reversed(patched):
-            setattr(owner, name, value)
+            if value is _INHERITED:
+                delattr(owner, name)
+            else:
+                setattr(owner, name, value)
 
 
 def episode(policy: str, seed: int) -> dict:
