@@ -251,3 +251,4 @@ def test_twin_part_end_to_end_on_two_seeds(tmp_path):
     raw = json.loads((tmp_path / "raw" / "twin_pomdp.json").read_text())
     assert {r["seed"] for r in raw} == {0, 1} and all(r["human_durations"] for r in raw)
     assert "Twin minus POMDP" in (tmp_path / "report.md").read_text()
+    assert (tmp_path / "figures" / "twin_differences.png").read_bytes()[:4] == b"\x89PNG"

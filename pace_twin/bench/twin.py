@@ -261,6 +261,7 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
     if pomdp:
         report.raw("twin_pomdp", pomdp)
     speed = sum(r["sim_time_s"] for r in records) / max(sum(r["wall_time_s"] for r in records), 1e-9)
+    paired = versus = None
     if off:
         table = waits_table("twin_waits", "Waits (A1-A3 summed) and cost in the twin, faults off (test split; "
                             "mean, t 95 % half-width)", off, order)
@@ -283,6 +284,10 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
                                      faults_note=_faults_note(config))
         if versus is not None:
             report.table(versus)
+    if paired is not None or versus is not None:
+        report.figure("twin_differences", _differences_figure(matplotlib_agg(), paired, versus),
+                      f"Cost differences with paired t 95 % intervals: each policy minus {REFERENCE} in the twin "
+                      "(left), the twin minus the POMDP on the same seeds (right; faults off and on).")
     timelines = {c["result"]["label"]: c["result"]["timeline"] for c in cells if "timeline" in c["result"]}
     for label in [lab for lab in order if lab in timelines]:
         t = timelines[label]
@@ -291,6 +296,25 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
                       f"waits (hatched), decisions (ticks: C continue sorting, A assist), estimated and true "
                       f"phase of the human's action.")
     return {"twin": summarise(off)} if off else {}
+
+
+def _differences_figure(plt, paired, versus):
+    """Forest plots of the cost differences (columns 7-9 of ``twin_paired``, 8-10 of ``twin_vs_pomdp``)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.4))
+    panels = [(axes[0], [(r[0], "off", r[7], r[8], r[9]) for r in paired.rows] if paired else [],
+               f"twin: cost minus {REFERENCE} (s)"),
+              (axes[1], [(r[0], r[1], r[8], r[9], r[10]) for r in versus.rows] if versus else [],
+               "cost, twin minus POMDP (s)")]
+    for ax, rows, label in panels:
+        for k, (policy, faults, mean, lo, hi) in enumerate(rows):
+            err = [[mean - lo], [hi - mean]] if lo is not None and math.isfinite(lo) else None
+            ax.errorbar(mean, k, xerr=err, fmt="o", color="C3" if faults == "on" else "C0", capsize=3)
+        ax.axvline(0.0, color="grey", linewidth=0.8)
+        ax.set_yticks(range(len(rows)), [f"{p} (faults)" if f == "on" else p for p, f, *_ in rows], fontsize=8)
+        ax.invert_yaxis()
+        ax.set_xlabel(label)
+    fig.tight_layout()
+    return fig
 
 
 def _slug(label: str) -> str:
