@@ -11,6 +11,7 @@ from pace_twin.bench.twin_tables import (
     NA,
     durations_table,
     ended_early_table,
+    faults_effect_table,
     human_timings_matched,
     measure,
     paired_table,
@@ -172,6 +173,18 @@ def test_twin_vs_pomdp_pairs_each_seed_and_counts_matched_human_timings():
     assert twin_vs_pomdp_table(twin, [], ORDER, tolerance_s=0.1, faults_note="") is None
 
 
+def test_the_faults_effect_is_on_minus_off_on_the_same_seeds():
+    off = [record("pace", s, 1.0, 5.0 + s) for s in range(5)] + [record("no-phase", s, 1.0, 5.0) for s in range(5)]
+    on = [record("pace", s, 1.0, 7.0 + s + 0.1 * (-1) ** s, faults={"grasp_slip": 0.1}) for s in range(4)]
+    on += [record("no-phase", s, 1.0, 5.0 + 0.1 * (-1) ** s, faults={"grasp_slip": 0.1}) for s in range(4)]
+    t = faults_effect_table(off, on, ORDER, "grasp_slip=0.1")
+    rows = {r[0]: r for r in t.rows}
+    assert rows["pace"][4] == pytest.approx(2.0) and rows["pace"][-1] == 4 and rows["pace"][5] > 0
+    assert rows["no-phase"][5] < 0 < rows["no-phase"][6]
+    assert t.reading.startswith("The faults change the cost (paired interval excluding 0) for pace +2.00")
+    assert faults_effect_table(off, [], ORDER, "") is None
+
+
 def test_human_timings_compare_only_the_actions_both_have():
     a = {"human_durations": {"rail_placing": 20.0, "screwing": 31.0}}
     assert human_timings_matched(a, {"human_durations": {"rail_placing": 20.05}}, 0.1) is True
@@ -252,3 +265,5 @@ def test_twin_part_end_to_end_on_two_seeds(tmp_path):
     assert {r["seed"] for r in raw} == {0, 1} and all(r["human_durations"] for r in raw)
     assert "Twin minus POMDP" in (tmp_path / "report.md").read_text()
     assert (tmp_path / "figures" / "twin_differences.png").read_bytes()[:4] == b"\x89PNG"
+    if "faults" in twin_part.driver_options():  # a driver with fault injection: the faults-on rows too
+        assert versus[("pace", "on")][-2] == 2 and "twin_faults_effect" in t

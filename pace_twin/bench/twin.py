@@ -32,6 +32,7 @@ from pace_twin.bench.twin_tables import (
     REFERENCE,
     durations_table,
     ended_early_table,
+    faults_effect_table,
     paired_table,
     safety_table,
     twin_vs_pomdp_table,
@@ -272,8 +273,12 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
         if paired is not None:
             report.table(paired)
     if on:
-        report.table(waits_table("twin_waits_faults", "Waits and cost in the twin, faults on (" +
-                                 _faults_note(config).removeprefix("Faults on: ").rstrip(".") + ")", on, order))
+        options = _faults_note(config).removeprefix("Faults on: ").rstrip(".")
+        report.table(waits_table("twin_waits_faults", f"Waits and cost in the twin, faults on ({options})", on,
+                                 order))
+        effect = faults_effect_table(off, on, order, options)
+        if effect is not None:
+            report.table(effect)
     both = off + [dict(r, policy=r["policy"] + FAULTS_SUFFIX) for r in on]
     both_order = order + [lab + FAULTS_SUFFIX for lab in order]
     report.table(safety_table(both, both_order))

@@ -25,7 +25,7 @@ from pace_twin.stats import Interval, paired_difference, t_interval
 from pace_twin.tasks.chair_assembly import JOINT_IDS
 
 __all__ = ["MEASURES", "REFERENCE", "SAFETY_KEYS", "measure", "waits_table", "safety_table", "durations_table",
-           "ended_early_table", "paired_table", "twin_vs_pomdp_table", "human_timings_matched", "NA"]
+           "ended_early_table", "paired_table", "twin_vs_pomdp_table", "faults_effect_table", "human_timings_matched", "NA"]
 
 #: What the tables compare per episode: the human's and the robot's waits over A1-A3 (s) and the cost.
 MEASURES = ("human_wait", "robot_wait", "cost")
@@ -236,6 +236,15 @@ def _values(records: Iterable[dict], m: str) -> dict[int, float]:
     return {int(r["seed"]): measure(r, m) for r in records}
 
 
+def _paired(a: list[dict], b: list[dict]) -> dict[str, Interval]:
+    """Per measure, the paired t interval of ``a - b`` over the seeds both ran."""
+    return {m: paired_difference(_values(a, m), _values(b, m), method="t") for m in MEASURES}
+
+
+def _row(ivs: dict[str, Interval]) -> list[float]:
+    return [x for m in MEASURES for x in (ivs[m].mean, *_bounds(ivs[m]))]
+
+
 def _clear(iv: Interval) -> bool:
     return iv.n >= 2 and (iv.lo > 0 or iv.hi < 0)
 
@@ -252,12 +261,10 @@ def paired_table(name: str, title: str, records: list[dict], order: Sequence[str
     for label in _ordered(groups, order):
         if label == reference:
             continue
-        mine = {m: _values(groups[label], m) for m in MEASURES}
-        if not set(mine["cost"]) & set(ref["cost"]):
+        if not {int(r["seed"]) for r in groups[label]} & set(ref["cost"]):
             continue
-        ivs = {m: paired_difference(mine[m], ref[m], method="t") for m in MEASURES}
-        diffs[label] = ivs
-        rows.append([label, *[x for m in MEASURES for x in (ivs[m].mean, *_bounds(ivs[m]))], ivs["cost"].n])
+        ivs = diffs[label] = _paired(groups[label], groups[reference])
+        rows.append([label, *_row(ivs), ivs["cost"].n])
     if not rows:
         return None
     cols = ["policy", *[c for m in MEASURES for c in (f"{_WORDS[m]} - {reference}", "95% lo", "95% hi")],
@@ -274,6 +281,29 @@ def paired_table(name: str, title: str, records: list[dict], order: Sequence[str
         text.append(f"the paper's PACE < PACE w/o phase {'holds' if _clear(c) and c.hi < 0 else 'is not shown'} "
                     f"here (n = {c.n})")
     table.reading = "; ".join(text) + "."
+    return table
+
+
+def faults_effect_table(off: list[dict], on: list[dict], order: Sequence[str], faults_note: str) -> Table | None:
+    """Per policy, faults on minus faults off in the twin on the same seeds (paired t 95 %): what the faults
+    cost, which the POMDP cannot show. None without a shared seed."""
+    a, b = _by_policy(on), _by_policy(off)
+    rows, changed = [], []
+    for label in _ordered(set(a) & set(b), order):
+        if not {int(r["seed"]) for r in a[label]} & {int(r["seed"]) for r in b[label]}:
+            continue
+        ivs = _paired(a[label], b[label])
+        rows.append([label, *_row(ivs), ivs["cost"].n])
+        if _clear(ivs["cost"]):
+            changed.append(f"{label} {ivs['cost'].mean:+.2f} [{ivs['cost'].lo:+.2f}, {ivs['cost'].hi:+.2f}] s")
+    if not rows:
+        return None
+    cols = ["policy", *[c for m in MEASURES for c in (f"{_WORDS[m]} on - off", "95% lo", "95% hi")],
+            "shared seeds"]
+    table = Table("twin_faults_effect", f"Twin: faults on minus faults off on the same seeds ({faults_note})",
+                  cols, rows, floatfmt=".2f", headline=False)
+    table.reading = ("The faults change the cost (paired interval excluding 0) for "
+                     + ("; ".join(changed) if changed else "no policy") + f" of {len(rows)}.")
     return table
 
 
@@ -311,10 +341,9 @@ def twin_vs_pomdp_table(twin_records: list[dict], pomdp_records: list[dict], ord
             if not rs:
                 continue
             mates = [pomdp[(label, int(r["seed"]))] for r in rs]
-            ivs = {m: paired_difference(_values(rs, m), _values(mates, m), method="t") for m in MEASURES}
+            ivs = _paired(rs, mates)
             matched = [human_timings_matched(r, q, tolerance_s) for r, q in zip(rs, mates)]
-            rows.append([label, "on" if faults else "off",
-                         *[x for m in MEASURES for x in (ivs[m].mean, *_bounds(ivs[m]))], len(rs),
+            rows.append([label, "on" if faults else "off", *_row(ivs), len(rs),
                          f"{sum(x is True for x in matched)}/{len(rs)}"])
             verdicts[faults] += [(label, m, ivs[m]) for m in MEASURES]
     if not rows:
