@@ -1,0 +1,316 @@
+"""Speed and separation monitoring (SSM) after ISO/TS 15066:2016, clause 5.5.4, measured from ``MjData``.
+
+Every physics step :meth:`SeparationMonitor.update` measures the minimum distance ``d`` between the robot's
+and the human's geometry and returns the speed ``rate`` in [0, 1] for the robot's skill executor::
+
+    S_p = S_h + S_r + S_s + C + Z_d + Z_r          (protective separation distance)
+    S_h = v_h * (T_r + T_s)   the person closes this while the robot reacts and stops
+    S_r = v_r * T_r           the robot travels this before it starts braking
+    S_s = v_r * T_s / 2       the robot's braking distance (constant deceleration over T_s)
+    C, Z_d, Z_r               intrusion distance, human and robot position uncertainty
+
+The form follows the TS as implemented by Marvel J.A. and Norcross R., "Implementing speed and separation
+monitoring in collaborative robot workcells", *Robotics and Computer-Integrated Manufacturing* 44 (2017)
+144-155 (NIST). ``v_r`` and ``v_h`` are speeds *towards each other*, along the line joining the closest
+points.
+
+``d_min = S_p(v_r = 0)`` is the separation at which even a robot at rest is only just safe. Between ``d_min``
+and ``S_p`` the robot is time-scaled linearly, ``rate = (d - d_min) / (S_p - d_min)``: this is exactly the
+ratio of the highest robot speed the TS allows at ``d`` to the robot's nominal speed, since ``S_p`` is
+linear in ``v_r``. Below ``d_min`` the robot makes a protective stop (``rate = 0``); it resumes once
+``d >= d_min + resume_margin_m`` (hysteresis, so that a person standing at the limit does not make the
+robot judder).
+
+Measured speeds (choices where the TS leaves them open):
+
+- the robot's ``v_r``: the largest component towards the human of the velocities of its collision geoms
+  (finite differences of ``geom_xpos`` over ``dt``), divided by the last ``rate`` so that it is the
+  *nominal* speed of the skill, not the already slowed one (dividing keeps ``S_p`` a property of the plan;
+  without it the slowed robot would shrink its own ``S_p`` and settle faster than the TS allows). Below a
+  rate of ``NOMINAL_RATE_FLOOR`` the last nominal speed is kept.
+- the human's ``v_h``: measured the same way from the human geoms (the twin knows the hand's motion
+  exactly), by default. ``SeparationParams(human_speed_mps=1.6)`` uses instead the constant the TS falls
+  back on when the person's speed is not monitored, 1.6 m/s from ISO 13855 (as reported by Marvel and
+  Norcross; 2.0 m/s is ISO 13855's figure for an upper-limb reach).
+
+Defaults of the times and distances (:class:`SeparationParams`):
+
+- ``T_s`` = 0.315 s: Franka does not publish the Panda's stopping times or distances; this is the STOP 1
+  time at full speed of another 6-axis cobot, 235 ms plus 80 ms brake engagement (Pilz PRBT operating
+  manual). An assumption, not a Panda figure.
+- ``T_r`` = 0.1 s: an assumption (no published Panda or typical cobot SSM reaction time was found); it
+  covers a few 60 Hz tracking frames plus the 1 kHz control loop.
+- ``C`` = 0: ISO 13855's intrusion distance ``C = 8 (d - 14) mm`` is for a sensing field with detection
+  capability ``d``; here the distance is measured to the body's own geometry, so no body part reaches
+  past a sensing boundary; the tracker's error is ``Z_d``.
+- ``Z_d`` = 0.035 m: the mean arm-position error of inertial tracking against Vicon, about 35 mm
+  (Filippeschi A. et al., *Sensors* 17(6):1257, 2017); no MVN hand-position error was published.
+- ``Z_r`` = 0.001 m: the robot's position comes from its joint encoders through a known model; an
+  assumption well above the Panda's repeatability of +-0.1 mm (Franka Emika Panda datasheet).
+
+Distances: ``mujoco.mj_geomDistance`` on pairs of (robot, human) geoms. A bounding-sphere pre-check
+(``geom_rbound``) orders the pairs by a lower bound on their distance; exact distances are computed in that
+order until the lower bound exceeds the best distance so far, so an update typically calls
+``mj_geomDistance`` on one to three pairs. Separations beyond ``distmax_m`` are reported as ``distmax_m``.
+
+Contacts: ``robot_human_contacts`` counts the onsets of contact between a robot geom and a human geom in
+``data.contact`` (a pair touching for many steps counts once). MuJoCo makes such contacts only for geoms
+whose contact bits let them collide; the current mocap hand's geoms are visual only (no contacts).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Callable, NamedTuple, Sequence
+
+import mujoco
+import numpy as np
+
+from pace_twin.twin.scene import ROBOT_PREFIX
+
+__all__ = [
+    "HUMAN_PREFIX",
+    "ISO_13855_HUMAN_SPEED",
+    "NOMINAL_RATE_FLOOR",
+    "SeparationParams",
+    "SeparationReading",
+    "SeparationMonitor",
+    "geoms_of_bodies",
+]
+
+#: Name prefix of the human's bodies in the scene (the mocap hand ``human_hand``, the body's links).
+HUMAN_PREFIX = "human_"
+#: m/s, the human approach speed the TS assumes when it is not measured (ISO 13855).
+ISO_13855_HUMAN_SPEED = 1.6
+#: Below this rate the robot's nominal speed is not re-estimated from the (nearly stopped) robot.
+NOMINAL_RATE_FLOOR = 0.05
+
+
+@dataclass(frozen=True)
+class SeparationParams:
+    """The terms of the protective separation distance (see the module docstring for the sources).
+
+    Attributes:
+        reaction_time_s: T_r, from detection until the robot starts braking.
+        stopping_time_s: T_s, the robot's braking time.
+        intrusion_m: C.
+        human_uncertainty_m: Z_d.
+        robot_uncertainty_m: Z_r.
+        human_speed_mps: None measures the human's speed from the simulation; a number is used instead
+            (``ISO_13855_HUMAN_SPEED`` for the TS's default assumption).
+        resume_margin_m: after a protective stop the robot resumes at ``d >= d_min + resume_margin_m``.
+        distmax_m: distances are computed up to this; farther separations read as this value.
+    """
+
+    reaction_time_s: float = 0.1
+    stopping_time_s: float = 0.315
+    intrusion_m: float = 0.0
+    human_uncertainty_m: float = 0.035
+    robot_uncertainty_m: float = 0.001
+    human_speed_mps: float | None = None
+    resume_margin_m: float = 0.05
+    distmax_m: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if value is None and name == "human_speed_mps":
+                continue
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+                raise ValueError(f"SeparationParams: field {name!r} must be a finite number >= 0, got {value!r}")
+        if self.distmax_m <= 0:
+            raise ValueError(f"SeparationParams: field 'distmax_m' must be > 0, got {self.distmax_m!r}")
+
+    def protective_distance(self, robot_speed: float, human_speed: float) -> float:
+        """S_p (m) for speeds towards each other ``robot_speed``, ``human_speed`` (m/s)."""
+        t_r, t_s = self.reaction_time_s, self.stopping_time_s
+        s_h = human_speed * (t_r + t_s)
+        s_r = robot_speed * t_r
+        s_s = robot_speed * t_s / 2.0
+        return s_h + s_r + s_s + self.intrusion_m + self.human_uncertainty_m + self.robot_uncertainty_m
+
+
+class SeparationReading(NamedTuple):
+    """One update's numbers (m, m/s)."""
+
+    distance_m: float
+    protective_m: float
+    minimum_m: float
+    robot_speed_mps: float
+    human_speed_mps: float
+    rate: float
+    stopped: bool
+
+
+def geoms_of_bodies(model: mujoco.MjModel, prefix: str, *, collision_only: bool = False) -> np.ndarray:
+    """Ids of the geoms of every body whose name starts with ``prefix`` (only those with contact bits set if
+    ``collision_only``)."""
+    ids = []
+    for g in range(model.ngeom):
+        if not model.body(model.geom_bodyid[g]).name.startswith(prefix):
+            continue
+        if collision_only and not (model.geom_contype[g] or model.geom_conaffinity[g]):
+            continue
+        ids.append(g)
+    return np.array(ids, dtype=int)
+
+
+def default_robot_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """The Panda's collision geoms: bodies named ``ROBOT_PREFIX*`` (the robot's visual meshes are left out:
+    its collision capsules and boxes enclose them, and mesh distances cost more)."""
+    return geoms_of_bodies(model, ROBOT_PREFIX, collision_only=True)
+
+
+def default_human_geoms(model: mujoco.MjModel) -> np.ndarray:
+    """Every geom of the bodies named ``HUMAN_PREFIX*``: the mocap hand today (visual geoms: a distance to
+    them is still the distance to the hand), and the human body's links once the scene has them."""
+    return geoms_of_bodies(model, HUMAN_PREFIX)
+
+
+GeomSelection = Sequence[int] | Callable[[mujoco.MjModel], Sequence[int]] | None
+
+
+def _select(model: mujoco.MjModel, selection: GeomSelection, default, what: str) -> np.ndarray:
+    if selection is None:
+        selection = default
+    ids = np.asarray(selection(model) if callable(selection) else selection, dtype=int).ravel()
+    if ids.size == 0:
+        raise ValueError(f"SeparationMonitor: no {what} geoms selected (the model has {model.ngeom} geoms)")
+    if ids.min() < 0 or ids.max() >= model.ngeom:
+        raise ValueError(f"SeparationMonitor: {what} geom ids must be in [0, {model.ngeom}), got {ids.tolist()}")
+    return ids
+
+
+class SeparationMonitor:
+    """Speed and separation monitoring of a robot and a human in one MuJoCo model.
+
+    Args:
+        model: the compiled model.
+        robot_geoms: geom ids, or a function of the model returning them; None: the Panda's collision geoms
+            (bodies named ``panda/*``).
+        human_geoms: likewise; None: every geom of bodies named ``human_*``.
+        params: the SSM terms (default :class:`SeparationParams`).
+
+    Call :meth:`update` once per physics step after ``mj_step`` (the geoms' positions must be current);
+    :meth:`reset` at the start of an episode.
+    """
+
+    def __init__(self, model: mujoco.MjModel, robot_geoms: GeomSelection = None, human_geoms: GeomSelection = None,
+                 params: SeparationParams | None = None):
+        self.model = model
+        self.params = params or SeparationParams()
+        self.robot_geoms = _select(model, robot_geoms, default_robot_geoms, "robot")
+        self.human_geoms = _select(model, human_geoms, default_human_geoms, "human")
+        if np.intersect1d(self.robot_geoms, self.human_geoms).size:
+            raise ValueError("SeparationMonitor: a geom cannot be both robot and human")
+        self._rbound_sum = model.geom_rbound[self.robot_geoms][:, None] + model.geom_rbound[self.human_geoms][None, :]
+        self._is_robot = np.zeros(model.ngeom, dtype=bool)
+        self._is_robot[self.robot_geoms] = True
+        self._is_human = np.zeros(model.ngeom, dtype=bool)
+        self._is_human[self.human_geoms] = True
+        self._fromto = np.zeros(6)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous positions, the stop state and the statistics."""
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._rate = 1.0
+        self._nominal_speed = 0.0
+        self._stopped = False
+        self._touching: set[tuple[int, int]] = set()
+        self._min = float(self.params.distmax_m)
+        self._below = 0.0
+        self._stops = 0
+        self._contacts = 0
+        self.last: SeparationReading | None = None
+
+    # --- measurements ----------------------------------------------------------------------------------
+
+    def distance(self, data: mujoco.MjData) -> tuple[float, int, int]:
+        """(d, robot geom, human geom): the minimum signed distance (m; negative when penetrating) between
+        the two groups, capped at ``distmax_m``, and the closest pair (-1, -1 when none is within it)."""
+        xr = data.geom_xpos[self.robot_geoms]
+        xh = data.geom_xpos[self.human_geoms]
+        lower = np.linalg.norm(xr[:, None, :] - xh[None, :, :], axis=2) - self._rbound_sum  # (r, h)
+        best, pair = float(self.params.distmax_m), (-1, -1)
+        flat = lower.ravel()
+        candidates = np.flatnonzero(flat < best)
+        for k in candidates[np.argsort(flat[candidates])]:
+            if flat[k] >= best:
+                break
+            i, j = divmod(int(k), len(self.human_geoms))
+            g1, g2 = int(self.robot_geoms[i]), int(self.human_geoms[j])
+            fromto = np.zeros(6)
+            d = mujoco.mj_geomDistance(self.model, data, g1, g2, best, fromto)
+            if d < best:
+                best, pair = float(d), (g1, g2)
+                self._fromto[:] = fromto
+        return best, pair[0], pair[1]
+
+    def _direction(self, data: mujoco.MjData, d: float, g_robot: int, g_human: int) -> np.ndarray:
+        """Unit vector (3,) from the robot towards the human along the closest points."""
+        u = self._fromto[3:] - self._fromto[:3]
+        if d <= 1e-6 or not np.linalg.norm(u) > 1e-9:  # touching or penetrating: the segment is degenerate
+            u = data.geom_xpos[g_human] - data.geom_xpos[g_robot]
+        n = np.linalg.norm(u)
+        return u / n if n > 1e-12 else np.zeros(3)
+
+    def _count_contacts(self, data: mujoco.MjData) -> None:
+        touching = set()
+        if data.ncon:
+            geoms = data.contact.geom[:data.ncon]
+            a, b = geoms[:, 0], geoms[:, 1]
+            hit = (self._is_robot[a] & self._is_human[b]) | (self._is_human[a] & self._is_robot[b])
+            touching = {(int(min(x, y)), int(max(x, y))) for x, y in geoms[hit]}
+        self._contacts += len(touching - self._touching)
+        self._touching = touching
+
+    # --- the monitor -----------------------------------------------------------------------------------
+
+    def update(self, data: mujoco.MjData, dt: float) -> float:
+        """Measure, update the statistics over the last ``dt`` s and return the robot's speed rate in [0, 1]
+        (1 clear, linear between ``S_p`` and ``d_min``, 0 in a protective stop)."""
+        p = self.params
+        self._count_contacts(data)
+        d, g_robot, g_human = self.distance(data)
+        xr = data.geom_xpos[self.robot_geoms].copy()
+        xh = data.geom_xpos[self.human_geoms].copy()
+        v_robot = v_human = 0.0
+        if g_robot >= 0 and self._previous is not None and dt > 0:
+            u = self._direction(data, d, g_robot, g_human)
+            v_robot = max(0.0, float(((xr - self._previous[0]) @ u).max()) / dt)
+            v_human = max(0.0, float(((self._previous[1] - xh) @ u).max()) / dt)
+        self._previous = (xr, xh)
+        if p.human_speed_mps is not None:
+            v_human = float(p.human_speed_mps)
+        if self._rate >= NOMINAL_RATE_FLOOR and not self._stopped:
+            self._nominal_speed = v_robot / self._rate
+        minimum = p.protective_distance(0.0, v_human)
+        protective = p.protective_distance(self._nominal_speed, v_human)
+        if self._stopped:
+            self._stopped = d < minimum + p.resume_margin_m
+        elif d < minimum:
+            self._stopped = True
+            self._stops += 1
+        if self._stopped:
+            rate = 0.0
+        elif protective > minimum:
+            rate = float(np.clip((d - minimum) / (protective - minimum), 0.0, 1.0))
+        else:
+            rate = 1.0
+        if d < protective:
+            self._below += dt
+        self._min = min(self._min, d)
+        self._rate = rate
+        self.last = SeparationReading(d, protective, minimum, self._nominal_speed, v_human, rate, self._stopped)
+        return rate
+
+    def stats(self) -> dict:
+        """The episode's safety figures since :meth:`reset` (the ``safety`` key of the twin's JSON summary):
+        ``min_separation_m`` (capped at ``distmax_m``), ``time_below_protective_s``, ``protective_stops``,
+        ``robot_human_contacts``."""
+        return {
+            "min_separation_m": float(self._min),
+            "time_below_protective_s": float(self._below),
+            "protective_stops": int(self._stops),
+            "robot_human_contacts": int(self._contacts),
+        }

@@ -1,0 +1,145 @@
+"""Speed and separation monitoring (pace_twin.twin.safety) on a two-body MjSpec model and on the twin."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from pace_twin.twin.safety import ISO_13855_HUMAN_SPEED, SeparationMonitor, SeparationParams
+
+R_ROBOT, R_HUMAN = 0.05, 0.04
+DT = 0.002
+
+
+def two_bodies(*, collide: bool = True) -> tuple[mujoco.MjModel, mujoco.MjData]:
+    """A robot sphere sliding along x (``panda/link``) and a mocap human sphere (``human_hand``) at x = 1."""
+    spec = mujoco.MjSpec()
+    spec.option.timestep = DT
+    link = spec.worldbody.add_body(name="panda/link", pos=[0, 0, 1])
+    link.add_joint(name="panda/slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[1, 0, 0])
+    robot = link.add_geom(name="link", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R_ROBOT, 0, 0])
+    hand = spec.worldbody.add_body(name="human_hand", mocap=True, pos=[1, 0, 1])
+    human = hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R_HUMAN, 0, 0])
+    far = spec.worldbody.add_body(name="human_torso", mocap=True, pos=[3, 0, 1])
+    far.add_geom(name="torso", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, -0.3, 0, 0, 0.3], size=[0.15, 0, 0])
+    for geom in (robot, human):
+        geom.contype = geom.conaffinity = 1
+    if not collide:  # the robot keeps contact bits (it is a collision geom) that nothing answers
+        robot.contype, robot.conaffinity = 2, 0
+        human.contype = human.conaffinity = 0
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    return model, data
+
+
+def place(model, data, robot_x: float, human_x: float | None = None) -> None:
+    data.qpos[0] = robot_x
+    if human_x is not None:
+        data.mocap_pos[0, 0] = human_x
+    mujoco.mj_forward(model, data)
+
+
+def test_default_selection_finds_the_panda_and_human_bodies():
+    model, _ = two_bodies()
+    monitor = SeparationMonitor(model)
+    assert [model.geom(g).name for g in monitor.robot_geoms] == ["link"]
+    assert [model.geom(g).name for g in monitor.human_geoms] == ["palm", "torso"]
+    with pytest.raises(ValueError, match="no robot geoms"):
+        SeparationMonitor(model, robot_geoms=[])
+
+
+@pytest.mark.parametrize("robot_x", [-0.5, 0.2, 0.8, 0.9, 0.95])
+def test_distance_matches_the_analytic_one(robot_x):
+    model, data = two_bodies()
+    place(model, data, robot_x)
+    d, g_robot, g_human = SeparationMonitor(model).distance(data)
+    assert d == pytest.approx(1.0 - robot_x - R_ROBOT - R_HUMAN, abs=1e-9)  # negative when they overlap
+    assert (model.geom(g_robot).name, model.geom(g_human).name) == ("link", "palm")
+
+
+def test_distance_beyond_distmax_reads_distmax():
+    model, data = two_bodies()
+    place(model, data, 0.0, human_x=5.0)
+    params = SeparationParams(distmax_m=0.5)
+    assert SeparationMonitor(model, params=params).distance(data)[0] == 0.5
+
+
+def test_rate_is_one_scaled_and_zero_at_the_right_distances():
+    """A robot approaching a still human at a nominal 1 m/s, slowed by the rate as an executor would be."""
+    model, data = two_bodies()
+    params = SeparationParams()
+    monitor = SeparationMonitor(model, params=params)
+    speed, x = 1.0, -1.0
+    d_min = params.human_uncertainty_m + params.robot_uncertainty_m + params.intrusion_m
+    s_p = d_min + speed * (params.reaction_time_s + params.stopping_time_s / 2)
+    place(model, data, x)
+    monitor.update(data, DT)
+    rate, seen = 1.0, {"clear": 0, "scaled": 0}
+    for _ in range(2000):
+        x += rate * speed * DT
+        place(model, data, x)
+        rate = monitor.update(data, DT)
+        d = 1.0 - x - R_ROBOT - R_HUMAN
+        reading = monitor.last
+        assert reading.distance_m == pytest.approx(d, abs=1e-9)
+        assert reading.robot_speed_mps == pytest.approx(speed, rel=1e-6)  # nominal, not the slowed speed
+        assert reading.protective_m == pytest.approx(s_p, abs=1e-9) and reading.minimum_m == pytest.approx(d_min)
+        expected = min(1.0, (d - d_min) / (s_p - d_min))
+        assert rate == pytest.approx(expected, abs=1e-6)
+        seen["clear" if rate == 1.0 else "scaled"] += 1
+    assert seen["clear"] > 0 and seen["scaled"] > 0
+    assert monitor.stats()["protective_stops"] == 0  # time-scaling alone never lets it reach d_min
+    assert monitor.stats()["time_below_protective_s"] == pytest.approx(seen["scaled"] * DT)
+
+
+def test_protective_stop_is_counted_once_and_resumes_with_hysteresis():
+    model, data = two_bodies(collide=False)
+    params = SeparationParams(human_speed_mps=0.0, resume_margin_m=0.05)
+    monitor = SeparationMonitor(model, params=params)
+    d_min = params.protective_distance(0.0, 0.0)
+    gap = R_ROBOT + R_HUMAN
+    rates = []
+    for d in (0.5, 0.2, d_min - 0.01, d_min + 0.01, d_min - 0.005, d_min + 0.04, d_min + 0.06, 0.5):
+        place(model, data, 0.0, human_x=d + gap)
+        rates.append(monitor.update(data, DT))
+    assert rates[:2] == [1.0, 1.0]
+    assert rates[2:6] == [0.0, 0.0, 0.0, 0.0]  # stopped, and held inside the hysteresis band
+    assert rates[6] > 0.0 and rates[7] == 1.0  # resumed beyond d_min + resume_margin_m
+    stats = monitor.stats()
+    assert stats["protective_stops"] == 1
+    assert stats["min_separation_m"] == pytest.approx(d_min - 0.01, abs=1e-9)
+    place(model, data, 0.0, human_x=d_min - 0.02 + gap)  # a second stop
+    assert monitor.update(data, DT) == 0.0 and monitor.stats()["protective_stops"] == 2
+    monitor.reset()
+    assert monitor.stats() == {"min_separation_m": params.distmax_m, "time_below_protective_s": 0.0,
+                               "protective_stops": 0, "robot_human_contacts": 0}
+
+
+def test_measured_human_speed_and_the_iso_assumption():
+    model, data = two_bodies(collide=False)
+    measured = SeparationMonitor(model)
+    assumed = SeparationMonitor(model, params=SeparationParams(human_speed_mps=ISO_13855_HUMAN_SPEED))
+    for k in range(3):  # the hand approaches at 0.5 m/s, the robot stands
+        place(model, data, 0.0, human_x=1.5 - 0.5 * DT * k)
+        measured.update(data, DT)
+        assumed.update(data, DT)
+    assert measured.last.human_speed_mps == pytest.approx(0.5, rel=1e-6)
+    assert assumed.last.human_speed_mps == ISO_13855_HUMAN_SPEED
+    t = SeparationParams().reaction_time_s + SeparationParams().stopping_time_s
+    assert assumed.last.minimum_m - measured.last.minimum_m == pytest.approx((1.6 - 0.5) * t)
+
+
+def test_contacts_between_the_groups_are_counted_per_onset():
+    model, data = two_bodies()
+    monitor = SeparationMonitor(model)
+    for x in (0.0, 0.95, 0.95, 0.96, 0.5, 0.95):  # touch, stay, leave, touch again
+        place(model, data, x)
+        monitor.update(data, DT)
+    assert monitor.stats()["robot_human_contacts"] == 2
+    model, data = two_bodies(collide=False)  # no contact bits: MuJoCo makes no contact
+    monitor = SeparationMonitor(model)
+    place(model, data, 0.95)
+    monitor.update(data, DT)
+    assert monitor.stats()["robot_human_contacts"] == 0 and monitor.stats()["min_separation_m"] < 0
