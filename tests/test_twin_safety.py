@@ -59,11 +59,15 @@ def test_distance_matches_the_analytic_one(robot_x):
     assert (model.geom(g_robot).name, model.geom(g_human).name) == ("link", "palm")
 
 
-def test_distance_beyond_distmax_reads_distmax():
+def test_distance_beyond_the_cutoff_is_a_lower_bound():
     model, data = two_bodies()
-    place(model, data, 0.0, human_x=5.0)
-    params = SeparationParams(distmax_m=0.5)
-    assert SeparationMonitor(model, params=params).distance(data)[0] == 0.5
+    place(model, data, 0.0, human_x=5.0)  # the torso (capsule at x = 3) is nearest: 2.8 m
+    monitor = SeparationMonitor(model, params=SeparationParams(distmax_m=0.5))
+    d, _, g_human = monitor.distance(data)
+    assert 0.5 <= d <= 2.8 and model.geom(g_human).name == "torso"
+    assert monitor.distance(data, cutoff=3.0)[0] == pytest.approx(2.8, abs=1e-9)
+    monitor.update(data, DT)
+    assert monitor.stats()["min_separation_m"] == 0.5  # capped at distmax_m
 
 
 def test_rate_is_one_scaled_and_zero_at_the_right_distances():

@@ -51,7 +51,10 @@ Defaults of the times and distances (:class:`SeparationParams`):
 Distances: ``mujoco.mj_geomDistance`` on pairs of (robot, human) geoms. A bounding-sphere pre-check
 (``geom_rbound``) orders the pairs by a lower bound on their distance; exact distances are computed in that
 order until the lower bound exceeds the best distance so far, so an update typically calls
-``mj_geomDistance`` on one to three pairs. Separations beyond ``distmax_m`` are reported as ``distmax_m``.
+``mj_geomDistance`` on a few pairs. Exact distances are needed only up to ``S_p + resume_margin_m`` (beyond,
+the robot runs at full speed): the cut-off is the larger of that and ``distmax_m``; beyond it the distance
+is read as the bounding spheres' lower bound (conservative) and costs no ``mj_geomDistance`` at all.
+``min_separation_m`` is capped at ``distmax_m``.
 
 Contacts: ``robot_human_contacts`` counts the onsets of contact between a robot geom and a human geom in
 ``data.contact`` (a pair touching for many steps counts once). MuJoCo makes such contacts only for geoms
@@ -99,7 +102,8 @@ class SeparationParams:
         human_speed_mps: None measures the human's speed from the simulation; a number is used instead
             (``ISO_13855_HUMAN_SPEED`` for the TS's default assumption).
         resume_margin_m: after a protective stop the robot resumes at ``d >= d_min + resume_margin_m``.
-        distmax_m: distances are computed up to this; farther separations read as this value.
+        distmax_m: exact distances are computed at least up to this (more when ``S_p`` is larger); the
+            reported minimum separation is capped at it.
     """
 
     reaction_time_s: float = 0.1
@@ -109,7 +113,7 @@ class SeparationParams:
     robot_uncertainty_m: float = 0.001
     human_speed_mps: float | None = None
     resume_margin_m: float = 0.05
-    distmax_m: float = 2.0
+    distmax_m: float = 0.5
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -202,18 +206,26 @@ class SeparationMonitor:
         self.human_geoms = _select(model, human_geoms, default_human_geoms, "human")
         if np.intersect1d(self.robot_geoms, self.human_geoms).size:
             raise ValueError("SeparationMonitor: a geom cannot be both robot and human")
-        self._rbound_sum = model.geom_rbound[self.robot_geoms][:, None] + model.geom_rbound[self.human_geoms][None, :]
+        n_h = len(self.human_geoms)
+        #: every (robot, human) pair, robot-major: pair k is (robot_geoms[k // n_h], human_geoms[k % n_h])
+        self._pair_robot = np.repeat(self.robot_geoms, n_h)
+        self._pair_human = np.tile(self.human_geoms, len(self.robot_geoms))
+        self._rbound_sum = model.geom_rbound[self._pair_robot] + model.geom_rbound[self._pair_human]
+        # MuJoCo makes a contact only within the pair's margin: beyond it, data.contact need not be read
+        self._contact_reach = float(model.geom_margin[self.robot_geoms].max() + model.geom_margin[self.human_geoms].max())
         self._is_robot = np.zeros(model.ngeom, dtype=bool)
         self._is_robot[self.robot_geoms] = True
         self._is_human = np.zeros(model.ngeom, dtype=bool)
         self._is_human[self.human_geoms] = True
-        self._fromto = np.zeros(6)
+        self._fromto = np.zeros(6)  # closest points of the best pair (robot point, human point)
+        self._query = np.zeros(6)
         self.reset()
 
     def reset(self) -> None:
         """Forget the previous positions, the stop state and the statistics."""
         self._previous: tuple[np.ndarray, np.ndarray] | None = None
         self._rate = 1.0
+        self._protective = 0.0
         self._nominal_speed = 0.0
         self._stopped = False
         self._touching: set[tuple[int, int]] = set()
@@ -225,25 +237,29 @@ class SeparationMonitor:
 
     # --- measurements ----------------------------------------------------------------------------------
 
-    def distance(self, data: mujoco.MjData) -> tuple[float, int, int]:
+    def distance(self, data: mujoco.MjData, cutoff: float | None = None) -> tuple[float, int, int]:
         """(d, robot geom, human geom): the minimum signed distance (m; negative when penetrating) between
-        the two groups, capped at ``distmax_m``, and the closest pair (-1, -1 when none is within it)."""
-        xr = data.geom_xpos[self.robot_geoms]
-        xh = data.geom_xpos[self.human_geoms]
-        lower = np.linalg.norm(xr[:, None, :] - xh[None, :, :], axis=2) - self._rbound_sum  # (r, h)
-        best, pair = float(self.params.distmax_m), (-1, -1)
-        flat = lower.ravel()
-        candidates = np.flatnonzero(flat < best)
-        for k in candidates[np.argsort(flat[candidates])]:
-            if flat[k] >= best:
+        the two groups and the closest pair. Exact below ``cutoff`` (default ``distmax_m``); when no pair
+        is within it, d is the smallest bounding-sphere bound (a lower bound of the true distance, >=
+        ``cutoff``) and the pair is the one with that bound."""
+        xpos = data.geom_xpos
+        diff = xpos[self._pair_human] - xpos[self._pair_robot]
+        lower = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rbound_sum  # (pairs,) bounding-sphere bound
+        order = np.argsort(lower)
+        best = float(self.params.distmax_m if cutoff is None else cutoff)
+        first = int(order[0])
+        pair = (-1, -1)
+        for k, bound in zip(order.tolist(), lower[order].tolist()):
+            if bound >= best:
                 break
-            i, j = divmod(int(k), len(self.human_geoms))
-            g1, g2 = int(self.robot_geoms[i]), int(self.human_geoms[j])
-            fromto = np.zeros(6)
-            d = mujoco.mj_geomDistance(self.model, data, g1, g2, best, fromto)
+            g1, g2 = int(self._pair_robot[k]), int(self._pair_human[k])
+            d = mujoco.mj_geomDistance(self.model, data, g1, g2, best, self._query)
             if d < best:
                 best, pair = float(d), (g1, g2)
-                self._fromto[:] = fromto
+                self._fromto[:] = self._query
+        if pair[0] < 0:  # nothing within the cut-off
+            self._fromto[:3], self._fromto[3:] = xpos[self._pair_robot[first]], xpos[self._pair_human[first]]
+            return float(lower[first]), int(self._pair_robot[first]), int(self._pair_human[first])
         return best, pair[0], pair[1]
 
     def _direction(self, data: mujoco.MjData, d: float, g_robot: int, g_human: int) -> np.ndarray:
@@ -270,12 +286,14 @@ class SeparationMonitor:
         """Measure, update the statistics over the last ``dt`` s and return the robot's speed rate in [0, 1]
         (1 clear, linear between ``S_p`` and ``d_min``, 0 in a protective stop)."""
         p = self.params
-        self._count_contacts(data)
-        d, g_robot, g_human = self.distance(data)
+        cutoff = max(p.distmax_m, self._protective + p.resume_margin_m)
+        d, g_robot, g_human = self.distance(data, cutoff)
+        if d <= self._contact_reach or self._touching:
+            self._count_contacts(data)
         xr = data.geom_xpos[self.robot_geoms].copy()
         xh = data.geom_xpos[self.human_geoms].copy()
         v_robot = v_human = 0.0
-        if g_robot >= 0 and self._previous is not None and dt > 0:
+        if self._previous is not None and dt > 0:
             u = self._direction(data, d, g_robot, g_human)
             v_robot = max(0.0, float(((xr - self._previous[0]) @ u).max()) / dt)
             v_human = max(0.0, float(((self._previous[1] - xh) @ u).max()) / dt)
@@ -299,8 +317,8 @@ class SeparationMonitor:
             rate = 1.0
         if d < protective:
             self._below += dt
-        self._min = min(self._min, d)
-        self._rate = rate
+        self._min = min(self._min, d)  # starts at distmax_m: the figure is capped there
+        self._rate, self._protective = rate, protective
         self.last = SeparationReading(d, protective, minimum, self._nominal_speed, v_human, rate, self._stopped)
         return rate
 
