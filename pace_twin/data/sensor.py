@@ -1,6 +1,6 @@
 """An Xsens-MVN-like error model of a tracked hand position: white noise, a slow drift of the global
 position, and dropped frames. One implementation for the synthetic demonstrations, the robustness suite's
-sensor perturbations and (later) the twin's hand sensor.
+sensor perturbations and the twin's hand sensor (``pace_twin.twin.sensor``, which adds latency).
 
 Defaults from published figures (none of them is a hand-position error of MVN against optical capture,
 which was not found):
@@ -73,12 +73,21 @@ class SensorModel:
         """The error-free sensor: :meth:`apply` returns its input unchanged."""
         return cls(noise_std=0.0, drift_std=0.0, dropout_probability=0.0)
 
-    def drift(self, rng: np.random.Generator, times: np.ndarray) -> np.ndarray:
-        """(m, 3) slow drift at ``times`` (m,) s."""
+    def drift_waves(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """The drift's random draws: periods (3 axes, 3 waves) s and phases (3, 3) rad."""
         periods = rng.uniform(*self.drift_periods, (3, 3))
         phases = rng.uniform(0.0, 2 * np.pi, (3, 3))
-        waves = np.sin(2 * np.pi * np.asarray(times)[:, None, None] / periods + phases)  # (m, axis, wave)
-        return self.drift_std * np.sqrt(2.0 / 3.0) * waves.sum(axis=2)
+        return periods, phases
+
+    def drift_at(self, waves: tuple[np.ndarray, np.ndarray], times: np.ndarray) -> np.ndarray:
+        """(m, 3) slow drift at ``times`` (m,) s for the draws ``waves`` of :meth:`drift_waves`."""
+        periods, phases = waves
+        sines = np.sin(2 * np.pi * np.asarray(times, dtype=float)[:, None, None] / periods + phases)  # (m, axis, wave)
+        return self.drift_std * np.sqrt(2.0 / 3.0) * sines.sum(axis=2)
+
+    def drift(self, rng: np.random.Generator, times: np.ndarray) -> np.ndarray:
+        """(m, 3) slow drift at ``times`` (m,) s."""
+        return self.drift_at(self.drift_waves(rng), times)
 
     def dropped(self, rng: np.random.Generator, m: int) -> np.ndarray:
         """(m,) bool: which of ``m`` frames are lost (never the first)."""

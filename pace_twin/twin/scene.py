@@ -25,6 +25,7 @@ import numpy as np
 
 from pace_twin.assets import asset_path
 from pace_twin.tasks import workcell as wc
+from pace_twin.twin.sensor import add_hand_sensor
 
 __all__ = [
     "ROBOT_PREFIX",
@@ -303,6 +304,7 @@ def build_spec(*, robot=True, robot_xml=None) -> tuple[mujoco.MjSpec, list[tuple
     cubes = _add_cubes(spec)
     _place_chair(spec)
     _add_hand(spec)
+    add_hand_sensor(spec)  # the Xsens-like hand position (pace_twin.twin.sensor)
     _add_cameras_and_lights(spec)
     adapter = None
     if robot:
