@@ -189,7 +189,7 @@ def test_same_seed_same_bytes_and_order_independence(tmp_path):
     save_dataset(a, tmp_path / "a")
     save_dataset(b, tmp_path / "b")
     files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
-    assert len(files) == 46  # 45 trajectories + manifest
+    assert len(files) == 91  # 45 trajectories, their 45 clean versions, the manifest
     for rel in files:
         assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
     # a trajectory does not depend on what else was generated, or in which order
@@ -317,3 +317,27 @@ def test_metadata_is_frozen(ds):
     traj = ds.split("rail_placing", "train")[4]
     with pytest.raises(TypeError):
         traj.meta["events"][0][0] = 1.0  # metadata is frozen
+
+
+def test_clean_positions_ride_along_and_change_no_recorded_number(tmp_path):
+    """The synthetic motion before the sensor's errors is kept beside the recording; the recording, and so
+    the dataset's fingerprint, is exactly what it was before (bc81e13359a82672 at main f40d671)."""
+    from pace_twin.data import builtin_dataset
+    from pace_twin.data.io import load_dataset
+
+    assert builtin_dataset().fingerprint() == "bc81e13359a82672"
+    traj = generate_trajectory("rail_placing", 2, 1, seed=0)
+    error = traj.positions - traj.clean_positions
+    assert traj.clean_positions.shape == traj.positions.shape and not traj.clean_positions.flags.writeable
+    assert 0.001 < np.median(np.abs(error)) < 0.03  # noise 2 mm and drift 10 mm per axis
+    ideal = generate_trajectory("rail_placing", 2, 1, seed=0, config=GeneratorConfig(**IDEAL_SENSOR))
+    np.testing.assert_array_equal(ideal.positions, ideal.clean_positions)
+    np.testing.assert_array_equal(ideal.positions, traj.clean_positions)  # the same motion, before the sensor
+    ds = generate_dataset(seed=5, actions=("screwing",))
+    loaded = load_dataset(save_dataset(ds, tmp_path / "d"))
+    for (_, a), (_, b) in zip(ds.trajectories(), loaded.trajectories()):
+        np.testing.assert_array_equal(a.clean_positions, b.clean_positions)
+        np.testing.assert_array_equal(a.positions, b.positions)
+    assert loaded.fingerprint() == ds.fingerprint()
+    with pytest.raises(ValueError, match="clean_positions"):
+        Trajectory("screwing", 0, 0, 0.1, traj.positions, clean_positions=traj.positions[:-1])

@@ -1,6 +1,7 @@
 """Trajectory files (CSV ``t,x,y,z[,phase]``, NPZ, Xsens MVNX) and dataset directories with a manifest.
 
-A dataset directory holds one CSV per trajectory, ``<action>/<split>/sSS_tTT.csv``, and ``manifest.json``
+A dataset directory holds one CSV per trajectory, ``<action>/<split>/sSS_tTT.csv`` (and, for one that
+carries the motion before the sensor's errors, ``sSS_tTT.clean.csv``), and ``manifest.json``
 (format, version, units, dt, provenance, and per action and split the files with subject, trial, length
 and metadata). Floats are written as the shortest text that reads back to the same float, so a dataset
 saved and loaded again is equal, and the same dataset always gives the same bytes.
@@ -260,6 +261,11 @@ def _relpath(split: str, traj: Trajectory) -> str:
     return f"{traj.action}/{split}/s{traj.subject:02d}_t{traj.trial:02d}.csv"
 
 
+def _clean_relpath(split: str, traj: Trajectory) -> str:
+    """The file of a trajectory's clean positions (``t,x,y,z``), beside its recorded one."""
+    return _relpath(split, traj)[:-len(".csv")] + ".clean.csv"
+
+
 def _jsonable(value):
     if isinstance(value, Mapping):
         return {str(k): _jsonable(v) for k, v in value.items()}
@@ -285,6 +291,7 @@ def manifest_dict(ds: Dataset) -> dict:
                 "has_phase": traj.phase is not None,
                 "source": traj.source,
                 "meta": _jsonable(traj.meta),
+                **({"clean_file": _clean_relpath(split, traj)} if traj.clean_positions is not None else {}),
             })
         actions[action] = entry
     from pace_twin import __version__
@@ -302,7 +309,8 @@ def manifest_dict(ds: Dataset) -> dict:
 
 
 def save_dataset(ds: Dataset, directory: str | os.PathLike) -> Path:
-    """Write ``ds`` to ``directory`` (created if needed): one CSV per trajectory, then ``manifest.json``.
+    """Write ``ds`` to ``directory`` (created if needed): one CSV per trajectory (plus ``sSS_tTT.clean.csv``
+    with its clean positions, manifest field ``clean_file``, when it has them), then ``manifest.json``.
 
     Returns the manifest's path.
     """
@@ -318,6 +326,9 @@ def save_dataset(ds: Dataset, directory: str | os.PathLike) -> Path:
     with staged_folder(directory, last=(MANIFEST,)) as stage:  # all files or none
         for split, traj in ds.trajectories():
             write_csv(stage / _relpath(split, traj), traj)
+            if traj.clean_positions is not None:
+                clean = Trajectory(traj.action, traj.subject, traj.trial, traj.dt, traj.clean_positions)
+                write_csv(stage / _clean_relpath(split, traj), clean)
         atomic_write_text(stage / MANIFEST, json.dumps(manifest, indent=1, sort_keys=False) + "\n")
     return directory / MANIFEST
 
@@ -386,8 +397,15 @@ def load_dataset(path: str | os.PathLike | None = None) -> Dataset:
                 meta = item.get("meta", {})
                 if not isinstance(meta, dict):
                     raise DataError(f"{iw}: field 'meta' must be an object, got {meta!r:.60}")
+                clean = None
+                if "clean_file" in item:
+                    clean_file = inside(root, _field(item, "clean_file", iw, str), what=f"{iw}: field 'clean_file'")
+                    clean = read_csv(clean_file, action, traj.subject, traj.trial, dt=float(dt), limits=None).positions
+                    if clean.shape != traj.positions.shape:
+                        raise DataError(f"{iw}: field 'clean_file': {clean_file} has {len(clean)} samples, "
+                                        f"file {file} has {len(traj)}")
                 traj = Trajectory(traj.action, traj.subject, traj.trial, traj.dt, traj.positions, traj.phase,
-                                  source=str(item.get("source", file)), meta=meta)
+                                  source=str(item.get("source", file)), meta=meta, clean_positions=clean)
                 splits[action].setdefault(split, []).append(traj)
     try:
         return Dataset(splits, doc.get("meta", {}))

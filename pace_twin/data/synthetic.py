@@ -653,7 +653,8 @@ def generate_trajectory(action: str, subject: int, trial: int, seed: int = DEFAU
             same whatever the style.
 
     Returns:
-        A `Trajectory` with positions (m, 3) m at ``config.dt`` and its exact phase (m,). ``meta`` holds
+        A `Trajectory` with positions (m, 3) m at ``config.dt`` as the sensor (``config.sensor()``)
+        recorded them, the motion itself as ``clean_positions`` (m, 3), and its exact phase (m,). ``meta`` holds
         ``events``: ``[[t_s, event, part], ...]`` in time order, for a scene replaying the hand: ``grasp``
         / ``release`` of ``rail_k``, ``screw_k`` and ``key`` (a released rail or screw sits in its seat),
         ``fall`` of a rail (it then lies at ``meta["fallen_position"]``), ``adjust_start`` /
@@ -680,9 +681,9 @@ def generate_trajectory(action: str, subject: int, trial: int, seed: int = DEFAU
     meta["events"] = events
     meta["subject"] = {"sex": style.body.sex, "hand": "left" if style.body.left_handed else "right",
                        "stature": round(style.body.stature, 4), "stance": [round(v, 4) for v in style.stance]}
-    positions = config.sensor().apply(positions, config.dt, rng)
-    return Trajectory(action, subject, trial, config.dt, np.round(positions, 6), np.round(phase, 6),
-                      source="synthetic", meta=meta)
+    recorded = config.sensor().apply(positions, config.dt, rng)
+    return Trajectory(action, subject, trial, config.dt, np.round(recorded, 6), np.round(phase, 6),
+                      source="synthetic", meta=meta, clean_positions=np.round(positions, 6))
 
 
 def _check_seed(value, name: str = "seed") -> int:

@@ -72,6 +72,11 @@ class Trajectory:
             unknown (recorded data).
         source: where it came from (``"synthetic"``, a file path, ...).
         meta: extra facts (for synthetic data: ``blunders``, the number of rails dropped and placed again).
+        clean_positions: (m, 3) the hand's true positions before the sensor's errors, m (synthetic data:
+            the generated motion; ``positions`` is what the sensor recorded of it), or None when unknown
+            (recorded data). What the twin's hand should replay, its simulated sensor
+            (``pace_twin.twin.sensor``) adding the errors; a trajectory without it is replayed as recorded.
+            Not part of :meth:`Dataset.fingerprint`.
 
     The arrays are read-only copies. Invalid values raise ValueError naming the field.
     """
@@ -84,6 +89,7 @@ class Trajectory:
     phase: np.ndarray | None = None
     source: str = "synthetic"
     meta: Mapping = field(default_factory=dict)
+    clean_positions: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         where = f"trajectory {self.source} ({self.action}, subject {self.subject}, trial {self.trial})"
@@ -122,6 +128,13 @@ class Trajectory:
             if drops.any():
                 raise ValueError(f"{where}: field 'phase' decreases at sample {int(np.argmax(drops)) + 1}")
             object.__setattr__(self, "phase", _frozen(phase))
+        if self.clean_positions is not None:
+            clean = np.asarray(self.clean_positions, dtype=np.float64)
+            if clean.shape != positions.shape:
+                raise ValueError(f"{where}: field 'clean_positions' must have shape {positions.shape}, got {clean.shape}")
+            if not np.isfinite(clean).all():
+                raise ValueError(f"{where}: field 'clean_positions' has NaN/inf")
+            object.__setattr__(self, "clean_positions", _frozen(clean))
         object.__setattr__(self, "meta", MappingProxyType({k: _freeze(v) for k, v in dict(self.meta).items()}))
 
     def __len__(self) -> int:
