@@ -147,3 +147,26 @@ def test_contacts_between_the_groups_are_counted_per_onset():
     place(model, data, 0.95)
     monitor.update(data, DT)
     assert monitor.stats()["robot_human_contacts"] == 0 and monitor.stats()["min_separation_m"] < 0
+
+
+def test_the_monitor_on_todays_twin_sees_the_gripper_inside_the_hand_at_a_key_handover(short):
+    """The current twin (no driver wiring yet, the monitor only watches): at the key handovers the gripper
+    reaches into the mocap hand's geometry; the monitor reads a negative separation and protective stops.
+    The hand's geoms are visual only, so MuJoCo makes no contact and none is counted."""
+    from pace_twin.policies import twin_runner
+    from pace_twin.twin.scene import TIMESTEP
+
+    runner = twin_runner("explicit", seed=0, demonstrations=short)
+    monitor = SeparationMonitor(runner.model)
+    assert {runner.model.geom(g).name for g in monitor.human_geoms} >= {"palm", "forearm"}
+    closest = (np.inf, None)
+    while not runner.done:
+        runner.advance(TIMESTEP)
+        monitor.update(runner.data, TIMESTEP)
+        if monitor.last.distance_m < closest[0]:
+            closest = (monitor.last.distance_m, runner.twin.robot_state)
+    stats = monitor.stats()
+    assert stats["min_separation_m"] == closest[0] < 0.0
+    assert stats["protective_stops"] >= 1 and stats["time_below_protective_s"] > 0.0
+    assert stats["robot_human_contacts"] == 0
+    print("twin seed 0 (explicit, short demonstrations):", stats, "closest while", closest[1])

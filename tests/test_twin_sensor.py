@@ -65,21 +65,27 @@ def test_noise_and_drift_follow_the_error_model():
     sensor = HandSensor(model, np.random.default_rng(2), drift_only, latency_s=0.0)
     stream(sensor, model, data, 5.0)
     waves = drift_only.drift_waves(np.random.default_rng(2))  # the draws the sensor made at reset
-    expected = drift_only.drift_at(waves, sensor.times)
+    expected = drift_only.drift_at(waves, sensor.stamps)
     np.testing.assert_allclose(np.array(sensor.positions) - np.array(sensor.true_positions), expected, atol=1e-12)
 
 
 def test_dropped_frames_repeat_the_last_received_one_at_the_model_rate():
     model, data = hand_model()
     lossy = SensorModel(noise_std=0.0, drift_std=0.0, dropout_probability=0.05, dropout_mean_frames=3.0)
-    sensor = HandSensor(model, np.random.default_rng(3), lossy, latency_s=0.0)
-    stream(sensor, model, data, 100.0)
-    lost = np.array(sensor.dropped)
-    assert not lost[0]
-    for k in np.flatnonzero(lost):
-        np.testing.assert_array_equal(sensor.positions[k], sensor.positions[k - 1])
-    reference = np.mean([lossy.dropped(np.random.default_rng(s), len(lost)).mean() for s in range(20)])
-    assert lost.mean() == pytest.approx(reference, abs=0.03)  # about 12 % of 6000 frames lost
+    fractions = []
+    for seed in range(20):
+        sensor = HandSensor(model, np.random.default_rng(seed), lossy, latency_s=0.0)
+        for k in range(3000):  # one call per frame: the hand moves between frames
+            data.mocap_pos[0] = path(k / 60)
+            mujoco.mj_forward(model, data)
+            assert sensor.sample(data, k / 60)
+        lost = np.array(sensor.dropped)
+        assert not lost[0]
+        for k in np.flatnonzero(lost):
+            np.testing.assert_array_equal(sensor.positions[k], sensor.positions[k - 1])
+        fractions.append(lost.mean())
+    reference = np.mean([lossy.dropped(np.random.default_rng(100 + s), 3000).mean() for s in range(20)])
+    assert np.mean(fractions) == pytest.approx(reference, abs=0.015)  # about 14 % lost; s.e. of each mean ~0.4 %
 
 
 @pytest.mark.parametrize("frames", [0, 1, 2, 5])

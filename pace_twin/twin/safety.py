@@ -63,11 +63,14 @@ whose contact bits let them collide; the current mocap hand's geoms are visual o
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import asdict, dataclass
 from typing import Callable, NamedTuple, Sequence
 
 import mujoco
 import numpy as np
+from numba import njit
 
 from pace_twin.twin.scene import ROBOT_PREFIX
 
@@ -87,6 +90,37 @@ HUMAN_PREFIX = "human_"
 ISO_13855_HUMAN_SPEED = 1.6
 #: Below this rate the robot's nominal speed is not re-estimated from the (nearly stopped) robot.
 NOMINAL_RATE_FLOOR = 0.05
+
+
+_jit = functools.partial(njit, cache=True, error_model="numpy")
+
+
+@_jit
+def _pair_bounds(xpos, pair_robot, pair_human, rbound_sum, out):
+    """Lower bounds (pairs,) of the pairs' distances from their bounding spheres into ``out``; returns the
+    pair order by bound, ascending."""
+    for k in range(pair_robot.shape[0]):
+        a, b = pair_robot[k], pair_human[k]
+        dx = xpos[b, 0] - xpos[a, 0]
+        dy = xpos[b, 1] - xpos[a, 1]
+        dz = xpos[b, 2] - xpos[a, 2]
+        out[k] = np.sqrt(dx * dx + dy * dy + dz * dz) - rbound_sum[k]
+    return np.argsort(out)
+
+
+@_jit
+def _approach(xpos, geoms, previous, u, sign):
+    """Largest displacement (m) of ``geoms`` since ``previous`` (n, 3) along ``sign * u``; stores the
+    current positions into ``previous``."""
+    best = -np.inf
+    for i in range(geoms.shape[0]):
+        g = geoms[i]
+        step = 0.0
+        for c in range(3):
+            step += (xpos[g, c] - previous[i, c]) * u[c]
+            previous[i, c] = xpos[g, c]
+        best = max(best, sign * step)
+    return best
 
 
 @dataclass(frozen=True)
@@ -211,6 +245,7 @@ class SeparationMonitor:
         self._pair_robot = np.repeat(self.robot_geoms, n_h)
         self._pair_human = np.tile(self.human_geoms, len(self.robot_geoms))
         self._rbound_sum = model.geom_rbound[self._pair_robot] + model.geom_rbound[self._pair_human]
+        self._lower = np.zeros(len(self._pair_robot))
         # MuJoCo makes a contact only within the pair's margin: beyond it, data.contact need not be read
         self._contact_reach = float(model.geom_margin[self.robot_geoms].max() + model.geom_margin[self.human_geoms].max())
         self._is_robot = np.zeros(model.ngeom, dtype=bool)
@@ -223,7 +258,7 @@ class SeparationMonitor:
 
     def reset(self) -> None:
         """Forget the previous positions, the stop state and the statistics."""
-        self._previous: tuple[np.ndarray, np.ndarray] | None = None
+        self._previous: tuple[np.ndarray, np.ndarray] | None = None  # the groups' geom positions (n, 3)
         self._rate = 1.0
         self._protective = 0.0
         self._nominal_speed = 0.0
@@ -243,31 +278,33 @@ class SeparationMonitor:
         is within it, d is the smallest bounding-sphere bound (a lower bound of the true distance, >=
         ``cutoff``) and the pair is the one with that bound."""
         xpos = data.geom_xpos
-        diff = xpos[self._pair_human] - xpos[self._pair_robot]
-        lower = np.sqrt(np.einsum("ij,ij->i", diff, diff)) - self._rbound_sum  # (pairs,) bounding-sphere bound
-        order = np.argsort(lower)
+        lower = self._lower
+        order = _pair_bounds(xpos, self._pair_robot, self._pair_human, self._rbound_sum, lower)
         best = float(self.params.distmax_m if cutoff is None else cutoff)
         first = int(order[0])
         pair = (-1, -1)
-        for k, bound in zip(order.tolist(), lower[order].tolist()):
-            if bound >= best:
-                break
-            g1, g2 = int(self._pair_robot[k]), int(self._pair_human[k])
-            d = mujoco.mj_geomDistance(self.model, data, g1, g2, best, self._query)
-            if d < best:
-                best, pair = float(d), (g1, g2)
-                self._fromto[:] = self._query
+        if lower[first] < best:
+            for k in order.tolist():
+                if lower[k] >= best:
+                    break
+                g1, g2 = int(self._pair_robot[k]), int(self._pair_human[k])
+                d = mujoco.mj_geomDistance(self.model, data, g1, g2, best, self._query)
+                if d < best:
+                    best, pair = float(d), (g1, g2)
+                    self._fromto[:] = self._query
         if pair[0] < 0:  # nothing within the cut-off
-            self._fromto[:3], self._fromto[3:] = xpos[self._pair_robot[first]], xpos[self._pair_human[first]]
-            return float(lower[first]), int(self._pair_robot[first]), int(self._pair_human[first])
+            g1, g2 = int(self._pair_robot[first]), int(self._pair_human[first])
+            self._fromto[:3], self._fromto[3:] = xpos[g1], xpos[g2]
+            return float(lower[first]), g1, g2
         return best, pair[0], pair[1]
 
     def _direction(self, data: mujoco.MjData, d: float, g_robot: int, g_human: int) -> np.ndarray:
         """Unit vector (3,) from the robot towards the human along the closest points."""
         u = self._fromto[3:] - self._fromto[:3]
-        if d <= 1e-6 or not np.linalg.norm(u) > 1e-9:  # touching or penetrating: the segment is degenerate
+        n = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+        if d <= 1e-6 or not n > 1e-9:  # touching or penetrating: the segment is degenerate
             u = data.geom_xpos[g_human] - data.geom_xpos[g_robot]
-        n = np.linalg.norm(u)
+            n = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
         return u / n if n > 1e-12 else np.zeros(3)
 
     def _count_contacts(self, data: mujoco.MjData) -> None:
@@ -290,14 +327,14 @@ class SeparationMonitor:
         d, g_robot, g_human = self.distance(data, cutoff)
         if d <= self._contact_reach or self._touching:
             self._count_contacts(data)
-        xr = data.geom_xpos[self.robot_geoms].copy()
-        xh = data.geom_xpos[self.human_geoms].copy()
         v_robot = v_human = 0.0
-        if self._previous is not None and dt > 0:
+        if self._previous is None:
+            self._previous = (data.geom_xpos[self.robot_geoms], data.geom_xpos[self.human_geoms])
+        elif dt > 0:
             u = self._direction(data, d, g_robot, g_human)
-            v_robot = max(0.0, float(((xr - self._previous[0]) @ u).max()) / dt)
-            v_human = max(0.0, float(((self._previous[1] - xh) @ u).max()) / dt)
-        self._previous = (xr, xh)
+            xpos = data.geom_xpos
+            v_robot = max(0.0, _approach(xpos, self.robot_geoms, self._previous[0], u, 1.0) / dt)
+            v_human = max(0.0, _approach(xpos, self.human_geoms, self._previous[1], u, -1.0) / dt)
         if p.human_speed_mps is not None:
             v_human = float(p.human_speed_mps)
         if self._rate >= NOMINAL_RATE_FLOOR and not self._stopped:
@@ -312,7 +349,7 @@ class SeparationMonitor:
         if self._stopped:
             rate = 0.0
         elif protective > minimum:
-            rate = float(np.clip((d - minimum) / (protective - minimum), 0.0, 1.0))
+            rate = min(1.0, max(0.0, (d - minimum) / (protective - minimum)))
         else:
             rate = 1.0
         if d < protective:

@@ -21,9 +21,10 @@ Figures:
   default adds one frame of on-board fusion and one of network and receiver buffering. An assumption.
 - noise, drift and dropped frames: :mod:`pace_twin.data.sensor` (sources there).
 
-All random draws come from the ``numpy.random.Generator`` the caller passes (per frame: 3 normal, one
-uniform and one geometric draw, whatever the settings, so one knob's level does not move another's
-random numbers; the drift's periods and phases are drawn at :meth:`HandSensor.reset`).
+All random draws come from the ``numpy.random.Generator`` the caller passes: the drift's periods and
+phases at :meth:`HandSensor.reset`, then per block of ``BLOCK_FRAMES`` frames 3 normal, one uniform and
+one geometric draw per frame, whatever the settings (so one knob's level does not move another's random
+numbers). The drift is evaluated at the frames' time stamps.
 """
 
 from __future__ import annotations
@@ -45,6 +46,8 @@ SENSOR_RATE_HZ = 60.0
 #: The progress estimator's sampling rate (the demonstrations' 0.1 s).
 ESTIMATOR_RATE_HZ = 10.0
 DEFAULT_LATENCY_S = 2.0 / SENSOR_RATE_HZ
+#: Frames whose errors are drawn at once (10 s at 60 Hz): drawing per frame would cost more than the rest.
+BLOCK_FRAMES = 600
 
 
 def add_hand_sensor(spec: mujoco.MjSpec, body: str = HAND_BODY, name: str = SENSOR_NAME) -> None:
@@ -122,27 +125,36 @@ class HandSensor:
             return False
         self._next = k + 1
         true = np.array(data.sensordata[self._slice], dtype=float)
-        e, rng = self.errors, self.rng
-        noise = rng.normal(0.0, 1.0, 3)
-        starts = rng.random() < e.dropout_probability
-        length = int(rng.geometric(1.0 / e.dropout_mean_frames))
-        if k > 0 and starts:  # a gap starts here (never at the first frame), as SensorModel.dropped
-            self._lost_until = max(self._lost_until, k + length)
+        j = k % BLOCK_FRAMES
+        if j == 0:
+            self._draw_block(k)
+        if k > 0 and self._starts[j]:  # a gap starts here (never at the first frame), as SensorModel.dropped
+            self._lost_until = max(self._lost_until, k + int(self._lengths[j]))
         lost = k < self._lost_until
         if lost:
             measured = self.positions[-1]
         else:
-            measured = true.copy()
-            if e.noise_std:
-                measured += e.noise_std * noise
-            if e.drift_std:
-                measured += e.drift_at(self._waves, [float(t)])[0]
+            measured = true + self._error[j]
         self.stamps.append(self._t0 + k / self.rate_hz)
         self.times.append(float(t))
         self.true_positions.append(true)
         self.positions.append(measured)
         self.dropped.append(lost)
         return True
+
+    def _draw_block(self, k: int) -> None:
+        """The errors of frames k .. k + BLOCK_FRAMES - 1: noise, gap starts and lengths (drawn whatever the
+        settings), and the drift at the frames' time stamps."""
+        e, rng = self.errors, self.rng
+        noise = rng.normal(0.0, 1.0, (BLOCK_FRAMES, 3))
+        self._starts = rng.random(BLOCK_FRAMES) < e.dropout_probability
+        self._lengths = rng.geometric(1.0 / e.dropout_mean_frames, BLOCK_FRAMES)
+        error = np.zeros((BLOCK_FRAMES, 3))
+        if e.noise_std:
+            error += e.noise_std * noise
+        if e.drift_std:
+            error += e.drift_at(self._waves, self._t0 + (k + np.arange(BLOCK_FRAMES)) / self.rate_hz)
+        self._error = error
 
     def reading(self, t: float) -> np.ndarray | None:
         """(3,) m: what the estimator sees at time ``t``: the newest frame delivered by then (time stamp at or
