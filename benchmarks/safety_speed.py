@@ -3,9 +3,9 @@
     .venv/bin/python benchmarks/safety_speed.py [--seed 0] [--seconds 30]
 
 Runs the twin (explicit policy, the first 8 s of each test demonstration) one physics step at a time and,
-after every step, times `SeparationMonitor.update` and `HandSensor.sample` (perf_counter around each
-call), next to the time of the step itself (physics and the twin's logic) in the same run. Prints the
-mean, median and 99th percentile in microseconds, the monitor's `mj_geomDistance` calls per update and the
+after every step, times `SeparationMonitor.update` and `HandSensor.sample`, next to the step itself
+(physics and the twin's logic) in the same run: the thread's CPU time per call (mean; steady on a shared
+machine) and the wall time per call (median, 99th percentile), in microseconds; also the monitor's `mj_geomDistance` calls per update and the
 share of a 2 ms physics step budget at 30x real time (66.7 us). The numba kernels are compiled (or loaded
 from the on-disk cache) before the timing starts: a one-off of about a second per process.
 """
@@ -54,34 +54,45 @@ def main() -> None:
         calls[0] += 1
         return distance(*a)
 
-    step_us, monitor_us, sensor_us, per_update = [], [], [], []
+    wall = {"step": [], "monitor": [], "sensor": []}
+    cpu = dict.fromkeys(wall, 0)
+    per_update = []
+    clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     while not runner.done and runner.time < args.seconds:
-        t0 = time.perf_counter()
+        w0, c0 = clock(), cpu_clock()
         runner.advance(TIMESTEP)
-        t1 = time.perf_counter()
-        calls[0] = 0
-        safety.mujoco.mj_geomDistance = counted
+        w1, c1 = clock(), cpu_clock()
         monitor.update(runner.data, TIMESTEP)
-        safety.mujoco.mj_geomDistance = distance
-        t2 = time.perf_counter()
+        w2, c2 = clock(), cpu_clock()
         sensor.sample(runner.data, runner.time)
-        t3 = time.perf_counter()
-        step_us.append((t1 - t0) * 1e6)
-        monitor_us.append((t2 - t1) * 1e6)
-        sensor_us.append((t3 - t2) * 1e6)
-        per_update.append(calls[0])
+        w3, c3 = clock(), cpu_clock()
+        for key, w, c in (("step", w1 - w0, c1 - c0), ("monitor", w2 - w1, c2 - c1), ("sensor", w3 - w2, c3 - c2)):
+            wall[key].append(w / 1e3)
+            cpu[key] += c / 1e3
+    # the mj_geomDistance calls, counted in a second pass over the same episode (the counter costs time)
+    runner = twin_runner("explicit", seed=args.seed, demonstrations=short)
     monitor.reset()
-    print(f"{len(step_us)} physics steps ({len(step_us) * TIMESTEP:.1f} s simulated), seed {args.seed}, "
+    safety.mujoco.mj_geomDistance = counted
+    while not runner.done and runner.time < args.seconds:
+        runner.advance(TIMESTEP)
+        calls[0] = 0
+        monitor.update(runner.data, TIMESTEP)
+        per_update.append(calls[0])
+    safety.mujoco.mj_geomDistance = distance
+    steps = len(wall["step"])
+    monitor.reset()
+    print(f"{steps} physics steps ({steps * TIMESTEP:.1f} s simulated), seed {args.seed}, "
           f"robot geoms {len(monitor.robot_geoms)}, human geoms {len(monitor.human_geoms)}")
-    for name, xs in (("twin step (physics + logic)", step_us), ("SeparationMonitor.update", monitor_us),
-                     ("HandSensor.sample", sensor_us)):
-        xs = np.asarray(xs)
-        print(f"  {name:30s} mean {xs.mean():7.1f} us  median {np.median(xs):7.1f} us  p99 {np.percentile(xs, 99):7.1f} us")
+    for name, key in (("twin step (physics + logic)", "step"), ("SeparationMonitor.update", "monitor"),
+                      ("HandSensor.sample", "sensor")):
+        xs = np.asarray(wall[key])
+        print(f"  {name:30s} CPU mean {cpu[key] / steps:6.1f} us   wall median {np.median(xs):6.1f} us  "
+              f"p99 {np.percentile(xs, 99):6.1f} us")
     calls_arr = np.asarray(per_update)
     print(f"  mj_geomDistance calls per update: mean {calls_arr.mean():.2f}, max {calls_arr.max()}, "
           f"zero in {np.mean(calls_arr == 0):.0%} of updates")
     print(f"  monitor + sensor share of the 66.7 us per-step budget at 30x real time: "
-          f"{(np.mean(monitor_us) + np.mean(sensor_us)) / 66.7:.0%}")
+          f"{(cpu['monitor'] + cpu['sensor']) / steps / 66.7:.0%} (CPU means)")
 
 
 if __name__ == "__main__":
