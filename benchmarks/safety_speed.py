@@ -45,7 +45,8 @@ def main() -> None:
     runner = twin_runner("explicit", seed=args.seed, demonstrations=short)
     monitor = safety.SeparationMonitor(runner.model)
     sensor = HandSensor(runner.model, np.random.default_rng(args.seed))
-    monitor.update(runner.data, TIMESTEP)  # compile (or load) the numba kernels outside the timing
+    for _ in range(2):  # compile (or load) the numba kernels outside the timing (the second uses them all)
+        monitor.update(runner.data, TIMESTEP)
     monitor.reset()
     calls = [0]
     distance = mujoco.mj_geomDistance

@@ -64,7 +64,6 @@ whose contact bits let them collide; the current mocap hand's geoms are visual o
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import asdict, dataclass
 from typing import Callable, NamedTuple, Sequence
 
@@ -109,18 +108,35 @@ def _pair_bounds(xpos, pair_robot, pair_human, rbound_sum, out):
 
 
 @_jit
-def _approach(xpos, geoms, previous, u, sign):
-    """Largest displacement (m) of ``geoms`` since ``previous`` (n, 3) along ``sign * u``; stores the
-    current positions into ``previous``."""
-    best = -np.inf
-    for i in range(geoms.shape[0]):
-        g = geoms[i]
-        step = 0.0
+def _approach_speeds(xpos, robot, human, prev_robot, prev_human, fromto, use_points, g_robot, g_human):
+    """Largest displacements (m) towards each other since the previous positions (n, 3) of the robot's and
+    the human's geoms, along the unit vector from the robot's closest point to the human's (from the
+    closest points ``fromto`` (6,) when ``use_points``, else from the pair's centres); stores the current
+    positions into the previous ones."""
+    u = np.empty(3)
+    for c in range(3):
+        u[c] = fromto[3 + c] - fromto[c] if use_points else xpos[g_human, c] - xpos[g_robot, c]
+    n = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    if n < 1e-9 and use_points:  # touching: the segment is degenerate
         for c in range(3):
-            step += (xpos[g, c] - previous[i, c]) * u[c]
-            previous[i, c] = xpos[g, c]
-        best = max(best, sign * step)
-    return best
+            u[c] = xpos[g_human, c] - xpos[g_robot, c]
+        n = np.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
+    if n > 1e-12:
+        u /= n
+    else:
+        u[:] = 0.0
+    towards = np.empty(2)
+    for group, geoms, previous, sign in ((0, robot, prev_robot, 1.0), (1, human, prev_human, -1.0)):
+        best = -np.inf
+        for i in range(geoms.shape[0]):
+            g = geoms[i]
+            step = 0.0
+            for c in range(3):
+                step += (xpos[g, c] - previous[i, c]) * u[c]
+                previous[i, c] = xpos[g, c]
+            best = max(best, sign * step)
+        towards[group] = best
+    return towards[0], towards[1]
 
 
 @dataclass(frozen=True)
@@ -254,6 +270,7 @@ class SeparationMonitor:
         self._is_human[self.human_geoms] = True
         self._fromto = np.zeros(6)  # closest points of the best pair (robot point, human point)
         self._query = np.zeros(6)
+        self._exact = False
         self.reset()
 
     def reset(self) -> None:
@@ -292,20 +309,10 @@ class SeparationMonitor:
                 if d < best:
                     best, pair = float(d), (g1, g2)
                     self._fromto[:] = self._query
-        if pair[0] < 0:  # nothing within the cut-off
-            g1, g2 = int(self._pair_robot[first]), int(self._pair_human[first])
-            self._fromto[:3], self._fromto[3:] = xpos[g1], xpos[g2]
-            return float(lower[first]), g1, g2
+        self._exact = pair[0] >= 0
+        if not self._exact:  # nothing within the cut-off
+            return float(lower[first]), int(self._pair_robot[first]), int(self._pair_human[first])
         return best, pair[0], pair[1]
-
-    def _direction(self, data: mujoco.MjData, d: float, g_robot: int, g_human: int) -> np.ndarray:
-        """Unit vector (3,) from the robot towards the human along the closest points."""
-        u = self._fromto[3:] - self._fromto[:3]
-        n = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-        if d <= 1e-6 or not n > 1e-9:  # touching or penetrating: the segment is degenerate
-            u = data.geom_xpos[g_human] - data.geom_xpos[g_robot]
-            n = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
-        return u / n if n > 1e-12 else np.zeros(3)
 
     def _count_contacts(self, data: mujoco.MjData) -> None:
         touching = set()
@@ -331,10 +338,10 @@ class SeparationMonitor:
         if self._previous is None:
             self._previous = (data.geom_xpos[self.robot_geoms], data.geom_xpos[self.human_geoms])
         elif dt > 0:
-            u = self._direction(data, d, g_robot, g_human)
-            xpos = data.geom_xpos
-            v_robot = max(0.0, _approach(xpos, self.robot_geoms, self._previous[0], u, 1.0) / dt)
-            v_human = max(0.0, _approach(xpos, self.human_geoms, self._previous[1], u, -1.0) / dt)
+            towards_robot, towards_human = _approach_speeds(
+                data.geom_xpos, self.robot_geoms, self.human_geoms, self._previous[0], self._previous[1],
+                self._fromto, self._exact and d > 1e-6, g_robot, g_human)
+            v_robot, v_human = max(0.0, towards_robot / dt), max(0.0, towards_human / dt)
         if p.human_speed_mps is not None:
             v_human = float(p.human_speed_mps)
         if self._rate >= NOMINAL_RATE_FLOOR and not self._stopped:
