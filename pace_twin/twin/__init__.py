@@ -11,7 +11,8 @@ The twin resolves no policy names and reads no policy's options: ``pace_twin.pol
 seed=0)`` does that and passes the estimator and options explicitly.
 
 Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
-``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),
+``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``safety`` (speed and
+separation monitoring), ``sensor`` (the simulated Xsens hand sensor), ``skills`` (robot skills),
 ``states`` (the robot's and human's states), ``runner`` (episodes), ``cli`` (``pace-twin twin run | fit-durations``).
 
 The names below load on first use: importing this package (or ``pace_twin.twin.cli``) does not import
@@ -28,6 +29,8 @@ __all__ = [
     "HOME_Q", "PANDA_LIMITS", "PANDA_XML", "JointLimits", "RobotModel", "RobotNames", "attach_panda",
     "load_panda", "panda_spec", "DEFAULT_ACCELERATION_SCALING", "DEFAULT_VELOCITY_SCALING", "IKResult",
     "InverseKinematics", "JointTrajectory", "UnreachableGoalError", "plan", "top_down_rotation",
+    # safety and sensing (pace_twin.twin.safety, pace_twin.twin.sensor)
+    "SeparationMonitor", "SeparationParams", "SeparationReading", "HandSensor", "add_hand_sensor",
     # scene, hand, skills, episodes
     "CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec",
     "HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic",
@@ -42,6 +45,8 @@ _LAZY = {
     **dict.fromkeys(("DEFAULT_ACCELERATION_SCALING", "DEFAULT_VELOCITY_SCALING", "IKResult",
                      "InverseKinematics", "JointTrajectory", "UnreachableGoalError", "plan",
                      "top_down_rotation"), "motion"),
+    **dict.fromkeys(("SeparationMonitor", "SeparationParams", "SeparationReading"), "safety"),
+    **dict.fromkeys(("HandSensor", "add_hand_sensor"), "sensor"),
     **dict.fromkeys(("CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec"), "scene"),
     **dict.fromkeys(("HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic"), "hand"),
     **dict.fromkeys(("Skill", "SkillExecutor", "SkillLibrary"), "skills"),
