@@ -341,3 +341,18 @@ def test_clean_positions_ride_along_and_change_no_recorded_number(tmp_path):
     assert loaded.fingerprint() == ds.fingerprint()
     with pytest.raises(ValueError, match="clean_positions"):
         Trajectory("screwing", 0, 0, 0.1, traj.positions, clean_positions=traj.positions[:-1])
+
+
+def test_perturbations_carry_the_clean_motion_along():
+    from pace_twin.data.perturbations import perturb
+
+    traj = generate_trajectory("screw_placing", 2, 1, seed=0)
+    for axis, level in (("pauses", 0.25), ("tempo", 1.5), ("offset", 0.05), ("gain", 1.2)):
+        out = perturb(traj, axis, level, seed=1)
+        assert out.clean_positions.shape == out.positions.shape, axis
+        bare = perturb(Trajectory(traj.action, traj.subject, traj.trial, traj.dt, traj.clean_positions, traj.phase),
+                       axis, level, seed=1)  # the same perturbation of the motion itself
+        np.testing.assert_allclose(out.clean_positions, bare.positions, atol=1e-6, err_msg=axis)
+    for axis, level in (("noise", 0.01), ("drift", 0.05), ("dropped", 0.2)):
+        out = perturb(traj, axis, level, seed=1)
+        np.testing.assert_array_equal(out.clean_positions, traj.clean_positions)  # a sensor error, not motion

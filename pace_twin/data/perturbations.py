@@ -25,6 +25,9 @@ resamples it with the motion), so it stays non-decreasing from 0 to 1. A perturb
 (direction, pause places, change point, noise) depend on the axis, the trajectory and ``seed``, never on
 the level: levels of one axis differ only in size, and the level that means none returns the trajectory
 itself.
+
+A trajectory's clean positions (the motion before the sensor's errors) follow the motion axes (offset,
+gain, pauses, tempo, and the regenerating ones) and stay as they were under the sensor axes.
 """
 
 from __future__ import annotations
@@ -105,23 +108,26 @@ def perturb(traj: Trajectory, axis: str, level: float, *, seed: int = 0, generat
     p, dt = np.asarray(traj.positions), traj.dt
     if axis == "offset":
         direction = rng.normal(size=3)
-        return _with(traj, p + level * direction / np.linalg.norm(direction))
+        return _with(traj, lambda x: x + level * direction / np.linalg.norm(direction))
     if axis == "gain":
-        return _with(traj, p[0] + level * (p - p[0]))
+        return _with(traj, lambda x: x[0] + level * (x - x[0]))
     if axis in ("drift", "noise", "dropped"):
         sensor = SensorModel(noise_std=level if axis == "noise" else 0.0,
                              drift_std=level if axis == "drift" else 0.0,
                              dropout_probability=level / (_GAP_FRAMES * (1 - level)) if axis == "dropped" else 0.0,
                              dropout_mean_frames=_GAP_FRAMES)
-        return _with(traj, sensor.apply(p, dt, rng))
+        return replace(traj, positions=np.round(sensor.apply(p, dt, rng), 6))  # the motion stays as it was
     if axis == "pauses":
         return _paused(traj, level, rng)
     return _slowed(traj, level, rng)
 
 
-def _with(traj: Trajectory, positions: np.ndarray, phase=None) -> Trajectory:
-    return replace(traj, positions=np.round(positions, 6),
-                   phase=traj.phase if phase is None else np.round(phase, 6))
+def _with(traj: Trajectory, motion) -> Trajectory:
+    """``traj`` with ``motion`` ((m, 3) -> (m, 3)) applied to its positions and to its clean positions: a
+    change of the motion itself, unlike the sensor axes."""
+    clean = traj.clean_positions
+    return replace(traj, positions=np.round(motion(np.asarray(traj.positions)), 6),
+                   clean_positions=None if clean is None else np.round(motion(np.asarray(clean)), 6))
 
 
 def _paused(traj: Trajectory, share: float, rng: np.random.Generator) -> Trajectory:
@@ -133,7 +139,8 @@ def _paused(traj: Trajectory, share: float, rng: np.random.Generator) -> Traject
     lengths = np.rint(weights * share * (m - 1)).astype(int)
     index = np.concatenate([np.arange(m), np.repeat(at, lengths)])
     index = np.sort(index, kind="stable")
-    return replace(traj, positions=traj.positions[index], phase=None if traj.phase is None else traj.phase[index])
+    return replace(traj, positions=traj.positions[index], phase=None if traj.phase is None else traj.phase[index],
+                   clean_positions=None if traj.clean_positions is None else traj.clean_positions[index])
 
 
 def _slowed(traj: Trajectory, factor: float, rng: np.random.Generator) -> Trajectory:
@@ -146,12 +153,16 @@ def _slowed(traj: Trajectory, factor: float, rng: np.random.Generator) -> Trajec
     tau = np.arange(int(round(new_total / traj.dt)) + 1) * traj.dt
     source = np.where(tau < change, tau, change + (tau - change) / factor)
     source[-1] = total
-    positions = np.column_stack([np.interp(source, t, traj.positions[:, k]) for k in range(3)])
+    def resampled(x):
+        return np.round(np.column_stack([np.interp(source, t, x[:, k]) for k in range(3)]), 6)
+
+    clean = None if traj.clean_positions is None else resampled(traj.clean_positions)
     phase = None
     if traj.phase is not None:
         phase = np.interp(source, t, traj.phase)
         phase[0], phase[-1] = 0.0, 1.0
-    return replace(traj, positions=np.round(positions, 6), phase=None if phase is None else np.round(phase, 6))
+    return replace(traj, positions=resampled(traj.positions), phase=None if phase is None else np.round(phase, 6),
+                   clean_positions=clean)
 
 
 def _regenerated(traj: Trajectory, axis: str, level: float, rng: np.random.Generator, generator) -> Trajectory:
