@@ -59,6 +59,19 @@ def test_distance_matches_the_analytic_one(robot_x):
     assert (model.geom(g_robot).name, model.geom(g_human).name) == ("link", "palm")
 
 
+def test_distance_to_a_capsule_matches_the_analytic_one():
+    """The robot sphere against the human torso, a vertical capsule (segment z in [0.7, 1.3], radius 0.15)."""
+    model, data = two_bodies()
+    monitor = SeparationMonitor(model, human_geoms=[model.geom("torso").id])
+    for robot_x, torso in ((0.0, (2.0, 0.0, 1.0)), (2.5, (3.0, 0.4, 2.0)), (1.0, (2.0, -0.3, 0.2))):
+        data.mocap_pos[1] = torso
+        place(model, data, robot_x)
+        low, high = torso[2] - 0.3, torso[2] + 0.3
+        nearest = np.array([torso[0], torso[1], np.clip(1.0, low, high)])
+        expected = np.linalg.norm(np.array([robot_x, 0.0, 1.0]) - nearest) - R_ROBOT - 0.15
+        assert monitor.distance(data, cutoff=5.0)[0] == pytest.approx(expected, abs=1e-9)
+
+
 def test_distance_beyond_the_cutoff_is_a_lower_bound():
     model, data = two_bodies()
     place(model, data, 0.0, human_x=5.0)  # the torso (capsule at x = 3) is nearest: 2.8 m
