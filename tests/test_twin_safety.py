@@ -23,11 +23,12 @@ def two_bodies(*, collide: bool = True) -> tuple[mujoco.MjModel, mujoco.MjData]:
     human = hand.add_geom(name="palm", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[R_HUMAN, 0, 0])
     far = spec.worldbody.add_body(name="human_torso", mocap=True, pos=[3, 0, 1])
     far.add_geom(name="torso", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, -0.3, 0, 0, 0.3], size=[0.15, 0, 0])
-    for geom in (robot, human):
+    torso = far.geoms[0]
+    for geom in (robot, human, torso):
         geom.contype = geom.conaffinity = 1
     if not collide:  # the robot keeps contact bits (it is a collision geom) that nothing answers
         robot.contype, robot.conaffinity = 2, 0
-        human.contype = human.conaffinity = 0
+        human.contype = human.conaffinity = torso.contype = torso.conaffinity = 0
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
@@ -46,6 +47,10 @@ def test_default_selection_finds_the_panda_and_human_bodies():
     monitor = SeparationMonitor(model)
     assert [model.geom(g).name for g in monitor.robot_geoms] == ["link"]
     assert [model.geom(g).name for g in monitor.human_geoms] == ["palm", "torso"]
+    model.geom("palm").contype = model.geom("palm").conaffinity = 0  # visual: the colliding torso only
+    assert [model.geom(g).name for g in SeparationMonitor(model).human_geoms] == ["torso"]
+    model, _ = two_bodies(collide=False)  # nothing human collides: all the human bodies' geoms
+    assert [model.geom(g).name for g in SeparationMonitor(model).human_geoms] == ["palm", "torso"]
     with pytest.raises(ValueError, match="no robot geoms"):
         SeparationMonitor(model, robot_geoms=[])
 

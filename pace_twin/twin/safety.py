@@ -215,9 +215,11 @@ def default_robot_geoms(model: mujoco.MjModel) -> np.ndarray:
 
 
 def default_human_geoms(model: mujoco.MjModel) -> np.ndarray:
-    """Every geom of the bodies named ``HUMAN_PREFIX*``: the mocap hand today (visual geoms: a distance to
-    them is still the distance to the hand), and the human body's links once the scene has them."""
-    return geoms_of_bodies(model, HUMAN_PREFIX)
+    """The geoms of the bodies named ``HUMAN_PREFIX*`` that have contact bits set (the human body's
+    collision capsules); when none has (a scene with only the visual mocap hand), all their geoms: a
+    distance to the hand's visual shape is still the distance to the hand."""
+    colliding = geoms_of_bodies(model, HUMAN_PREFIX, collision_only=True)
+    return colliding if colliding.size else geoms_of_bodies(model, HUMAN_PREFIX)
 
 
 GeomSelection = Sequence[int] | Callable[[mujoco.MjModel], Sequence[int]] | None
@@ -241,7 +243,8 @@ class SeparationMonitor:
         model: the compiled model.
         robot_geoms: geom ids, or a function of the model returning them; None: the Panda's collision geoms
             (bodies named ``panda/*``).
-        human_geoms: likewise; None: every geom of bodies named ``human_*``.
+        human_geoms: likewise; None: the colliding geoms of bodies named ``human_*`` (all their geoms if none
+            collides).
         params: the SSM terms (default :class:`SeparationParams`).
 
     Call :meth:`update` once per physics step after ``mj_step`` (the geoms' positions must be current);
