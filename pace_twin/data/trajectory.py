@@ -93,6 +93,11 @@ class Trajectory:
             unknown (recorded data).
         source: where it came from (``"synthetic"``, a file path, ...).
         meta: extra facts (for synthetic data: ``blunders``, the number of rails dropped and placed again).
+        clean_positions: (m, 3) the hand's true positions before the sensor's errors, m (synthetic data:
+            the generated motion; ``positions`` is what the sensor recorded of it), or None when unknown
+            (recorded data). What the twin's hand should replay, its simulated sensor
+            (``pace_twin.twin.sensor``) adding the errors; a trajectory without it is replayed as recorded.
+            Not part of :meth:`Dataset.fingerprint`.
 
     The arrays are read-only copies. Invalid values raise ValueError naming the field.
     """
@@ -105,6 +110,7 @@ class Trajectory:
     phase: np.ndarray | None = None
     source: str = "synthetic"
     meta: Mapping = field(default_factory=dict)
+    clean_positions: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         where = f"trajectory {self.source} ({self.action}, subject {self.subject}, trial {self.trial})"
@@ -143,6 +149,13 @@ class Trajectory:
             if drops.any():
                 raise ValueError(f"{where}: field 'phase' decreases at sample {int(np.argmax(drops)) + 1}")
             object.__setattr__(self, "phase", _frozen(phase))
+        if self.clean_positions is not None:
+            clean = np.asarray(self.clean_positions, dtype=np.float64)
+            if clean.shape != positions.shape:
+                raise ValueError(f"{where}: field 'clean_positions' must have shape {positions.shape}, got {clean.shape}")
+            if not np.isfinite(clean).all():
+                raise ValueError(f"{where}: field 'clean_positions' has NaN/inf")
+            object.__setattr__(self, "clean_positions", _frozen(clean))
         object.__setattr__(self, "meta", MappingProxyType({k: _freeze(v) for k, v in dict(self.meta).items()}))
 
     def __len__(self) -> int:
@@ -178,7 +191,7 @@ class Trajectory:
         The sample count is ``sample_count(duration, dt)``, so the result lasts ``(n - 1) * dt``, at most
         ``dt / 2`` off ``duration``: exactly the stretched demonstration whose samples ``PaceAssembly-v0``
         reveals to its estimator (:func:`stretch`, linear), so a twin replaying it with an ideal sensor
-        feeds the estimator the POMDP's samples. Positions and phase are resampled with :func:`stretch`
+        feeds the estimator the POMDP's samples. Positions, clean positions and phase are resampled with :func:`stretch`
         (the phase stays 0 first, 1 last, non-decreasing); the times of ``meta["events"]`` are scaled by
         the same factor, and ``meta["warped_from_s"]`` records the original duration. Other fields are
         kept (``fallen_position`` and ``transient_end_phase`` do not depend on time).
@@ -205,8 +218,9 @@ class Trajectory:
         meta.setdefault("warped_from_s", self.duration)
         # a * (1 - w) + a * w can round 1 ulp below a on a hold: keep the phase non-decreasing
         phase = None if self.phase is None else np.maximum.accumulate(stretch(self.phase[:, None], n)[:, 0])
+        clean = None if self.clean_positions is None else stretch(self.clean_positions, n)
         return Trajectory(self.action, self.subject, self.trial, self.dt, stretch(self.positions, n), phase,
-                          self.source, meta)
+                          self.source, meta, clean_positions=clean)
 
     def __repr__(self) -> str:
         return (f"Trajectory({self.name}, m={len(self)}, dt={self.dt}, duration={self.duration:.1f} s, "

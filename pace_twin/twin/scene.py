@@ -27,6 +27,7 @@ import numpy as np
 from pace_twin.assets import asset_path
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.body import add_human_body
+from pace_twin.twin.sensor import add_hand_sensor
 
 __all__ = [
     "ROBOT_PREFIX",
@@ -297,6 +298,7 @@ def build_spec(*, robot=True, robot_xml=None) -> tuple[mujoco.MjSpec, list[tuple
     _place_chair(spec)
     _add_hand(spec)
     add_human_body(spec, robot_bit=_ROBOT, human_bit=_HUMAN)
+    add_hand_sensor(spec)  # the Xsens-like hand position (pace_twin.twin.sensor)
     _add_cameras_and_lights(spec)
     adapter = None
     if robot:
