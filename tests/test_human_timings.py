@@ -97,6 +97,8 @@ def test_warped_is_the_pomdps_stretched_demonstration(dataset):
             assert len(w) == n and w.dt == traj.dt and abs(w.duration - duration) <= traj.dt / 2 + 1e-12
             np.testing.assert_array_equal(w.positions, stretch(traj.positions, n))  # what the POMDP's estimator sees
             np.testing.assert_array_equal(w.positions[[0, -1]], traj.positions[[0, -1]])
+            assert traj.clean_positions is not None  # synthetic data carries its clean motion
+            np.testing.assert_array_equal(w.clean_positions, stretch(traj.clean_positions, n))
             assert w.phase[0] == 0.0 and w.phase[-1] == 1.0 and (np.diff(w.phase) >= 0).all()
             np.testing.assert_allclose(w.phase, stretch(traj.phase[:, None], n)[:, 0], atol=1e-15)
             factor = w.duration / traj.duration
