@@ -145,6 +145,16 @@ def timed(timers: Timers):
                 setattr(owner, name, value)
 
 
+def _cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
 def episode(policy: str, seed: int) -> dict:
     """One episode from building its runner to its end: wall, CPU, simulated time, real-time factor."""
     from pace_twin.policies.twin import twin_runner
@@ -209,7 +219,7 @@ def main(argv=None) -> int:
     result = {
         "command": "benchmarks/bench_twin_episode.py " + " ".join(argv if argv is not None else sys.argv[1:]),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, pinned to CPU {cpu}",
+        "machine": f"{_cpu_model()}, {os.cpu_count()} cores, pinned to CPU {cpu}",
         "load_avg_start_end": [load0, os.getloadavg()[0]], "mujoco": mujoco.__version__,
         "plain": plain, "profiled": profiled, "breakdown": rows, "absent": absent, "estimate": estimate,
     }
