@@ -53,14 +53,15 @@ FAULTS_SUFFIX = " +faults"
 
 @functools.lru_cache(maxsize=1)
 def driver_options() -> frozenset[str]:
-    """The keyword options the twin's episode driver accepts (``TwinRunner``, and ``PaceTwin-v0`` behind it
-    when the runner passes keywords on), read from their signatures: how this part knows whether the twin
-    takes ``faults``."""
+    """The keyword options the twin's episode driver accepts (the ``TwinRunner`` that
+    :func:`pace_twin.policies.twin.twin_runner` builds, and ``PaceTwin-v0`` behind it when the runner passes
+    keywords on), read from their signatures: how this part knows whether the twin takes ``faults``."""
+    import importlib
     import inspect
 
-    from pace_twin.twin.runner import TwinRunner
-
-    params = inspect.signature(TwinRunner).parameters
+    runner = next(cls for module in ("pace_twin.policies.twin", "pace_twin.twin.runner")
+                  if (cls := getattr(importlib.import_module(module), "TwinRunner", None)) is not None)
+    params = inspect.signature(runner).parameters
     names = {n for n, p in params.items() if p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
         from pace_twin.envs.twin_env import PaceTwinEnv
