@@ -239,12 +239,16 @@ def _section_text(config, records: list[dict]) -> str:
             f"action durations are what the twin's episode summary reports. ")
     if config.twin_max_time_s:
         text += f"Episodes are stopped at {config.twin_max_time_s:g} s of simulated time (ended early). "
-    text += ("The estimator's sensor: " + (f"`{sensor}`" if len(sensors) == 1 else
-                                           f"{len(sensors)} different settings (see raw/twin.json)")
-             if sensor is not None else "The estimator reads the hand's position from physics (this twin "
-             "reports no sensor model).")
-    return text + (" Intervals: Student t at 95 %, paired over shared seeds where policies, or the twin and the "
-                   "POMDP, are compared.")
+    if sensor is None:
+        text += "The estimator reads the hand's position from physics (this twin reports no sensor model). "
+    elif len(sensors) > 1:
+        text += f"The estimator's sensor: {len(sensors)} different settings (see raw/twin.json). "
+    else:
+        text += "The estimator's sensor: " + (", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+                                                        for k, v in sorted(sensor.items()))
+                                              if isinstance(sensor, dict) else str(sensor)) + ". "
+    return text + _faults_note(config) + (" Intervals: Student t at 95 %, paired over shared seeds where "
+                                          "policies, or the twin and the POMDP, are compared.")
 
 
 def aggregate(config, run: CellRun, report: Report) -> dict:
