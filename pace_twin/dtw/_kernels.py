@@ -1,8 +1,8 @@
 """numba kernels of the alignment core (private: validate at the NumPy-facing functions, not here).
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
-(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows`` and
-``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
+(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows``,
+``_soft_row`` and ``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
 on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_update``), so every distance,
@@ -153,7 +153,7 @@ def _linear_scan(alpha, beta):
         alpha[j] = a
 
 
-@jit
+@_jit_fma
 def _soft_row(dist, row, gamma, center, work):
     """Next row of R for gamma > 0, in place, as a prefix soft-minimum (vectorisable passes).
 
