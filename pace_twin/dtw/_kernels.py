@@ -129,13 +129,15 @@ def _log_reduced(y, k):
 
 @_inline
 def log_small(y):
-    """log(y) for y in [1, 4)."""
-    c = 1.0 * (y >= 2.0)
-    y = y * (1.0 - 0.5 * c)
-    k = c
-    c = 1.0 * (y > _SQRT2)
-    y = y * (1.0 - 0.5 * c)
-    k = k + c
+    """log(y) for y in [1, 4). The range reduction is written as selects: a float made from a comparison
+    (``1.0 * (y >= 2.0)``) kept LLVM from vectorising the loops that call this (2.4 against 1.0 ns per value
+    here)."""
+    big = y >= 2.0
+    y = y * 0.5 if big else y
+    k = 1.0 if big else 0.0
+    high = y > _SQRT2
+    y = y * 0.5 if high else y
+    k = k + 1.0 if high else k
     return _log_reduced(y, k)
 
 
@@ -212,8 +214,10 @@ def _soft_row(dist, row, gamma, center, work):
         mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
     for j in range(n):
         y = dz[j]  # in [1, 2)
-        c = 1.0 * (y > _SQRT2)
-        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y * (1.0 - 0.5 * c), fac[j] + c)
+        high = y > _SQRT2
+        y = y * 0.5 if high else y
+        k = fac[j] + 1.0 if high else fac[j]
+        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
 
 
 @_inline
@@ -316,6 +320,26 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
 
 
 @_jit_fma
+def _soft_step(old2, old1, new, dv, gamma, inv):
+    """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
+    diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
+    own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here)."""
+    for q in range(BLOCK):
+        a = old2[q]
+        b = old1[q]
+        c = old1[q + 1]
+        lo_ab = min(a, b)
+        hi_ab = max(a, b)
+        lo = min(lo_ab, c)
+        hi = max(lo_ab, c)
+        fin = lo < INF
+        base = lo if fin else 0.0
+        e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
+        soft = dv[q] + (lo - gamma * log_small(1.0 + e))
+        new[q + 1] = soft if fin else INF
+
+
+@_jit_fma
 def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     """Rows i0 .. i0+kb-1 of R (kb <= BLOCK) in one skewed sweep: lane q handles cell (i0+q, t-q) at step
     t, so the BLOCK cells of a step are independent and their soft minima vectorise.
@@ -377,19 +401,7 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
                 pt[0, q] = pd[q]
                 pt[1, q] = pu[q]
         elif gamma > 0.0:
-            for q in range(BLOCK):
-                a = old2[q]
-                b = old1[q]
-                c = old1[q + 1]
-                lo_ab = min(a, b)
-                hi_ab = max(a, b)
-                lo = min(lo_ab, c)
-                hi = max(lo_ab, c)
-                fin = lo < INF
-                base = lo if fin else 0.0
-                e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
-                soft = dv[q] + (lo - gamma * log_small(1.0 + e))
-                new[q + 1] = soft if fin else INF
+            _soft_step(old2, old1, new, dv, gamma, inv)
         else:
             for q in range(BLOCK):
                 a = old2[q]
