@@ -1,12 +1,15 @@
 """The online row kernels equal the frozen pre-issue-18 copy (tests/dtw_legacy.py) to 1e-12, on the three
-stream shapes the speed benchmark uses: a random walk, a warped copy of the reference, a stationary hand."""
+stream shapes the speed benchmark uses: a random walk, a warped copy of the reference, a stationary hand;
+the offline value equals the plain recursion (tests/dtw_reference.py) to 1e-12 on the same shapes."""
 
 import numpy as np
 import pytest
 from numba import njit
 
 import dtw_legacy
-from pace_twin.dtw import OnlineOSDTW, WindowedPearson, batch_open_end_phases, open_end_phases
+from dtw_reference import accumulated_cost
+from pace_twin.dtw import (OnlineOSDTW, WindowedPearson, batch_open_end_phases, open_end_phases, soft_dtw,
+                           soft_dtw_alignment)
 from pace_twin.dtw import _kernels
 from pace_twin.dtw.distances import reference_pack
 
@@ -96,3 +99,19 @@ def test_euclidean_distances_are_bit_identical(metric, d):
         dtw_legacy.distance_step(x, i, pack, metric, 0, *empty, old)
         _kernels.distance_step(x, i, pack, metric, 0, *empty, new)
         np.testing.assert_array_equal(new, old)
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+@pytest.mark.parametrize("scale", [1.0, 20.0])  # hand-sized steps (0.05) and steps of 1
+def test_offline_value_equals_the_plain_recursion(shape, scale):
+    """The offline sweep (vectorised soft minimum, two exponentials and one logarithm per cell) against the
+    plain accumulated-cost recursion, to 1e-12, on the three stream shapes, gamma 0 to 1; the value
+    returned by the alignment (the sweep that stores the predecessor weights) is the same number."""
+    _, ref, query = next(s for s in stream_shapes(11, 37, 80) if s[0] == shape)
+    x, y = query * scale, ref * scale
+    dm = ((x[:, None, :] - y[None, :, :]) ** 2).sum(axis=-1)
+    for gamma in [0.0, 0.01, 0.1, 1.0]:
+        expected = accumulated_cost(dm, gamma)[-1, -1]
+        value = soft_dtw(x, y, gamma)
+        assert value == pytest.approx(expected, rel=1e-12, abs=1e-12), gamma
+        assert soft_dtw_alignment(x, y, gamma)[1] == pytest.approx(value, rel=1e-12, abs=1e-12), gamma
