@@ -71,6 +71,8 @@ _MANTISSA = 0x000FFFFFFFFFFFFF
 _ONE_BITS = 0x3FF0000000000000
 E_FLUSH = 1e-250
 EXP_CLAMP = 60.0  # exp(-60) = 8.8e-27: below it, terms are negligible next to the 1 every sum holds
+#: exp(-38) = 3.1e-17: two such terms added to 1 round to exactly 1 (half an ulp of 1 is 1.1e-16)
+SOFT_SKIP = 38.0
 
 
 @intrinsic
@@ -320,10 +322,34 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
 
 
 @_jit_fma
-def _soft_step(old2, old1, new, dv, gamma, inv):
+def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
     """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
     diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
-    own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here)."""
+    own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here).
+
+    When in every lane both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above the minimum,
+    their terms (<= exp(-38) = 3.1e-17 each) vanish in 1 + e1 + e2 (it rounds to exactly 1, whose logarithm
+    is exactly 0), so the step is ``dv + min`` bit for bit, without the exponentials and the logarithm.
+    ``gaps`` (8,): scratch for that check (a reduction in eight lanes, which vectorises).
+    """
+    for r in range(8):
+        gaps[r] = INF
+    for q0 in range(0, BLOCK, 8):
+        for r in range(8):
+            a = old2[q0 + r]
+            b = old1[q0 + r]
+            c = old1[q0 + r + 1]
+            lo_ab = min(a, b)
+            lo = min(lo_ab, c)
+            gap = min(max(a, b), max(lo_ab, c)) - (lo if lo < INF else 0.0)
+            gaps[r] = gap if gap < gaps[r] else gaps[r]
+    smallest = gaps[0]
+    for r in range(1, 8):
+        smallest = gaps[r] if gaps[r] < smallest else smallest
+    if smallest * inv >= SOFT_SKIP:
+        for q in range(BLOCK):
+            new[q + 1] = dv[q] + min(min(old2[q], old1[q]), old1[q + 1])
+        return
     for q in range(BLOCK):
         a = old2[q]
         b = old1[q]
@@ -363,6 +389,7 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     below[0] = INF
     pd = np.zeros(BLOCK)  # the two stored values of a step (written to psk in a separate loop, which
     pu = np.zeros(BLOCK)  # keeps the soft-minimum loop vectorised)
+    gaps = np.empty(8)
     for t in range(T):
         dv = dsk[t]
         if gamma > 0.0 and store:
@@ -401,7 +428,7 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
                 pt[0, q] = pd[q]
                 pt[1, q] = pu[q]
         elif gamma > 0.0:
-            _soft_step(old2, old1, new, dv, gamma, inv)
+            _soft_step(old2, old1, new, dv, gamma, inv, gaps)
         else:
             for q in range(BLOCK):
                 a = old2[q]
