@@ -321,17 +321,11 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
             dsk[q + j, q] = dq[j]
 
 
-@_jit_fma
-def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
-    """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
-    diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
-    own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here).
-
-    When in every lane both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above the minimum,
-    their terms (<= exp(-38) = 3.1e-17 each) vanish in 1 + e1 + e2 (it rounds to exactly 1, whose logarithm
-    is exactly 0), so the step is ``dv + min`` bit for bit, without the exponentials and the logarithm.
-    ``gaps`` (8,): scratch for that check (a reduction in eight lanes, which vectorises).
-    """
+@_inline
+def _far_apart(old2, old1, inv, gaps):
+    """Whether in every lane of a step both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above
+    the minimum (then their terms, <= exp(-38) = 3.1e-17 each, vanish: 1 + e1 + e2 rounds to exactly 1,
+    whose logarithm is exactly 0). ``gaps`` (8,): scratch (a minimum in eight lanes, which vectorises)."""
     for r in range(8):
         gaps[r] = INF
     for q0 in range(0, BLOCK, 8):
@@ -346,7 +340,19 @@ def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
     smallest = gaps[0]
     for r in range(1, 8):
         smallest = gaps[r] if gaps[r] < smallest else smallest
-    if smallest * inv >= SOFT_SKIP:
+    return smallest * inv >= SOFT_SKIP
+
+
+@_jit_fma
+def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
+    """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
+    diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
+    own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here).
+
+    A step whose lanes are all ``_far_apart`` is ``dv + min`` bit for bit, without the exponentials and the
+    logarithm (most steps on unit-step walks at small gamma).
+    """
+    if _far_apart(old2, old1, inv, gaps):
         for q in range(BLOCK):
             new[q + 1] = dv[q] + min(min(old2[q], old1[q]), old1[q + 1])
         return
@@ -363,6 +369,53 @@ def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
         e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
         soft = dv[q] + (lo - gamma * log_small(1.0 + e))
         new[q + 1] = soft if fin else INF
+
+
+@_jit_fma
+def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, gaps):
+    """``_soft_step`` that also gives the two stored values of each lane (``pd``, ``pu`` (BLOCK,): see
+    ``_skewed_rows``). A step whose lanes are all ``_far_apart`` stores the hard choice (terms 0 instead of
+    <= 3.1e-17, which changes the alignment by less than 1e-16 relative; the value is the same bit for bit)."""
+    if _far_apart(old2, old1, inv, gaps):
+        for q in range(BLOCK):
+            a = old2[q]
+            b = old1[q]
+            c = old1[q + 1]
+            lo_ab = min(a, b)
+            new[q + 1] = dv[q] + min(lo_ab, c)
+            pd[q] = -0.0 if a <= b else 0.0
+            pu[q] = -0.0 if c < lo_ab else 0.0
+        return
+    for q in range(BLOCK):
+        a = old2[q]
+        b = old1[q]
+        c = old1[q + 1]
+        lo_ab = min(a, b)
+        hi_ab = max(a, b)
+        lo = min(lo_ab, c)
+        fin = lo < INF
+        base = lo if fin else 0.0
+        # two exponentials: the minimum's own term is exp_neg(0) = 1 exactly; exp_neg is evaluated
+        # unconditionally (clamped: finite) and masked afterwards, so the loop has no branches
+        e1 = exp_neg((hi_ab - base) * inv)
+        e2 = exp_neg((max(lo_ab, c) - base) * inv)
+        c_low = c < lo_ab
+        e_lo_ab = e2 if c_low else 1.0
+        ec = 1.0 if c_low else e2
+        a_low = a <= b
+        ea = e_lo_ab if a_low else e1
+        eb = e1 if a_low else e_lo_ab
+        ea = ea if a < INF else 0.0
+        eb = eb if b < INF else 0.0
+        ec = ec if c < INF else 0.0
+        tot = ea + eb + ec  # in [1, 3]: the minimum's own term is exp(0) = 1
+        soft = dv[q] + (lo - gamma * log_small(tot))
+        new[q + 1] = soft if fin else INF
+        # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
+        e1m = e1 if hi_ab < INF else 0.0
+        e2m = e2 if max(lo_ab, c) < INF else 0.0
+        pd[q] = -e1m if a_low else e1m
+        pu[q] = -e2m if c_low else e2m
 
 
 @_jit_fma
@@ -393,36 +446,7 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     for t in range(T):
         dv = dsk[t]
         if gamma > 0.0 and store:
-            for q in range(BLOCK):
-                a = old2[q]
-                b = old1[q]
-                c = old1[q + 1]
-                lo_ab = min(a, b)
-                hi_ab = max(a, b)
-                lo = min(lo_ab, c)
-                fin = lo < INF
-                base = lo if fin else 0.0
-                # two exponentials: the minimum's own term is exp_neg(0) = 1 exactly; exp_neg is evaluated
-                # unconditionally (clamped: finite) and masked afterwards, so the loop has no branches
-                e1 = exp_neg((hi_ab - base) * inv)
-                e2 = exp_neg((max(lo_ab, c) - base) * inv)
-                c_low = c < lo_ab
-                e_lo_ab = e2 if c_low else 1.0
-                ec = 1.0 if c_low else e2
-                a_low = a <= b
-                ea = e_lo_ab if a_low else e1
-                eb = e1 if a_low else e_lo_ab
-                ea = ea if a < INF else 0.0
-                eb = eb if b < INF else 0.0
-                ec = ec if c < INF else 0.0
-                tot = ea + eb + ec  # in [1, 3]: the minimum's own term is exp(0) = 1
-                soft = dv[q] + (lo - gamma * log_small(tot))
-                new[q + 1] = soft if fin else INF
-                # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
-                e1m = e1 if hi_ab < INF else 0.0
-                e2m = e2 if max(lo_ab, c) < INF else 0.0
-                pd[q] = -e1m if a_low else e1m
-                pu[q] = -e2m if c_low else e2m
+            _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, gaps)
             pt = psk[t]
             for q in range(BLOCK):
                 pt[0, q] = pd[q]
