@@ -322,29 +322,24 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
 
 
 @_inline
-def _far_apart(old2, old1, inv, gaps):
+def _far_apart(old2, old1, inv):
     """Whether in every lane of a step both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above
     the minimum (then their terms, <= exp(-38) = 3.1e-17 each, vanish: 1 + e1 + e2 rounds to exactly 1,
-    whose logarithm is exactly 0). ``gaps`` (8,): scratch (a minimum in eight lanes, which vectorises)."""
-    for r in range(8):
-        gaps[r] = INF
-    for q0 in range(0, BLOCK, 8):
-        for r in range(8):
-            a = old2[q0 + r]
-            b = old1[q0 + r]
-            c = old1[q0 + r + 1]
-            lo_ab = min(a, b)
-            lo = min(lo_ab, c)
-            gap = min(max(a, b), max(lo_ab, c)) - (lo if lo < INF else 0.0)
-            gaps[r] = gap if gap < gaps[r] else gaps[r]
-    smallest = gaps[0]
-    for r in range(1, 8):
-        smallest = gaps[r] if gaps[r] < smallest else smallest
-    return smallest * inv >= SOFT_SKIP
+    whose logarithm is exactly 0)."""
+    near = 0  # lanes with a term above 3.1e-17 (an integer sum vectorises; a floating-point minimum does not)
+    for q in range(BLOCK):
+        a = old2[q]
+        b = old1[q]
+        c = old1[q + 1]
+        lo_ab = min(a, b)
+        lo = min(lo_ab, c)
+        gap = min(max(a, b), max(lo_ab, c)) - (lo if lo < INF else 0.0)
+        near += 1 if gap * inv < SOFT_SKIP else 0
+    return near == 0
 
 
 @_jit_fma
-def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
+def _soft_step(old2, old1, new, dv, gamma, inv):
     """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
     diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
     own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here).
@@ -352,7 +347,7 @@ def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
     A step whose lanes are all ``_far_apart`` is ``dv + min`` bit for bit, without the exponentials and the
     logarithm (most steps on unit-step walks at small gamma).
     """
-    if _far_apart(old2, old1, inv, gaps):
+    if _far_apart(old2, old1, inv):
         for q in range(BLOCK):
             new[q + 1] = dv[q] + min(min(old2[q], old1[q]), old1[q + 1])
         return
@@ -372,11 +367,11 @@ def _soft_step(old2, old1, new, dv, gamma, inv, gaps):
 
 
 @_jit_fma
-def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, gaps):
+def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu):
     """``_soft_step`` that also gives the two stored values of each lane (``pd``, ``pu`` (BLOCK,): see
     ``_skewed_rows``). A step whose lanes are all ``_far_apart`` stores the hard choice (terms 0 instead of
     <= 3.1e-17, which changes the alignment by less than 1e-16 relative; the value is the same bit for bit)."""
-    if _far_apart(old2, old1, inv, gaps):
+    if _far_apart(old2, old1, inv):
         for q in range(BLOCK):
             a = old2[q]
             b = old1[q]
@@ -442,17 +437,16 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     below[0] = INF
     pd = np.zeros(BLOCK)  # the two stored values of a step (written to psk in a separate loop, which
     pu = np.zeros(BLOCK)  # keeps the soft-minimum loop vectorised)
-    gaps = np.empty(8)
     for t in range(T):
         dv = dsk[t]
         if gamma > 0.0 and store:
-            _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, gaps)
+            _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu)
             pt = psk[t]
             for q in range(BLOCK):
                 pt[0, q] = pd[q]
                 pt[1, q] = pu[q]
         elif gamma > 0.0:
-            _soft_step(old2, old1, new, dv, gamma, inv, gaps)
+            _soft_step(old2, old1, new, dv, gamma, inv)
         else:
             for q in range(BLOCK):
                 a = old2[q]
