@@ -435,16 +435,11 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     old2[0] = above[0]
     old1[0] = above[1]
     below[0] = INF
-    pd = np.zeros(BLOCK)  # the two stored values of a step (written to psk in a separate loop, which
-    pu = np.zeros(BLOCK)  # keeps the soft-minimum loop vectorised)
     for t in range(T):
         dv = dsk[t]
         if gamma > 0.0 and store:
-            _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu)
             pt = psk[t]
-            for q in range(BLOCK):
-                pt[0, q] = pd[q]
-                pt[1, q] = pu[q]
+            _soft_step_store(old2, old1, new, dv, gamma, inv, pt[0], pt[1])
         elif gamma > 0.0:
             _soft_step(old2, old1, new, dv, gamma, inv)
         else:
