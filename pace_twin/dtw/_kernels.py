@@ -394,21 +394,14 @@ def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu):
         # unconditionally (clamped: finite) and masked afterwards, so the loop has no branches
         e1 = exp_neg((hi_ab - base) * inv)
         e2 = exp_neg((max(lo_ab, c) - base) * inv)
-        c_low = c < lo_ab
-        e_lo_ab = e2 if c_low else 1.0
-        ec = 1.0 if c_low else e2
-        a_low = a <= b
-        ea = e_lo_ab if a_low else e1
-        eb = e1 if a_low else e_lo_ab
-        ea = ea if a < INF else 0.0
-        eb = eb if b < INF else 0.0
-        ec = ec if c < INF else 0.0
-        tot = ea + eb + ec  # in [1, 3]: the minimum's own term is exp(0) = 1
-        soft = dv[q] + (lo - gamma * log_small(tot))
-        new[q + 1] = soft if fin else INF
-        # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
+        # the two non-minimal terms (0 for an infinite predecessor); the minimum's own term is exactly 1
         e1m = e1 if hi_ab < INF else 0.0
         e2m = e2 if max(lo_ab, c) < INF else 0.0
+        soft = dv[q] + (lo - gamma * log_small(1.0 + (e1m + e2m)))  # the sum is in [1, 3]
+        new[q + 1] = soft if fin else INF
+        # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
+        c_low = c < lo_ab
+        a_low = a <= b
         pd[q] = -e1m if a_low else e1m
         pu[q] = -e2m if c_low else e2m
 
