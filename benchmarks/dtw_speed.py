@@ -9,7 +9,8 @@ stream shapes of ``stream_shape`` (random walk, warped copy of the reference, st
 and ``--gamma``, side by side with ``plain_update``, a plain numba kernel (the yardstick).
 
 Every comparison runs in the same process on the same data, alternating the contenders and keeping the
-best of ``--repeat`` runs (the shared machines are noisy; best-of is the least noisy statistic). Prints a
+best of ``--repeat`` runs (the shared machines are noisy; best-of is the least noisy statistic; ``--clock
+cpu`` times the single-threaded totals in CPU time, which leaves out other sessions' turns). Prints a
 Markdown report (machine, versions, parameters, tables); ``--out`` also writes it as JSON.
 """
 
@@ -54,16 +55,24 @@ def _walk(rng, m, d=3, scale=0.05):
     return np.cumsum(rng.normal(scale=scale, size=(m, d)), axis=0)
 
 
-def _best(fns, repeat):
-    """Best-of-``repeat`` wall time of each callable, run alternately (one warm-up call each)."""
+#: Clock of the single-threaded totals (offline, update_many): wall time, or with ``--clock cpu`` this
+#: process's CPU time (on a shared machine it leaves out the time other sessions held the core). Per-call
+#: latencies (a CPU-time read costs a system call) and the multi-threaded batch always use wall time.
+CLOCK = time.perf_counter
+
+
+def _best(fns, repeat, clock=None):
+    """Best-of-``repeat`` time of each callable (``clock``, default ``CLOCK``), run alternately (one warm-up
+    call each)."""
+    clock = clock or CLOCK
     for f in fns:
         f()
     best = [np.inf] * len(fns)
     for _ in range(repeat):
         for k, f in enumerate(fns):
-            t0 = time.perf_counter()
+            t0 = clock()
             f()
-            best[k] = min(best[k], time.perf_counter() - t0)
+            best[k] = min(best[k], clock() - t0)
     return best
 
 
@@ -207,9 +216,9 @@ def online(ns, metrics, gammas, steps, rounds, progress):
                     t = np.inf
                     for _ in range(rounds):
                         est.reset()
-                        t0 = time.perf_counter()
+                        t0 = CLOCK()
                         est.update_many(stream)
-                        t = min(t, time.perf_counter() - t0)
+                        t = min(t, CLOCK() - t0)
                     many.append(t)
                 plain_med = float(np.median(best[-1]) * 1e6)
                 for metric, lat, t_many in zip(metrics, best, many):
@@ -239,7 +248,7 @@ def batch(n, m, n_streams, metrics, gammas, repeat, progress):
             def many():
                 return batch_open_end_phases(queries, ref, gamma, metric)
 
-            t_single, t_batch = _best([single, many], repeat)
+            t_single, t_batch = _best([single, many], repeat, time.perf_counter)
             assert all(np.array_equal(a, b) for a, b in zip(single(), many()))
             total = n_streams * m
             rows.append({"metric": _metric_name(metric), "n": n, "m": m, "streams": n_streams, "gamma": gamma,
@@ -252,7 +261,8 @@ def batch(n, m, n_streams, metrics, gammas, repeat, progress):
 
 def report(res) -> str:
     out = [f"- command: `{res['command']}`", f"- machine: {res['cpu']}, nproc = {res['nproc']}, "
-           f"load average at start {res['loadavg']}; date {res['date']}",
+           f"load average at start {res['loadavg']}; date {res['date']}; clock of the totals: "
+           f"{res['parameters']['clock']}",
            f"- versions: pace-twin {res['versions']['pace_twin']}, numpy {res['versions']['numpy']}, numba "
            f"{res['versions']['numba']}, tslearn {res['versions']['tslearn']}, dtaidistance "
            f"{res['versions']['dtaidistance']}", "",
@@ -285,8 +295,12 @@ def main(argv=None) -> int:
     ap.add_argument("--parts", default="offline,online,batch", help="comma-separated: offline, online, batch")
     ap.add_argument("--offline-gammas", default=None, help="comma-separated gammas of the offline part "
                     "(default 0.01,0.1,1; --quick: 1)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="clock of the offline and update_many totals (cpu: this process's CPU time)")
     ap.add_argument("--out", help="also write the results as JSON here")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     import dtaidistance
     import numba
     import tslearn
@@ -309,7 +323,8 @@ def main(argv=None) -> int:
            "versions": {"pace_twin": pace_twin.__version__, "numpy": np.__version__, "numba": numba.__version__,
                         "tslearn": tslearn.__version__, "dtaidistance": dtaidistance.__version__},
            "parameters": {"sizes": sizes, "walk_steps": scales, "gammas": gammas, "online_n": ns,
-                          "online_steps": steps, "online_gammas": online_gammas, "repeat": repeat},
+                          "online_steps": steps, "online_gammas": online_gammas, "repeat": repeat,
+                          "clock": args.clock},
            "offline": [], "online": [], "batch": []}
     with tqdm(total=total, desc="dtw_speed", leave=False) as progress:
         if "offline" in parts:
