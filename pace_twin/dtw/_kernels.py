@@ -322,12 +322,12 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
 
 
 @_inline
-def _far_apart(old2, old1, inv):
+def _far_apart(old2, old1, inv, lanes):
     """Whether in every lane of a step both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above
     the minimum (then their terms, <= exp(-38) = 3.1e-17 each, vanish: 1 + e1 + e2 rounds to exactly 1,
-    whose logarithm is exactly 0)."""
+    whose logarithm is exactly 0). Lanes 0 .. lanes-1 are checked."""
     near = 0  # lanes with a term above 3.1e-17 (an integer sum vectorises; a floating-point minimum does not)
-    for q in range(BLOCK):
+    for q in range(lanes):
         a = old2[q]
         b = old1[q]
         c = old1[q + 1]
@@ -339,19 +339,20 @@ def _far_apart(old2, old1, inv):
 
 
 @_jit_fma
-def _soft_step(old2, old1, new, dv, gamma, inv):
+def _soft_step(old2, old1, new, dv, gamma, inv, lanes):
     """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
     diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
     own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here).
 
     A step whose lanes are all ``_far_apart`` is ``dv + min`` bit for bit, without the exponentials and the
-    logarithm (most steps on unit-step walks at small gamma).
+    logarithm (most steps on unit-step walks at small gamma). Lanes 0 .. lanes-1 are computed (a lane
+    depends only on itself and the lane before it).
     """
-    if _far_apart(old2, old1, inv):
-        for q in range(BLOCK):
+    if _far_apart(old2, old1, inv, lanes):
+        for q in range(lanes):
             new[q + 1] = dv[q] + min(min(old2[q], old1[q]), old1[q + 1])
         return
-    for q in range(BLOCK):
+    for q in range(lanes):
         a = old2[q]
         b = old1[q]
         c = old1[q + 1]
@@ -371,7 +372,7 @@ def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu):
     """``_soft_step`` that also gives the two stored values of each lane (``pd``, ``pu`` (BLOCK,): see
     ``_skewed_rows``). A step whose lanes are all ``_far_apart`` stores the hard choice (terms 0 instead of
     <= 3.1e-17, which changes the alignment by less than 1e-16 relative; the value is the same bit for bit)."""
-    if _far_apart(old2, old1, inv):
+    if _far_apart(old2, old1, inv, BLOCK):
         for q in range(BLOCK):
             a = old2[q]
             b = old1[q]
@@ -428,15 +429,18 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     old2[0] = above[0]
     old1[0] = above[1]
     below[0] = INF
-    for t in range(T):
+    # without stores, a partial block sweeps only its kb lanes (rounded up to 8) and the n + kb - 1 steps
+    # that hold its cells (the stored layout keeps every step and lane: the backward pass reads them all)
+    lanes = BLOCK if store else min(BLOCK, (kb + 7) // 8 * 8)
+    for t in range(T if store else n + kb - 1):
         dv = dsk[t]
         if gamma > 0.0 and store:
             pt = psk[t]
             _soft_step_store(old2, old1, new, dv, gamma, inv, pt[0], pt[1])
         elif gamma > 0.0:
-            _soft_step(old2, old1, new, dv, gamma, inv)
+            _soft_step(old2, old1, new, dv, gamma, inv, lanes)
         else:
-            for q in range(BLOCK):
+            for q in range(lanes):
                 a = old2[q]
                 b = old1[q]
                 c = old1[q + 1]
