@@ -322,6 +322,13 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
 
 
 @_inline
+def block_lanes(kb):
+    """Lanes swept for a block of kb <= BLOCK query rows: kb rounded up to a multiple of 8 (a lane depends
+    only on itself and its neighbour on one side, so lanes beyond the block's rows never reach its cells)."""
+    return min(BLOCK, (kb + 7) // 8 * 8)
+
+
+@_inline
 def _far_apart(old2, old1, inv, lanes):
     """Whether in every lane of a step both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above
     the minimum (then their terms, <= exp(-38) = 3.1e-17 each, vanish: 1 + e1 + e2 rounds to exactly 1,
@@ -368,12 +375,12 @@ def _soft_step(old2, old1, new, dv, gamma, inv, lanes):
 
 
 @_jit_fma
-def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu):
+def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, lanes):
     """``_soft_step`` that also gives the two stored values of each lane (``pd``, ``pu`` (BLOCK,): see
-    ``_skewed_rows``). A step whose lanes are all ``_far_apart`` stores the hard choice (terms 0 instead of
+    ``_skewed_rows``), lanes 0 .. lanes-1. A step whose lanes are all ``_far_apart`` stores the hard choice (terms 0 instead of
     <= 3.1e-17, which changes the alignment by less than 1e-16 relative; the value is the same bit for bit)."""
-    if _far_apart(old2, old1, inv, BLOCK):
-        for q in range(BLOCK):
+    if _far_apart(old2, old1, inv, lanes):
+        for q in range(lanes):
             a = old2[q]
             b = old1[q]
             c = old1[q + 1]
@@ -382,7 +389,7 @@ def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu):
             pd[q] = -0.0 if a <= b else 0.0
             pu[q] = -0.0 if c < lo_ab else 0.0
         return
-    for q in range(BLOCK):
+    for q in range(lanes):
         a = old2[q]
         b = old1[q]
         c = old1[q + 1]
@@ -429,14 +436,14 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     old2[0] = above[0]
     old1[0] = above[1]
     below[0] = INF
-    # without stores, a partial block sweeps only its kb lanes (rounded up to 8) and the n + kb - 1 steps
-    # that hold its cells (the stored layout keeps every step and lane: the backward pass reads them all)
-    lanes = BLOCK if store else min(BLOCK, (kb + 7) // 8 * 8)
-    for t in range(T if store else n + kb - 1):
+    # a partial block (the last one) sweeps only its kb lanes (rounded up to 8) and the n + kb - 1 steps
+    # that hold its cells; the backward pass of the alignment reads no other stored value
+    lanes = block_lanes(kb)
+    for t in range(n + kb - 1):
         dv = dsk[t]
         if gamma > 0.0 and store:
             pt = psk[t]
-            _soft_step_store(old2, old1, new, dv, gamma, inv, pt[0], pt[1])
+            _soft_step_store(old2, old1, new, dv, gamma, inv, pt[0], pt[1], lanes)
         elif gamma > 0.0:
             _soft_step(old2, old1, new, dv, gamma, inv, lanes)
         else:
@@ -448,7 +455,7 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
                 new[q + 1] = dv[q] + lo
             if store:
                 pt = psk[t]
-                for q in range(BLOCK):
+                for q in range(lanes):
                     # both terms 0: the order bits alone give the hard choice (ties: diag, up, left)
                     pt[0, q] = -0.0 if old2[q] <= old1[q] else 0.0
                     pt[1, q] = -0.0 if old1[q + 1] < min(old2[q], old1[q]) else 0.0
@@ -878,12 +885,13 @@ def soft_dtw_alignment(query, pack, metric, w, gamma, prob, e):
         wu1[BLOCK] = bu[T]
         wd1[BLOCK] = bd[T]
         wd2[BLOCK] = bd[T + 1]
-        seed = T - 1 - (BLOCK - kb) if b == nb - 1 else -1  # step of cell (m-1, n-1)
-        for t in range(T - 1, -1, -1):
+        seed = n + kb - 2 if b == nb - 1 else -1  # step of cell (m-1, n-1)
+        lanes = block_lanes(kb)  # lanes and steps the forward sweep stored (lanes >= kb hold no cell)
+        for t in range(n + kb - 2, -1, -1):
             pt = pb[t]
             esk_t = esk[t]
             sq = kb - 1 if t == seed else -1
-            for q in range(BLOCK):
+            for q in range(lanes):
                 v = (wu1[q + 1] + wd2[q + 1]) + wl1[q]
                 # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
                 v = v if v > E_FLUSH else 0.0
