@@ -846,6 +846,23 @@ def soft_dtw_value(query, pack, metric, w, gamma):
 
 
 @jit
+def _backward_step(s1, s2, wu1, wd2, wl1, wu0, wd0, wl0, esk_t, sq, lanes):
+    """One step of the alignment's backward sweep (see ``soft_dtw_alignment``) over lanes 0 .. lanes-1: each
+    cell's E into ``esk_t`` and its outgoing weights E P_x into ``wu0 / wd0 / wl0``; lane ``sq`` is the seed
+    E[m-1, n-1] = 1 (-1: none). A function of its own, like ``_soft_step``: LLVM vectorises it better."""
+    for q in range(lanes):
+        v = (wu1[q + 1] + wd2[q + 1]) + wl1[q]
+        # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
+        v = v if v > E_FLUSH else 0.0
+        v = 1.0 if q == sq else v
+        esk_t[q] = v
+        p_diag, p_up, p_left = _decode_probs(s1[q], s2[q])
+        wu0[q] = v * p_up
+        wd0[q] = v * p_diag
+        wl0[q] = v * p_left
+
+
+@jit
 def soft_dtw_alignment(query, pack, metric, w, gamma, prob, e):
     """Expected alignment into ``e`` (m, n); returns the value R[m-1, n-1]. ``prob``: scratch from
     ``alignment_scratch(m, n)`` (buffers come from the caller: NumPy reuses large blocks, where NRT would
@@ -891,16 +908,7 @@ def soft_dtw_alignment(query, pack, metric, w, gamma, prob, e):
             pt = pb[t]
             esk_t = esk[t]
             sq = kb - 1 if t == seed else -1
-            for q in range(lanes):
-                v = (wu1[q + 1] + wd2[q + 1]) + wl1[q]
-                # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
-                v = v if v > E_FLUSH else 0.0
-                v = 1.0 if q == sq else v
-                esk_t[q] = v
-                p_diag, p_up, p_left = _decode_probs(pt[0, q], pt[1, q])
-                wu0[q] = v * p_up
-                wd0[q] = v * p_diag
-                wl0[q] = v * p_left
+            _backward_step(pt[0], pt[1], wu1, wd2, wl1, wu0, wd0, wl0, esk_t, sq, lanes)
             wu0[BLOCK] = bu[t]
             wd0[BLOCK] = bd[t]
             nu[BLOCK + t] = wu0[0]
