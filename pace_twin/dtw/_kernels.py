@@ -345,6 +345,22 @@ def _far_apart(old2, old1, inv, lanes):
     return near == 0
 
 
+@_inline
+def _soft_terms(a, b, c, inv):
+    """(min, e1, e2) of the soft minimum of a (diag), b (up), c (left): the minimum's own term is exactly 1,
+    e1 = exp(-(max(a, b) - min) / gamma) and e2 = exp(-(max(min(a, b), c) - min) / gamma) are the other two
+    (0 for an infinite predecessor). ``exp_neg`` is evaluated unconditionally (clamped: finite) and masked
+    afterwards, so the loops that call this have no branches."""
+    lo_ab = min(a, b)
+    hi_ab = max(a, b)
+    lo = min(lo_ab, c)
+    hi = max(lo_ab, c)
+    base = lo if lo < INF else 0.0
+    e1 = exp_neg((hi_ab - base) * inv)
+    e2 = exp_neg((hi - base) * inv)
+    return lo, (e1 if hi_ab < INF else 0.0), (e2 if hi < INF else 0.0)
+
+
 @_jit_fma
 def _soft_step(old2, old1, new, dv, gamma, inv, lanes):
     """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
@@ -360,18 +376,9 @@ def _soft_step(old2, old1, new, dv, gamma, inv, lanes):
             new[q + 1] = dv[q] + min(min(old2[q], old1[q]), old1[q + 1])
         return
     for q in range(lanes):
-        a = old2[q]
-        b = old1[q]
-        c = old1[q + 1]
-        lo_ab = min(a, b)
-        hi_ab = max(a, b)
-        lo = min(lo_ab, c)
-        hi = max(lo_ab, c)
-        fin = lo < INF
-        base = lo if fin else 0.0
-        e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
-        soft = dv[q] + (lo - gamma * log_small(1.0 + e))
-        new[q + 1] = soft if fin else INF
+        lo, e1, e2 = _soft_terms(old2[q], old1[q], old1[q + 1], inv)
+        soft = dv[q] + (lo - gamma * log_small(1.0 + (e1 + e2)))  # the sum is in [1, 3]
+        new[q + 1] = soft if lo < INF else INF
 
 
 @_jit_fma
@@ -393,25 +400,12 @@ def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, lanes):
         a = old2[q]
         b = old1[q]
         c = old1[q + 1]
-        lo_ab = min(a, b)
-        hi_ab = max(a, b)
-        lo = min(lo_ab, c)
-        fin = lo < INF
-        base = lo if fin else 0.0
-        # two exponentials: the minimum's own term is exp_neg(0) = 1 exactly; exp_neg is evaluated
-        # unconditionally (clamped: finite) and masked afterwards, so the loop has no branches
-        e1 = exp_neg((hi_ab - base) * inv)
-        e2 = exp_neg((max(lo_ab, c) - base) * inv)
-        # the two non-minimal terms (0 for an infinite predecessor); the minimum's own term is exactly 1
-        e1m = e1 if hi_ab < INF else 0.0
-        e2m = e2 if max(lo_ab, c) < INF else 0.0
-        soft = dv[q] + (lo - gamma * log_small(1.0 + (e1m + e2m)))  # the sum is in [1, 3]
-        new[q + 1] = soft if fin else INF
+        lo, e1, e2 = _soft_terms(a, b, c, inv)
+        soft = dv[q] + (lo - gamma * log_small(1.0 + (e1 + e2)))
+        new[q + 1] = soft if lo < INF else INF
         # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
-        c_low = c < lo_ab
-        a_low = a <= b
-        pd[q] = -e1m if a_low else e1m
-        pu[q] = -e2m if c_low else e2m
+        pd[q] = -e1 if a <= b else e1
+        pu[q] = -e2 if c < min(a, b) else e2
 
 
 @_jit_fma
