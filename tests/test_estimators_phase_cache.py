@@ -169,3 +169,27 @@ def test_a_batch_of_streams_equals_one_update_many_each(name, monkeypatch):
         estimate_phases(est, [streams[0], streams[1][:, :2]])
     with pytest.raises(ValueError, match=rf"{name}.update_many: samples: expected a .* array of real numbers"):
         estimate_phases(est, [streams[0], streams[1] + 1e-3j])
+
+
+def test_a_process_served_by_the_cache_never_imports_numba(tmp_path):
+    """Naming the estimator, preparing it and reading every stream from the cache loads no kernel: a fresh
+    `pace-twin train` with the cache filled does not pay numba's import (0.4 s)."""
+    import os
+    import subprocess
+
+    script = (
+        "import sys\n"
+        f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
+        "from test_estimators_phase_cache import _data, _prepared\n"
+        "from pace_twin.estimators import estimate_phases\n"
+        "ref, training, streams = _data()\n"
+        "phases = estimate_phases(_prepared('os-dtw-wp', ref, training), streams)\n"
+        "print('numba' in sys.modules, sum(float(p.sum()) for p in phases))\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(Path(pace_twin.__file__).parents[1])}
+    ref, training, streams = _data()
+    expected = sum(float(p.sum()) for p in estimate_phases(_prepared("os-dtw-wp", ref, training), streams))
+    out = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, check=True)
+    numba_loaded, total = out.stdout.split()
+    assert numba_loaded == "False", out.stdout
+    assert float(total) == expected

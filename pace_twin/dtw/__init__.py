@@ -6,11 +6,25 @@ and windowed-Pearson distances. Arrays are (time, dim), float64; hot loops are n
 beyond ``MAX_ABS`` (1e100) are refused with a ValueError: larger ones would overflow the distances.
 """
 
-from ._kernels import MAX_ABS
+import importlib
+
+from ._checks import MAX_ABS
 from .distances import METRICS, Metric, WindowedPearson, distance_matrix, distance_row, pair_distance
-from .offline import alignment_phase, soft_dtw, soft_dtw_alignment
-from .online import OnlineOSDTW
-from .open_end import batch_open_end_phases, open_end_phases
+
+#: names whose modules import the numba kernels at the top: loaded at first use, so that a process whose
+#: phase streams all come from the cache (``pace_twin.estimators.phase_cache``) never imports numba
+_KERNEL_MODULES = {"alignment_phase": "offline", "soft_dtw": "offline", "soft_dtw_alignment": "offline",
+                   "OnlineOSDTW": "online", "batch_open_end_phases": "open_end", "open_end_phases": "open_end"}
+
+
+def __getattr__(name):
+    module = _KERNEL_MODULES.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "MAX_ABS",

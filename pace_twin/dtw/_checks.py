@@ -1,4 +1,5 @@
-"""Input validation at the public boundary of `pace_twin.dtw` (the kernels trust their inputs)."""
+"""Input validation at the public boundary of `pace_twin.dtw` (the kernels trust their inputs). Imports no
+numba: naming a metric or checking an input never loads the kernels."""
 
 from __future__ import annotations
 
@@ -7,7 +8,12 @@ from numbers import Real
 
 import numpy as np
 
-from ._kernels import MAX_ABS
+#: Largest accepted |value| of a sample or reference coordinate. With |a|, |b| <= 1e100 a squared distance
+#: is at most 4e200 d and a windowed-Pearson co-moment at most 4e200 w, so distances, rebased
+#: accumulated-cost rows (each entry grows by at most one distance per step) and soft minima stay finite
+#: for any stream shorter than ~1e100 steps; larger values would overflow (|x| = 1.35e154 already
+#: squares to inf in three dimensions).
+MAX_ABS = 1e100
 
 
 def as_series(x, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:

@@ -41,18 +41,14 @@ from llvmlite import ir
 from numba import njit, prange, types
 from numba.extending import intrinsic
 
+from ._checks import MAX_ABS
+
 SQEUCLIDEAN = 0
 EUCLIDEAN = 1
 WINDOWED_PEARSON = 2
 
 VAR_EPS = 1e-12
 INF = np.inf
-#: Largest accepted |value| of a sample or reference coordinate. With |a|, |b| <= 1e100 a squared distance
-#: is at most 4e200 d and a windowed-Pearson co-moment at most 4e200 w, so distances, rebased
-#: accumulated-cost rows (each entry grows by at most one distance per step) and soft minima stay finite
-#: for any stream shorter than ~1e100 steps; larger values would overflow (|x| = 1.35e154 already
-#: squares to inf in three dimensions).
-MAX_ABS = 1e100
 
 
 # --------------------------------------------------------------------------------------------------

@@ -4,6 +4,8 @@ A metric is ``"euclidean"``, ``"sqeuclidean"`` or a :class:`WindowedPearson` ins
 available per pair (:func:`pair_distance`), per row (:func:`distance_row`: one query sample, with its
 history for the windowed Pearson, against a whole reference) and as a full matrix
 (:func:`distance_matrix`). Streams use the O(n d) sliding form inside :class:`~pace_twin.dtw.OnlineOSDTW`.
+The numba kernels are imported by the functions that compute (so a metric can be named, e.g. by an
+estimator whose phase streams all come from the cache, without loading numba).
 """
 
 from __future__ import annotations
@@ -14,10 +16,7 @@ from typing import Union
 
 import numpy as np
 
-from . import _kernels
 from ._checks import as_series
-
-VAR_EPS = _kernels.VAR_EPS
 
 
 @dataclass(frozen=True)
@@ -46,6 +45,8 @@ METRICS = ("euclidean", "sqeuclidean")
 
 def metric_code(metric: Metric) -> tuple[int, int]:
     """(kernel metric code, window) for a metric; window is 0 for the Euclidean metrics."""
+    from . import _kernels
+
     if isinstance(metric, WindowedPearson):
         return _kernels.WINDOWED_PEARSON, metric.window
     if isinstance(metric, str):
@@ -60,6 +61,8 @@ def metric_code(metric: Metric) -> tuple[int, int]:
 
 def reference_pack(reference: np.ndarray, metric: Metric) -> tuple[np.ndarray, int, int]:
     """The validated (n, d) reference prepared for the kernels: (pack, metric code, window)."""
+    from . import _kernels
+
     code, w = metric_code(metric)
     if code == _kernels.WINDOWED_PEARSON:
         pack = _kernels.wp_reference_pack(reference, w)
@@ -84,6 +87,8 @@ def pair_distance(a, b, metric: Metric = "sqeuclidean") -> float:
     histories (k, d) and (l, d) whose last rows are the two samples (only the last w rows are used;
     shorter histories are front-padded with their first sample).
     """
+    from . import _kernels
+
     code, w = metric_code(metric)
     if code == _kernels.WINDOWED_PEARSON:
         ha = as_series(a, "a")
@@ -103,6 +108,8 @@ def distance_row(query, reference, metric: Metric = "sqeuclidean") -> np.ndarray
     ``query`` is a sample (d,) or a history (k, d) ending at the current sample (the windowed Pearson
     uses its last w rows, front-padded when k < w: the direct O(n w d) formula). ``reference``: (n, d).
     """
+    from . import _kernels
+
     code, w = metric_code(metric)
     ref = as_series(reference, "reference")
     hist = as_series(query, "query", dim=ref.shape[1]) if np.ndim(query) == 2 else as_series(
@@ -121,6 +128,8 @@ def distance_matrix(x, y, metric: Metric = "sqeuclidean") -> np.ndarray:
     The windowed Pearson uses the O(m n d) sliding co-moments (equal to the direct formula within 1e-9,
     tested, inside and outside the padding region).
     """
+    from . import _kernels
+
     xq = as_series(x, "x")
     yr = as_series(y, "y", dim=xq.shape[1])
     pack, code, w = reference_pack(yr, metric)

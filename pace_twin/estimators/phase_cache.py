@@ -58,12 +58,13 @@ def cache_dir() -> Path | None:
 def code_version() -> str:
     """Digest of what computes phases: pace-twin's version, the phase-computing modules' sources, and the
     numpy and numba versions (a development edit invalidates the cache without a version bump)."""
-    import numba
+    from importlib.metadata import version
 
     import pace_twin
 
     root = Path(pace_twin.__file__).parent
-    h = hashlib.sha256(f"{pace_twin.__version__}|numpy {np.__version__}|numba {numba.__version__}".encode())
+    # numba's version from its metadata: importing numba (0.4 s) is not needed to read the cache
+    h = hashlib.sha256(f"{pace_twin.__version__}|numpy {np.__version__}|numba {version('numba')}".encode())
     for path in [*sorted((root / "dtw").glob("*.py")), root / "estimators" / "base.py",
                  root / "estimators" / "builtin.py"]:
         h.update(path.name.encode())
