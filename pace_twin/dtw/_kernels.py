@@ -417,7 +417,6 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     under the soft minimum (gamma = 0: the hard choice; ties: diag, up, left; a missing predecessor has
     probability 0): the two non-minimal terms, encoded as ``_decode_probs`` reads them.
     """
-    T = dsk.shape[0]
     n = above.shape[0] - 1
     inv = 1.0 / gamma if gamma > 0.0 else 0.0
     new = np.full(BLOCK + 1, INF)
