@@ -23,7 +23,8 @@ def add_commands(subparsers) -> None:
                    help="add an estimator (registered name, entry point of group pace_twin.estimators, or "
                         "module:attr); scored in every part beside the paper's; repeatable")
     p.add_argument("--policy", action="append", default=[], metavar="NAME|DIR",
-                   help="add a policy to the assembly and twin parts: a name or a trained policy folder (e.g. "
+                   help="add a policy to the assembly and twin parts: a name (built-in or entry point of group "
+                        "pace_twin.policies), module:attr, or a trained policy folder (e.g. "
                         "one `pace-twin train --estimator PLUGIN` wrote); repeatable")
     p.add_argument("--data", default=None, metavar="DIR", help="dataset folder (default: the built-in data)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",

@@ -203,12 +203,13 @@ def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: st
 
 
 def _check_policies(policies) -> None:
-    from pace_twin.policies import available, is_policy_folder
+    from pace_twin.policies import resolve
 
     for p in policies:
-        if p not in available() and not is_policy_folder(p):
-            raise ValueError(f"--policy {p}: expected one of {', '.join(available())} or a trained policy folder "
-                             "(with model.zip and config.json)")
+        try:
+            resolve(p)
+        except ValueError as exc:
+            raise type(exc)(f"--policy {p}: {exc}") from None
 
 
 def _check_estimator_spec(spec: str) -> None:

@@ -29,7 +29,8 @@ def add_commands(subparsers) -> None:
                               description="Evaluate policies in PaceAssembly-v0 on the same seeds; writes "
                                           "results.json, results.md, results.csv and episodes.csv.")
     e.add_argument("--policies", default="explicit,no-phase,pace-eu,pace,oracle",
-                   help="comma-separated policy names or trained policy folders (default the five names)")
+                   help="comma-separated policy names, module:attr paths or trained policy folders (default the "
+                        "five names)")
     add_seeds(e, 1000, "number of seeds (0..N-1), default 1000")
     e.add_argument("--split", default="test", help="train or test (default test)")
     e.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")

@@ -31,7 +31,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "progress HUD; writes a contact sheet (.png) and a manifest (.json) beside it.",
     )
     p.add_argument("--policy", required=True,
-                   help="policy name (explicit, no-phase, pace-eu, pace, oracle) or a trained policy folder")
+                   help="policy name (explicit, no-phase, pace-eu, pace, oracle, an entry point), module:attr or a "
+                        "trained policy folder")
     p.add_argument("--estimator", default=None, metavar="NAME",
                    help="the progress estimator the policy is fed (name, entry point or module:attr, optionally "
                         "NAME:key=value,...; default: the policy's own); the HUD names it")
