@@ -29,6 +29,7 @@ from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import decision, encode_observation
+from pace_twin.tasks.records import StepInfo
 from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, sample_episode_durations
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
@@ -62,12 +63,12 @@ class PaceAssemblyEnv(gym.Env):
             progress HUD drawn from the state: what ``stable_baselines3``'s ``make_vec_env`` asks for) or None.
 
     Observation (12,) float32 and ``Discrete(2)`` actions: see :mod:`pace_twin.envs.spaces`.
-    ``info``: ``waits`` (per joint action running human/robot wait, s), ``time`` (s since the human
-    started), ``human_action`` (index), ``human_action_end`` (true end of the current human action, s,
-    None while the human waits at a joint action), ``elapsed``, ``phase`` (estimate), ``phase_true``
-    (elapsed / true duration), ``decision_count``, ``joint_action`` (index of the next joint action),
-    ``cost`` (running total); after a step ``robot_idle`` and ``human_idle`` (that transition's, s); at
-    reset also ``timeline`` (the episode's durations as a dict),
+    ``info``: a :class:`~pace_twin.tasks.records.StepInfo`: ``waits`` (per joint action running human/robot
+    wait, s), ``time`` (s since the human started), ``human_action`` (index), ``human_action_end`` (true
+    end of the current human action, s, None while the human waits at a joint action), ``elapsed``,
+    ``phase`` (estimate), ``phase_true`` (elapsed / true duration), ``decision_count``, ``joint_action``
+    (index of the next joint action), ``cost`` (running total); after a step ``robot_idle`` and
+    ``human_idle`` (that transition's, s); at reset also ``timeline`` (the episode's durations as a dict),
     ``demonstrations`` (index per human-only action) and ``episode_seed``.
     """
 
@@ -110,7 +111,7 @@ class PaceAssemblyEnv(gym.Env):
         self.demonstrations: dict[str, int] = {}
         self._sim: Collaboration | None = None
         self._cost = 0.0
-        self._info: dict = {}
+        self._info: StepInfo | None = None
         self._last_decision: int | None = None
 
     # -- gymnasium API -------------------------------------------------------------------------------
@@ -176,7 +177,7 @@ class PaceAssemblyEnv(gym.Env):
                 f"waits: {waits}  cost {i['cost']:.2f}\n")
 
     # -- helpers -------------------------------------------------------------------------------------
-    def _observe(self):
+    def _observe(self) -> tuple[np.ndarray, StepInfo]:
         sim = self._sim
         j, elapsed, end = sim.human_state()
         action = HUMAN_ACTIONS[j]
@@ -187,18 +188,9 @@ class PaceAssemblyEnv(gym.Env):
             phase_true = min(1.0, elapsed / duration)
             phase = self._phase(action.name, elapsed, duration) if self.use_phase else 0.0
         obs = encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase)
-        info = {
-            "waits": sim.waits(),
-            "time": sim.t,
-            "human_action": j,
-            "human_action_end": end,
-            "elapsed": elapsed,
-            "phase": phase,
-            "phase_true": phase_true,
-            "decision_count": sim.decision_count,
-            "joint_action": min(sim.l, len(JOINT_ACTIONS) - 1),
-            "cost": self._cost,
-        }
+        info = StepInfo(waits=sim.waits(), time=sim.t, human_action=j, human_action_end=end, elapsed=elapsed,
+                        phase=phase, phase_true=phase_true, decision_count=sim.decision_count,
+                        joint_action=min(sim.l, len(JOINT_ACTIONS) - 1), cost=self._cost)
         return obs, info
 
     def _phase(self, action: str, elapsed: float, duration: float) -> float:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from pace_twin.tasks.chair_assembly import JOINT_IDS
+from pace_twin.tasks.records import EpisodeRecord, JointWaits, StepInfo
 from pace_twin.files import atomic_write_text, staged_folder
 from pace_twin.stats import METHODS_NOTE, mean_interval, paired_difference
 from pace_twin.provenance import library_versions
@@ -27,8 +28,9 @@ WAIT_KEYS = ("human_wait", "robot_wait")
 REFERENCE = "pace"
 
 
-def run_episode(env, policy, seed: int) -> dict:
+def run_episode(env, policy, seed: int) -> EpisodeRecord:
     """One episode of ``policy`` in ``env`` on ``seed``: cost, waits per joint action, decisions."""
+    info: StepInfo
     obs, info = env.reset(seed=int(seed))
     policy.reset(seed=int(seed))
     total = 0.0
@@ -36,11 +38,10 @@ def run_episode(env, policy, seed: int) -> dict:
     while not (terminated or truncated):
         obs, reward, terminated, truncated, info = env.step(policy.act(obs, info))
         total -= float(reward)
-    record = {"policy": policy.name, "seed": int(seed), "cost": total, "decisions": int(info["decision_count"]),
-              "time": float(info["time"]), "truncated": bool(truncated)}
-    for jid in JOINT_IDS:
-        record[jid] = {k: float(info["waits"][jid][k]) for k in WAIT_KEYS}
-    return record
+    waits = {jid: JointWaits(human_wait=float(info["waits"][jid]["human_wait"]),
+                             robot_wait=float(info["waits"][jid]["robot_wait"])) for jid in JOINT_IDS}
+    return EpisodeRecord(policy=policy.name, seed=int(seed), cost=total, decisions=int(info["decision_count"]),
+                         time=float(info["time"]), truncated=bool(truncated), **waits)
 
 
 def _stat(values) -> dict:
@@ -48,9 +49,9 @@ def _stat(values) -> dict:
     return {"mean": s.mean, "ci95": [s.lo, s.hi], "method": s.method}
 
 
-def aggregate(records: Iterable[dict]) -> dict:
+def aggregate(records: Iterable[EpisodeRecord]) -> dict:
     """``{policy: {"cost": {"mean", "ci95"}, "A1": {"human_wait": {...}, "robot_wait": {...}}, ..., "n": k}}``."""
-    by_policy: dict[str, list[dict]] = {}
+    by_policy: dict[str, list[EpisodeRecord]] = {}
     for r in records:
         by_policy.setdefault(r["policy"], []).append(r)
     out = {}
@@ -64,7 +65,7 @@ def aggregate(records: Iterable[dict]) -> dict:
     return out
 
 
-def paired_costs(records: Iterable[dict], reference: str) -> dict:
+def paired_costs(records: Iterable[EpisodeRecord], reference: str) -> dict:
     """``{policy: {"mean", "ci95", "n", "method"}}``: the cost of each policy minus that of ``reference``,
     paired on the seeds both ran (negative: cheaper than the reference). Empty without the reference."""
     costs: dict[str, dict[int, float]] = {}
@@ -80,7 +81,7 @@ def paired_costs(records: Iterable[dict], reference: str) -> dict:
 class Evaluation:
     """Per-episode ``records`` and their ``summary`` (see :func:`aggregate`), plus what made them."""
 
-    records: list[dict]
+    records: list[EpisodeRecord]
     summary: dict
     meta: dict = field(default_factory=dict)
 
@@ -177,7 +178,7 @@ def evaluate(policy_names: Sequence[str | object], seeds: int | Iterable[int], s
         for p in policies:
             if hasattr(p, "lam"):
                 p.lam = float(env_kwargs["lam"])
-    records: list[dict] = []
+    records: list[EpisodeRecord] = []
     durations = None
     t0 = time.perf_counter()
     bar = tqdm(total=len(seeds) * len(policies), desc=f"eval {split}", unit="ep", disable=not progress)

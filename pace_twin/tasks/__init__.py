@@ -2,7 +2,8 @@
 
 The chair assembly (human) and cube sorting (robot) actions, the duration model, the workcell geometry, the
 collaboration timeline with its wait accounting (:mod:`~pace_twin.tasks.timeline`) and the policy's
-observation and decision (:mod:`~pace_twin.tasks.observation`).
+observation and decision (:mod:`~pace_twin.tasks.observation`), and the typed records of a step, an action and
+an episode (:mod:`~pace_twin.tasks.records`).
 """
 
 from pace_twin.tasks import workcell
@@ -20,6 +21,16 @@ from pace_twin.tasks.chair_assembly import (
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS, ROBOT_TASK_ACTIONS, RobotTaskAction
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import Decision, decision, encode_observation
+from pace_twin.tasks.records import (
+    ActionRecord,
+    EpisodeRecord,
+    EventRecord,
+    GraspRecord,
+    JointWaits,
+    StepInfo,
+    TwinEpisodeSummary,
+    Waits,
+)
 from pace_twin.tasks.timeline import (
     JOINT_HUMAN_INDEX,
     Collaboration,
@@ -48,6 +59,14 @@ __all__ = [
     "Decision",
     "decision",
     "encode_observation",
+    "StepInfo",
+    "JointWaits",
+    "Waits",
+    "ActionRecord",
+    "EventRecord",
+    "GraspRecord",
+    "EpisodeRecord",
+    "TwinEpisodeSummary",
     "JOINT_HUMAN_INDEX",
     "Collaboration",
     "EpisodeDurations",

@@ -27,6 +27,7 @@ import numpy as np
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_HUMAN_INDEX, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
+from pace_twin.tasks.records import JointWaits, Waits
 
 __all__ = [
     "EpisodeDurations",
@@ -179,9 +180,9 @@ class WaitLedger:
         robot, human = self.charge(a, b)
         return robot + self.lam * human
 
-    def waits(self, t: float) -> dict[str, dict[str, float]]:
+    def waits(self, t: float) -> Waits:
         """Running totals up to time ``t``: ``{"A1": {"human_wait": s, "robot_wait": s}, ...}``."""
-        return {name: {"human_wait": _overlap(0.0, t, h, s), "robot_wait": _overlap(0.0, t, p, s)}
+        return {name: JointWaits(human_wait=_overlap(0.0, t, h, s), robot_wait=_overlap(0.0, t, p, s))
                 for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started)}
 
 
@@ -294,7 +295,7 @@ class Collaboration:
         reward = -(robot_idle + self.lam * human_idle)
         return Transition(start, end, robot_idle, human_idle, reward, terminated)
 
-    def waits(self) -> dict[str, dict[str, float]]:
+    def waits(self) -> Waits:
         """Running totals per joint action up to the current time."""
         return self.ledger.waits(self.t)
 
