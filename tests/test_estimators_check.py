@@ -1,9 +1,12 @@
 """check_estimator: every built-in passes; deliberately broken estimators fail the right check."""
 
+import re
+
 import numpy as np
 import pytest
 
 import pace_twin.estimators as E
+import pace_twin.estimators.check as C
 from pace_twin.estimators.check import synthetic_streams
 
 BUILTINS = ["nominal", "oe-dtw-eu", "oe-dtw-wp", "os-dtw-eu", "os-dtw-wp", "os-dtw-multi"]
@@ -85,6 +88,18 @@ class BadUpdateMany(Counter):
         return np.array([self.update(x) for x in samples]) * 0.5
 
 
+class Many(Counter):
+    """Counter with a correct update_many."""
+
+    def update_many(self, samples):
+        out = []
+        for x in np.asarray(samples, dtype=float):
+            self._check(x)
+        for x in samples:
+            out.append(self.update(x))
+        return np.array(out)
+
+
 class FailsOnLongStreams(Counter):
     def update(self, sample):
         tau = super().update(sample)
@@ -151,3 +166,43 @@ def test_check_on_user_data():
     ref, train, *_ = synthetic_streams(3, n=40)
     report = E.check_estimator("os-dtw-eu", reference=ref, training=train)
     assert report.passed and report.n_reference == 40
+
+
+@pytest.mark.parametrize("cls, check, expected", [
+    (OutOfRange, C.check_outputs, "expected a finite phase in [0, 1]"),
+    (NoReset, C.check_reset, "start() does not reset"),
+    (AcceptsNaN, C.check_bad_samples, "NaN was accepted"),
+    (WrongError, C.check_bad_samples, "raised RuntimeError (expected ValueError)"),
+    (StateChangesOnBadSample, C.check_rejected_sample_keeps_state, "a bad sample altered the state"),
+    (Nondeterministic, C.check_determinism, "the same stream gave different outputs"),
+    (BadUpdateMany, C.check_update_many, "outputs differ from looping update"),
+    (BadUpdateMany, C.check_update_many_rejects_bad_block, "a rejected block altered the state"),
+    (FailsOnLongStreams, C.check_long_streams, "long stream"),
+])
+def test_each_check_alone_passes_the_sound_estimator_and_fails_the_broken_one(cls, check, expected):
+    streams = C.check_streams()
+    sound = Many() if "update_many" in check.__name__ else Counter()
+    C.check_prepare(sound, streams)
+    assert check(sound, streams) is not None
+    broken = cls()
+    assert C.check_interface(broken) == "interface: prepare, start, update"
+    C.check_prepare(broken, streams)
+    with pytest.raises(C.EstimatorCheckError, match=re.escape(expected)):
+        check(broken, streams)
+
+
+def test_a_check_that_crashes_is_marked_and_ends_the_dependent_checks():
+    class Crashes(Counter):
+        def update_many(self, samples):
+            raise RuntimeError("boom")
+
+    streams = C.check_streams()
+    est = Crashes()
+    C.check_prepare(est, streams)
+    with pytest.raises(C.EstimatorCheckError, match="update_many raised") as info:
+        C.check_update_many(est, streams)
+    assert info.value.crashed
+    report = E.check_estimator(Crashes(), raise_on_error=False)
+    assert report.failed_checks == ["check_update_many"]
+    assert "FAIL check_update_many: update_many raised RuntimeError('boom')" in str(report)
+    assert [c.__name__ for c in C.CHECKS][:2] == ["check_interface", "check_prepare"]
