@@ -6,11 +6,12 @@ import math
 from numbers import Real
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ._kernels import MAX_ABS
 
 
-def as_series(x, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:
+def as_series(x: ArrayLike, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:
     """A finite float64 C-contiguous (m, d) array; 1-D input is a univariate series (m,) -> (m, 1)."""
     try:
         a = np.asarray(x, dtype=np.float64)
@@ -43,7 +44,7 @@ def magnitude_error(name: str, x: np.ndarray) -> ValueError:
                       f"got {x.tolist()}")
 
 
-def check_gamma(gamma) -> float:
+def check_gamma(gamma: object) -> float:
     """gamma as a float >= 0 (0 is classic DTW)."""
     if isinstance(gamma, bool) or not isinstance(gamma, Real):
         raise ValueError(f"gamma: expected a real number >= 0, got {gamma!r}")

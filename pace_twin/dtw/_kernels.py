@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from llvmlite import ir
@@ -58,10 +59,13 @@ MAX_ABS = 1e100
 # --------------------------------------------------------------------------------------------------
 # branch-free exp / log (inlined, so LLVM vectorises the loops that call them)
 # --------------------------------------------------------------------------------------------------
-jit = functools.partial(njit, cache=True, error_model="numpy")
-_inline = functools.partial(njit, cache=True, error_model="numpy", inline="always")
+# Typed ``Any``: a type checker cannot see through numba's compilation, so the kernels are untyped to it
+# (their shapes and dtypes are in the docstrings; the NumPy-facing modules above them are typed).
+jit: Any = functools.partial(njit, cache=True, error_model="numpy")
+_inline: Any = functools.partial(njit, cache=True, error_model="numpy", inline="always")
 # offline sweeps: fused multiply-adds and reciprocals (no flag that assumes away inf / nan)
-_jit_fma = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+_jit_fma: Any = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+_jit_parallel: Any = njit(cache=True, error_model="numpy", parallel=True)
 
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
@@ -758,7 +762,7 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
         out[i] = center
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@_jit_parallel
 def batch_open_end(queries, offsets, pack, metric, w, gamma):
     """Open-end argmins of many streams (concatenated in ``queries``, stream s = rows offsets[s]:offsets[s+1])
     against one reference, in parallel across streams."""

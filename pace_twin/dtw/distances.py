@@ -13,6 +13,7 @@ from numbers import Integral
 from typing import Union
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _kernels
 from ._checks import as_series
@@ -33,7 +34,7 @@ class WindowedPearson:
 
     window: int
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         w = self.window
         if isinstance(w, bool) or not isinstance(w, Integral) or w < 2:
             raise ValueError(f"window: expected an integer >= 2 (samples), got {w!r}")
@@ -77,7 +78,7 @@ def _padded_window(series: np.ndarray, w: int) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate([pad, series], axis=0))
 
 
-def pair_distance(a, b, metric: Metric = "sqeuclidean") -> float:
+def pair_distance(a: ArrayLike, b: ArrayLike, metric: Metric = "sqeuclidean") -> float:
     """delta between two samples.
 
     Euclidean metrics: ``a`` and ``b`` are samples (d,). Windowed Pearson: ``a`` and ``b`` are the
@@ -97,7 +98,7 @@ def pair_distance(a, b, metric: Metric = "sqeuclidean") -> float:
     return sq if code == _kernels.SQEUCLIDEAN else float(np.sqrt(sq))
 
 
-def distance_row(query, reference, metric: Metric = "sqeuclidean") -> np.ndarray:
+def distance_row(query: ArrayLike, reference: ArrayLike, metric: Metric = "sqeuclidean") -> np.ndarray:
     """delta(a_i, b_j) for j = 0..n-1, with a_i the last sample of ``query``: (n,).
 
     ``query`` is a sample (d,) or a history (k, d) ending at the current sample (the windowed Pearson
@@ -108,14 +109,16 @@ def distance_row(query, reference, metric: Metric = "sqeuclidean") -> np.ndarray
     hist = as_series(query, "query", dim=ref.shape[1]) if np.ndim(query) == 2 else as_series(
         np.reshape(query, (1, -1)), "query", dim=ref.shape[1])
     if code == _kernels.WINDOWED_PEARSON:
-        return _kernels.wp_direct_row(_padded_window(hist, w), ref, w)
+        row: np.ndarray = _kernels.wp_direct_row(_padded_window(hist, w), ref, w)
+        return row
     pack = np.ascontiguousarray(ref.T)[None]
     out = np.empty((1, ref.shape[0]))
     _kernels.distance_matrix(np.ascontiguousarray(hist[-1:]), pack, code, 0, out)
-    return out[0]
+    first: np.ndarray = out[0]
+    return first
 
 
-def distance_matrix(x, y, metric: Metric = "sqeuclidean") -> np.ndarray:
+def distance_matrix(x: ArrayLike, y: ArrayLike, metric: Metric = "sqeuclidean") -> np.ndarray:
     """D[i, j] = delta(x_i, y_j) for a query x (m, d) and a reference y (n, d): (m, n).
 
     The windowed Pearson uses the O(m n d) sliding co-moments (equal to the direct formula within 1e-9,

@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _kernels
 from ._checks import as_series, check_gamma
 from .distances import Metric, reference_pack
 
 
-def soft_dtw(x, y, gamma: float, metric: Metric = "sqeuclidean") -> float:
+def soft_dtw(x: ArrayLike, y: ArrayLike, gamma: float, metric: Metric = "sqeuclidean") -> float:
     """Soft-DTW value R[m-1, n-1] between x (m, d) and y (n, d); classic DTW for ``gamma = 0``.
 
     With ``metric="sqeuclidean"`` this is tslearn's ``soft_dtw``. Units: those of the metric (summed
@@ -22,7 +23,7 @@ def soft_dtw(x, y, gamma: float, metric: Metric = "sqeuclidean") -> float:
     return float(_kernels.soft_dtw_value(xq, pack, code, w, g))
 
 
-def soft_dtw_alignment(x, y, gamma: float, metric: Metric = "sqeuclidean") -> tuple[np.ndarray, float]:
+def soft_dtw_alignment(x: ArrayLike, y: ArrayLike, gamma: float, metric: Metric = "sqeuclidean") -> tuple[np.ndarray, float]:
     """(E, value): the expected alignment E (m, n) (gradient of the value w.r.t. the distance matrix,
     Cuturi & Blondel's backward recursion; rows of E need not sum to 1) and the Soft-DTW value.
 
@@ -39,7 +40,7 @@ def soft_dtw_alignment(x, y, gamma: float, metric: Metric = "sqeuclidean") -> tu
     return e, float(value)
 
 
-def alignment_phase(E) -> np.ndarray:
+def alignment_phase(E: ArrayLike) -> np.ndarray:
     """Phase tau_i = (sum_j E[i, j] j) / (sum_j E[i, j]) / (n - 1) in [0, 1] for each query step: (m,).
 
     ``E`` (m, n), n >= 2: an expected alignment or a 0/1 path (then the mean reference index matched
@@ -54,4 +55,5 @@ def alignment_phase(E) -> np.ndarray:
     if (mass <= 0).any():
         raise ValueError(f"E: row {int(np.argmax(mass <= 0))} has no alignment weight (expected > 0)")
     j = np.arange(e.shape[1], dtype=np.float64)
-    return np.clip((e @ j) / mass / (e.shape[1] - 1), 0.0, 1.0)
+    phase: np.ndarray = np.clip((e @ j) / mass / (e.shape[1] - 1), 0.0, 1.0)
+    return phase

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from . import _kernels
 from ._checks import as_series, check_gamma, magnitude_error
@@ -26,7 +27,7 @@ class OnlineOSDTW:
     confidence does not depend on the metric's units).
     """
 
-    def __init__(self, reference, gamma: float, metric: Metric = "sqeuclidean", *,
+    def __init__(self, reference: ArrayLike, gamma: float, metric: Metric = "sqeuclidean", *,
                  temperature: float | None = None):
         self._gamma = check_gamma(gamma)
         self._reference = as_series(reference, "reference", min_length=2)
@@ -37,7 +38,8 @@ class OnlineOSDTW:
         self._temperature = None if temperature is None else float(temperature)
         self._metric = metric
         self._pack, self._code, self._window = reference_pack(self._reference, metric)
-        self._n, self._d = self._reference.shape
+        self._n: int = self._reference.shape[0]
+        self._d: int = self._reference.shape[1]
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -52,7 +54,7 @@ class OnlineOSDTW:
         self._row = self._state[n : 2 * n]
         self._ints = np.array([self._code, self._window, 0, 0], dtype=np.int64)
 
-    def _check_sample(self, sample) -> np.ndarray:
+    def _check_sample(self, sample: ArrayLike) -> np.ndarray:
         try:
             x = np.asarray(sample, dtype=np.float64)
         except (TypeError, ValueError) as exc:
@@ -61,7 +63,7 @@ class OnlineOSDTW:
             raise ValueError(f"sample: expected shape ({self._d},) (the reference's dimension), got {x.shape}")
         return x if x.flags.carray else np.array(x)  # C-contiguous, aligned, writeable: one kernel type
 
-    def update(self, sample) -> float:
+    def update(self, sample: ArrayLike) -> float:
         """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf,
         or a magnitude above ``MAX_ABS`` = 1e100, beyond which the distances would overflow) raises
         ValueError and leaves the state unchanged."""
@@ -69,14 +71,14 @@ class OnlineOSDTW:
         # anything else is converted first (so the kernel is never compiled for another array type)
         x = sample if type(sample) is np.ndarray and sample.dtype is _F64 and sample.ndim == 1 and \
             sample.flags.carray else self._check_sample(sample)
-        j = _kernels.online_update(x, self._pack, self._state, self._ints, self._gamma)
+        j: int = _kernels.online_update(x, self._pack, self._state, self._ints, self._gamma)
         if j == -2:
             self._check_sample(x)  # raises: not of shape (d,)
         if j < 0:
             raise magnitude_error("sample", x)
         return j / (self._n - 1)
 
-    def update_many(self, samples) -> np.ndarray:
+    def update_many(self, samples: ArrayLike) -> np.ndarray:
         """Feed samples (k, d) in order; return their phases (k,). All-or-nothing: if any sample is bad,
         ValueError and the state is unchanged."""
         q = as_series(samples, "samples", min_length=0, dim=self._d)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+from typing import Any, cast
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -59,7 +60,7 @@ Gaussian = tuple[float, float]  # (mean, std), seconds
 log = logging.getLogger(__name__)
 
 
-def _check_gaussian(value, where: str) -> Gaussian:
+def _check_gaussian(value: Any, where: str) -> Gaussian:
     try:
         mean, std = (float(v) for v in value)
     except (TypeError, ValueError):
@@ -86,13 +87,13 @@ class DurationModel:
     homing: list[Gaussian]
     robot_task: list[Gaussian]
     source: str = "task definitions"
-    extra: dict = field(default_factory=dict)
+    extra: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
     def from_task(cls) -> "DurationModel":
         """The task definitions' durations (docs/workcell.md means; this project's spreads)."""
         return cls(
-            human={a.name: a.duration for a in HUMAN_ACTIONS if not a.is_joint},
+            human={a.name: cast(Gaussian, a.duration) for a in HUMAN_ACTIONS if not a.is_joint},
             joint=[j.joint for j in JOINT_ACTIONS],
             prepare=[j.prepare for j in JOINT_ACTIONS],
             homing=[j.homing for j in JOINT_ACTIONS],
@@ -100,7 +101,7 @@ class DurationModel:
         )
 
     @classmethod
-    def load(cls, path: str | os.PathLike | None = None) -> "DurationModel":
+    def load(cls, path: str | os.PathLike[str] | None = None) -> "DurationModel":
         """Read a model from JSON; ``None`` reads :func:`duration_model_path`'s file, or the task's numbers."""
         if path is None:
             path = duration_model_path()
@@ -116,7 +117,7 @@ class DurationModel:
         return cls.from_dict(doc, where=str(path))
 
     @classmethod
-    def from_dict(cls, doc: dict, where: str = "duration model") -> "DurationModel":
+    def from_dict(cls, doc: dict[str, Any], where: str = "duration model") -> "DurationModel":
         if not isinstance(doc, dict):
             raise ModelError(f"{where}: expected an object, got {type(doc).__name__}")
         for key, kind in (("human", dict), ("joint", (list, tuple)), ("prepare", (list, tuple)), ("homing", (list, tuple)),
@@ -139,7 +140,7 @@ class DurationModel:
             lists[key] = [_check_gaussian(v, f"{where}: {key}[{i}]") for i, v in enumerate(doc[key])]
         return cls(human=human, source=str(doc.get("source", where)), extra=dict(doc.get("extra", {})), **lists)
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {
             "human": {k: list(v) for k, v in self.human.items()},
             "joint": [list(v) for v in self.joint],
@@ -150,7 +151,7 @@ class DurationModel:
             "extra": self.extra,
         }
 
-    def save(self, path: str | os.PathLike) -> None:
+    def save(self, path: str | os.PathLike[str]) -> None:
         atomic_write_text(path, json.dumps(self.to_dict(), indent=2) + "\n")
 
     def with_human(self, human: dict[str, Gaussian], source: str | None = None) -> "DurationModel":

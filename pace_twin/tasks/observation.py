@@ -69,7 +69,7 @@ def encode_observation(last_robot_action: int, human_action: int, elapsed_s: flo
     return obs
 
 
-def decision(action) -> Decision:
+def decision(action: object) -> Decision:
     """``action`` (0 or 1: a Python or NumPy integer, an integral float, a one-element array) as a
     :class:`Decision`.
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any, cast
 
 import numpy as np
 
@@ -62,7 +63,7 @@ class EpisodeDurations:
     first_robot_action: int = 0
     robot_offset: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, n in (("human", N_HUMAN_ACTIONS), ("prepare", N_JOINT_ACTIONS), ("homing", N_JOINT_ACTIONS)):
             value = getattr(self, name)
             if len(value) != n:
@@ -94,15 +95,16 @@ class EpisodeDurations:
         start = 0 if l == 0 else JOINT_HUMAN_INDEX[l - 1] + 1
         return float(sum(self.human[start:JOINT_HUMAN_INDEX[l]]))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain lists and numbers (JSON-ready); :meth:`from_dict` inverts it."""
         return {"human": list(self.human), "prepare": list(self.prepare), "homing": list(self.homing),
                 "robot_task": list(self.robot_task), "first_robot_action": self.first_robot_action,
                 "robot_offset": self.robot_offset}
 
     @classmethod
-    def from_dict(cls, doc: dict) -> "EpisodeDurations":
-        return cls(**{k: tuple(float(x) for x in v) if isinstance(v, list) else v for k, v in doc.items()})
+    def from_dict(cls, doc: dict[str, Any]) -> "EpisodeDurations":
+        fields: dict[str, Any] = {k: tuple(float(x) for x in v) if isinstance(v, list) else v for k, v in doc.items()}
+        return cls(**fields)
 
 
 def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_robot_moves: int) -> EpisodeDurations:
@@ -120,7 +122,7 @@ def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_r
     human = []
     for action in HUMAN_ACTIONS:
         if action.is_joint:
-            human.append(model.sample(model.joint[joint_index(action.index)], rng))
+            human.append(model.sample(model.joint[cast(int, joint_index(action.index))], rng))
         else:
             human.append(model.sample(model.human[action.name], rng))
     prepare = [model.sample(g, rng) for g in model.prepare]
