@@ -10,6 +10,7 @@ setup:
 
 lint: setup
 	$(PY) -m ruff check .
+	$(PY) -m mypy
 
 test: setup
 	$(PY) -m pytest -q

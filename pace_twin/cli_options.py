@@ -105,5 +105,5 @@ def configure_logging(verbose: int = 0) -> None:
             logger.removeHandler(handler)
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(_Formatter())
-    handler._pace_twin_cli = True
+    handler._pace_twin_cli = True  # type: ignore[attr-defined]  # marks the handler as ours
     logger.addHandler(handler)

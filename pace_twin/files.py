@@ -57,13 +57,13 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         except OSError as exc:  # name the file the caller asked for, not the temporary one
             raise type(exc)(exc.errno, exc.strerror, str(path)) from None
         os.close(fd)
-        tmp = Path(tmp)
+        staged = Path(tmp)
         try:
-            yield tmp
-            os.chmod(tmp, 0o666 & ~_umask())
-            os.replace(tmp, path)
+            yield staged
+            os.chmod(staged, 0o666 & ~_umask())
+            os.replace(staged, path)
         finally:
-            tmp.unlink(missing_ok=True)
+            staged.unlink(missing_ok=True)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:

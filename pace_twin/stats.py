@@ -72,7 +72,7 @@ def _degenerate(x: np.ndarray) -> Interval | None:
     return None
 
 
-def t_interval(values: Sequence[float], confidence: float = 0.95) -> Interval:
+def t_interval(values: Sequence[float] | np.ndarray, confidence: float = 0.95) -> Interval:
     """Student-t interval of the mean of ``values`` (1-D, any unit)."""
     from scipy import stats
 
@@ -85,7 +85,7 @@ def t_interval(values: Sequence[float], confidence: float = 0.95) -> Interval:
     return Interval(mean, mean - half, mean + half, n, "t")
 
 
-def bootstrap_interval(values: Sequence[float], confidence: float = 0.95, *, seed: int = 0,
+def bootstrap_interval(values: Sequence[float] | np.ndarray, confidence: float = 0.95, *, seed: int = 0,
                        n_resamples: int = 9999) -> Interval:
     """BCa bootstrap interval of the mean of ``values`` (``scipy.stats.bootstrap``, ``seed``-ed)."""
     from scipy import stats

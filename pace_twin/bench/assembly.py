@@ -28,7 +28,7 @@ JOINTS = ("A1", "A2", "A3")
 
 def policy_variants(config) -> list[tuple[str, str, str | None]]:
     """``(label, policy name, estimator or None)``: the configured policies, then ``pace[<plug-in>]``."""
-    out = [(p, p, None) for p in config.policies]
+    out: list[tuple[str, str, str | None]] = [(p, p, None) for p in config.policies]
     out += [(f"pace[{spec}]", "pace", spec) for spec in config.plugins]
     return out
 
@@ -113,7 +113,7 @@ def reading(rows: list[list]) -> str:
         text.append(f"oracle (hindsight bound) {by['oracle'][7]:.1f}")
     if "explicit" in by:
         human = {r[0]: r[1] + r[3] + r[5] for r in rows}
-        worst = max(human, key=human.get)
+        worst = max(human, key=human.__getitem__)
         text.append(f"most human waiting: {worst} ({human[worst]:.1f} s over A1-A3)")
     if "pace" in by and "no-phase" in by:
         robot_pace = by["pace"][2] + by["pace"][4] + by["pace"][6]

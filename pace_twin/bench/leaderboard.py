@@ -126,7 +126,7 @@ def _completion_mae(run: CellRun, est: str) -> tuple[float, str]:
     if not by_method:
         return float("nan"), "-"
     means = {m: float(np.mean(v)) for m, v in by_method.items()}
-    best = min(means, key=means.get)
+    best = min(means, key=means.__getitem__)
     return means[best], best
 
 

@@ -9,6 +9,8 @@ trajectory. The first test trajectory's phase curves are kept for the alignment 
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
 from pathlib import Path
 
@@ -151,7 +153,7 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
                    f"min(1, t / t_bar). Estimators: {', '.join(config.estimators)}.")
     report.raw("phase", [rec for r in results for truth in TRUTHS for rec in r["records"].get(truth, [])])
     plt = matplotlib_agg()
-    summary = {}
+    summary: dict[str, Any] = {}
     for truth in TRUTHS:
         table = _table(config, results, truth)
         if not table.rows:

@@ -16,6 +16,8 @@ the axes: lower is better, 1 is as good as ignoring the hand altogether, above 1
 
 from __future__ import annotations
 
+from typing import Any
+
 from pathlib import Path
 
 import numpy as np
@@ -101,7 +103,7 @@ def _curves(results: list[dict]) -> dict:
     """{(axis, action, estimator): (levels, phase MSE per level, hybrid MAE per level, time-only MAE per level)}."""
     curves = {}
     for r in results:
-        by = {}
+        by: dict[tuple[str, Any], list[Any]] = {}
         for rec in r["records"]:
             by.setdefault((rec["action"], rec["level"]), []).append(rec)
         for action in dict.fromkeys(a for a, _ in by):

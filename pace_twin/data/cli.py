@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import argparse
 import sys
 
@@ -109,7 +111,7 @@ def info_dict(ds) -> dict:
     """``{action: {split: {"count": n, "mean_duration_s": x | None}}}`` over every split name."""
     from pace_twin.data.trajectory import SPLITS
 
-    out = {}
+    out: dict[str, Any] = {}
     for action in ds.actions:
         out[action] = {}
         for split in SPLITS:

@@ -16,12 +16,13 @@ carries the whole sampled timeline (``info["timeline"]``), which is how the orac
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import gymnasium as gym
 import numpy as np
 
 from pace_twin.data.trajectory import REPLAY_SPLITS
-from pace_twin.envs._phase import sample_count, shared_streams
+from pace_twin.envs._phase import PhaseStreams, sample_count, shared_streams
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, observation_space
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
@@ -178,13 +179,13 @@ class PaceAssemblyEnv(gym.Env):
 
     # -- helpers -------------------------------------------------------------------------------------
     def _observe(self) -> tuple[np.ndarray, StepInfo]:
-        sim = self._sim
+        sim, episode = cast(Collaboration, self._sim), cast(EpisodeDurations, self.episode)  # set by reset()
         j, elapsed, end = sim.human_state()
         action = HUMAN_ACTIONS[j]
         if action.is_joint:
             phase, phase_true = 1.0, 1.0
         else:
-            duration = self.episode.human[j]
+            duration = episode.human[j]
             phase_true = min(1.0, elapsed / duration)
             phase = self._phase(action.name, elapsed, duration) if self.use_phase else 0.0
         obs = encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase)
@@ -196,6 +197,6 @@ class PaceAssemblyEnv(gym.Env):
     def _phase(self, action: str, elapsed: float, duration: float) -> float:
         dt = self.dt[action]
         n = sample_count(duration, dt)
-        stream = self.streams.stream(action, self.demonstrations[action], n)
+        stream = cast(PhaseStreams, self.streams).stream(action, self.demonstrations[action], n)  # use_phase
         revealed = min(n, int(math.floor(elapsed / dt + 1e-9)) + 1)
         return float(stream[revealed - 1])

@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import math
 
-from typing import Protocol, Sequence, runtime_checkable
+from collections.abc import Iterable, Sequence
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["ProgressEstimator", "BaseEstimator", "check_reference", "check_training", "check_dt", "check_int",
            "check_positive"]
@@ -39,7 +41,7 @@ class ProgressEstimator(Protocol):
         """Consume one sample (d,) and return the phase estimate in [0, 1]."""
 
 
-def check_reference(reference, where: str = "reference") -> np.ndarray:
+def check_reference(reference: ArrayLike, where: str = "reference") -> np.ndarray:
     """``reference`` as a finite float64 (n, d) array with n >= 2, or a ValueError naming ``where``."""
     arr = np.asarray(reference, dtype=np.float64)
     if arr.ndim != 2 or arr.shape[0] < 2 or arr.shape[1] < 1:
@@ -49,7 +51,7 @@ def check_reference(reference, where: str = "reference") -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def check_training(training, dim: int, where: str = "training") -> list[np.ndarray]:
+def check_training(training: Iterable[ArrayLike], dim: int, where: str = "training") -> list[np.ndarray]:
     """Each training trajectory as a finite float64 (m_k, dim) array with m_k >= 2."""
     if isinstance(training, np.ndarray) and training.ndim == 2:
         raise ValueError(f"{where}: expected a list of (m_k, {dim}) arrays, got a single array")
@@ -62,19 +64,19 @@ def check_training(training, dim: int, where: str = "training") -> list[np.ndarr
     return out
 
 
-def check_dt(dt, where: str = "dt") -> float:
+def check_dt(dt: object, where: str = "dt") -> float:
     """``dt`` as a positive finite float (seconds)."""
     return check_positive(dt, where, expected="a positive number of seconds")
 
 
-def check_int(value, what: str, *, low: int) -> int:
+def check_int(value: Any, what: str, *, low: int) -> int:
     """``value`` as an int >= ``low`` (bools refused), or a ValueError naming ``what`` ("name: param")."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
         raise ValueError(f"{what}: expected an integer >= {low}, got {value!r}")
     return int(value)
 
 
-def check_positive(value, what: str, *, expected: str = "a number > 0") -> float:
+def check_positive(value: Any, what: str, *, expected: str = "a number > 0") -> float:
     """``value`` as a finite float > 0, or a ValueError naming ``what`` ("name: param") and ``expected``."""
     try:
         v = float(value)
@@ -85,7 +87,7 @@ def check_positive(value, what: str, *, expected: str = "a number > 0") -> float
     return v
 
 
-def _real(values) -> np.ndarray:
+def _real(values: ArrayLike) -> np.ndarray:
     """``values`` as an array of real numbers (bool, integer or float), or a TypeError: complex numbers
     (whose imaginary part a float conversion would silently drop), strings and objects are refused."""
     arr = np.asarray(values)
@@ -105,7 +107,7 @@ class BaseEstimator:
     name: str = "estimator"
 
     def __init__(self) -> None:
-        self.params: dict = {}
+        self.params: dict[str, Any] = {}
         self.reference: np.ndarray | None = None
         self.training: list[np.ndarray] = []
         self.dt: float | None = None
@@ -117,7 +119,7 @@ class BaseEstimator:
         return f"{type(self).__name__}({args})"
 
     # -- the public interface -----------------------------------------------------------------------
-    def prepare(self, reference, training, dt) -> None:
+    def prepare(self, reference: ArrayLike, training: Iterable[ArrayLike], dt: float) -> None:
         """Learn from the reference (n, d), the training trajectories [(m_k, d)] and the sample time dt."""
         # own copies: what the estimator learnt from cannot change under it (the phase-stream cache
         # fingerprints these arrays)
@@ -135,7 +137,7 @@ class BaseEstimator:
         self._start()
         self._started = True
 
-    def update(self, sample) -> float:
+    def update(self, sample: ArrayLike) -> float:
         """Consume one sample (d,) (metres) and return the phase in [0, 1].
 
         Raises ValueError for a sample that is not a finite (d,) vector; the state is then unchanged.
@@ -143,7 +145,7 @@ class BaseEstimator:
         x = self._check_sample(sample)
         return self._update(x)
 
-    def update_many(self, samples) -> np.ndarray:
+    def update_many(self, samples: ArrayLike) -> np.ndarray:
         """Consume k samples (k, d) and return their k phases; equal to calling ``update`` k times.
 
         The whole block is checked first: a bad block raises ValueError and leaves the state unchanged.
@@ -177,7 +179,7 @@ class BaseEstimator:
         if not self._started:
             raise RuntimeError(f"{self.name}: call start() before update()")
 
-    def _check_sample(self, sample) -> np.ndarray:
+    def _check_sample(self, sample: ArrayLike) -> np.ndarray:
         self._require_started()
         try:
             x = np.asarray(_real(sample), dtype=np.float64)
@@ -191,7 +193,7 @@ class BaseEstimator:
             raise ValueError(f"{self.name}.update: sample: expected finite values, got {values}")
         return x
 
-    def _check_samples(self, samples) -> np.ndarray:
+    def _check_samples(self, samples: ArrayLike) -> np.ndarray:
         self._require_started()
         try:
             xs = np.asarray(_real(samples), dtype=np.float64)

@@ -23,6 +23,8 @@ states (O(bins * rates)), a rate mixing and two reductions; about 20-40 us at th
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import math
 
 import numpy as np
@@ -33,7 +35,7 @@ from pace_twin.estimators.completion import t_bar as nominal_duration
 __all__ = ["HMMPhaseEstimator", "aligned_phases"]
 
 
-def aligned_phases(demonstrations, reference, gamma: float = 0.01) -> list[np.ndarray]:
+def aligned_phases(demonstrations: Iterable[np.ndarray], reference: np.ndarray, gamma: float = 0.01) -> list[np.ndarray]:
     """The phase of each demonstration's samples on the reference's time axis: its offline Soft-DTW
     alignment to the reference (squared Euclidean), made non-decreasing, in [0, 1]. [(m_k,)]."""
     from pace_twin.dtw import alignment_phase, soft_dtw_alignment
@@ -79,7 +81,7 @@ class HMMPhaseEstimator(BaseEstimator):
         self.phases = np.linspace(0.0, 1.0, self.bins)
         self._p = np.zeros((self.n_rates, self.bins))
 
-    def _prepare(self, reference, training, dt):
+    def _prepare(self, reference: np.ndarray, training: list[np.ndarray], dt: float) -> None:
         demos = [reference, *training]
         t_bar = nominal_duration([(len(y) - 1) * dt for y in demos])
         speeds = np.array([t_bar / ((len(y) - 1) * dt) for y in demos])
@@ -120,14 +122,14 @@ class HMMPhaseEstimator(BaseEstimator):
         self._rate_prior = prior / prior.sum()
         self.t_bar = t_bar
 
-    def _start(self):
+    def _start(self) -> None:
         self._p = np.zeros((self.n_rates, self.bins))
         self._p[:, 0] = self._rate_prior
         self._first = True
-        self._conf = None
+        self._conf: float | None = None
 
-    def _update(self, sample):
-        p = self._p
+    def _update(self, sample: np.ndarray) -> float:
+        p: np.ndarray = self._p
         if not self._first:
             moved = np.concatenate([p.ravel(), p.ravel()]) * self._w_shift
             p = np.bincount(self._dst, moved, self.n_rates * self.bins).reshape(self.n_rates, self.bins)

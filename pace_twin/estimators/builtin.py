@@ -12,6 +12,8 @@ The DTW work is :class:`pace_twin.dtw.OnlineOSDTW`'s; these classes add the life
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any, cast
+
 import hashlib
 import math
 
@@ -19,6 +21,9 @@ import numpy as np
 
 from pace_twin.estimators.base import BaseEstimator
 from pace_twin.estimators.completion import t_bar as nominal_duration
+
+if TYPE_CHECKING:
+    from pace_twin.dtw import Metric, OnlineOSDTW
 
 __all__ = [
     "NominalEstimator",
@@ -33,7 +38,7 @@ __all__ = [
 ]
 
 
-def _check_gamma(gamma, name: str, *, positive: bool) -> float:
+def _check_gamma(gamma: Any, name: str, *, positive: bool) -> float:
     try:
         g = float(gamma)
     except (TypeError, ValueError):
@@ -43,7 +48,7 @@ def _check_gamma(gamma, name: str, *, positive: bool) -> float:
     return g
 
 
-def _check_window(window, name: str) -> int:
+def _check_window(window: Any, name: str) -> int:
     if isinstance(window, bool) or not isinstance(window, (int, np.integer)) and not (
             isinstance(window, float) and window.is_integer()):
         raise ValueError(f"{name}: window: expected an integer >= 2, got {window!r}")
@@ -53,7 +58,7 @@ def _check_window(window, name: str) -> int:
     return w
 
 
-def dtw_metric(metric: str, window: int | None = None):
+def dtw_metric(metric: str, window: int | None = None) -> Metric:
     """The :mod:`pace_twin.dtw` metric for ``"euclidean"`` / ``"sqeuclidean"`` / ``"wp"`` (with window)."""
     from pace_twin.dtw import WindowedPearson
 
@@ -76,21 +81,22 @@ class NominalEstimator(BaseEstimator):
         self.t_bar: float | None = None
         self._i = 0
 
-    def _prepare(self, reference, training, dt):
+    def _prepare(self, reference: np.ndarray, training: list[np.ndarray], dt: float) -> None:
         self.t_bar = nominal_duration([(len(y) - 1) * dt for y in [reference, *training]])
 
-    def _start(self):
+    def _start(self) -> None:
         self._i = 0
 
-    def _update(self, sample):
-        tau = min(1.0, self._i * self.dt / self.t_bar)
+    def _update(self, sample: np.ndarray) -> float:
+        tau = min(1.0, self._i * cast(float, self.dt) / cast(float, self.t_bar))  # set by prepare
         self._i += 1
         return tau
 
-    def _update_many(self, samples):
+    def _update_many(self, samples: np.ndarray) -> np.ndarray:
         i = self._i + np.arange(samples.shape[0])
         self._i += samples.shape[0]
-        return np.minimum(1.0, i * self.dt / self.t_bar)
+        phases: np.ndarray = np.minimum(1.0, i * cast(float, self.dt) / cast(float, self.t_bar))
+        return phases
 
 
 class OnlineDTWEstimator(BaseEstimator):
@@ -109,30 +115,30 @@ class OnlineDTWEstimator(BaseEstimator):
         self.metric = metric
         self._metric = dtw_metric(metric, self.window)
         self.params = {"gamma": self.gamma, **({"window": self.window} if self.window is not None else {})}
-        self._tracker = None
+        self._tracker: OnlineOSDTW | None = None
 
-    def _prepare(self, reference, training, dt):
+    def _prepare(self, reference: np.ndarray, training: list[np.ndarray], dt: float) -> None:
         from pace_twin.dtw._checks import as_series
 
         as_series(reference, "reference", min_length=2)  # the tracker's own check, without running a kernel
         self._tracker = None  # built at the first start(): a process whose phase streams all come from
         # the cache never loads the numba kernels
 
-    def _start(self):
+    def _start(self) -> None:
         if self._tracker is None:
             from pace_twin.dtw import OnlineOSDTW
 
-            self._tracker = OnlineOSDTW(self.reference, self.gamma, self._metric)
+            self._tracker = OnlineOSDTW(cast(np.ndarray, self.reference), self.gamma, self._metric)
         else:
             self._tracker.reset()
 
-    def _update(self, sample):
-        return float(self._tracker.update(sample))
+    def _update(self, sample: np.ndarray) -> float:
+        return float(cast("OnlineOSDTW", self._tracker).update(sample))  # built by start()
 
-    def _update_many(self, samples):
-        return np.asarray(self._tracker.update_many(samples), dtype=np.float64)
+    def _update_many(self, samples: np.ndarray) -> np.ndarray:
+        return np.asarray(cast("OnlineOSDTW", self._tracker).update_many(samples), dtype=np.float64)
 
-    def _batch_phases(self, streams):
+    def _batch_phases(self, streams: list[np.ndarray]) -> list[np.ndarray]:
         """Phases of whole streams [(m_k, d)] at once, in parallel across streams: equal to ``start()`` then
         ``update_many`` for each (used by :func:`~pace_twin.estimators.estimate_phases`)."""
         from pace_twin.dtw import batch_open_end_phases
@@ -192,10 +198,10 @@ def _digest(x: np.ndarray) -> bytes:
     return hashlib.blake2b(np.ascontiguousarray(x).tobytes() + repr(x.shape).encode(), digest_size=16).digest()
 
 
-_SOFT_DTW_MEMO: dict = {}
+_SOFT_DTW_MEMO: dict[tuple[Any, ...], float] = {}
 
 
-def _soft_dtw_cached(x, kx, y, ky, gamma, metric) -> float:
+def _soft_dtw_cached(x: np.ndarray, kx: bytes, y: np.ndarray, ky: bytes, gamma: float, metric: Metric) -> float:
     """``soft_dtw(x, y)`` (symmetric in x and y for our metrics), memoised by content: tuning prepares
     ``os-dtw-multi`` on overlapping training subsets, each needing the same pairwise values."""
     from pace_twin.dtw import soft_dtw
@@ -218,7 +224,7 @@ def _k_medoids(dist: np.ndarray, k: int) -> list[int]:
         gains = [np.maximum(nearest - dist[:, c], 0).sum() if c not in medoids else -1.0 for c in range(n)]
         medoids.append(int(np.argmax(gains)))
 
-    def total(ms):
+    def total(ms: list[int]) -> Any:  # a NumPy float
         return dist[:, ms].min(axis=1).sum()
 
     best = total(medoids)
@@ -281,11 +287,11 @@ class MultiReferenceEstimator(BaseEstimator):
                        **({"window": self.window} if self.window is not None else {})}
         self.medoids: list[np.ndarray] = []
         self.phase_maps: list[np.ndarray] = []
-        self._trackers = []
+        self._trackers: list[OnlineOSDTW] = []
         self._column0 = np.zeros(0)
         self._weights: np.ndarray | None = None
 
-    def _prepare(self, reference, training, dt):
+    def _prepare(self, reference: np.ndarray, training: list[np.ndarray], dt: float) -> None:
         from pace_twin.dtw import OnlineOSDTW, alignment_phase, soft_dtw_alignment
 
         pool = list(training) if len(training) >= self.k else [reference, *training]
@@ -312,7 +318,7 @@ class MultiReferenceEstimator(BaseEstimator):
                 self.phase_maps.append(np.maximum.accumulate(np.clip(alignment_phase(expected), 0.0, 1.0)))
         self._trackers = [OnlineOSDTW(m, self.gamma, self._metric) for m in self.medoids]
 
-    def _start(self):
+    def _start(self) -> None:
         for tr in self._trackers:
             tr.reset()
         self._column0 = np.zeros(len(self._trackers))  # R[i, 0] of each tracker: sum of delta(a_s, b_0)
@@ -326,7 +332,7 @@ class MultiReferenceEstimator(BaseEstimator):
         self._weights = w
         return float(min(1.0, max(0.0, float(w @ phases))))
 
-    def _update(self, sample):
+    def _update(self, sample: np.ndarray) -> float:
         phases = np.empty(len(self._trackers))
         best = np.empty(len(self._trackers))
         for r, (tr, phase_map) in enumerate(zip(self._trackers, self.phase_maps)):

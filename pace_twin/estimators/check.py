@@ -30,10 +30,14 @@ pass); each returns the name of what it verified and raises :class:`EstimatorChe
 
 from __future__ import annotations
 
+from typing import Any
+
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pace_twin.exceptions import EstimatorError
 
@@ -94,7 +98,8 @@ def _warp(signal: np.ndarray, m: int, power: float) -> np.ndarray:
     return np.stack([np.interp(s, np.arange(n), signal[:, k]) for k in range(signal.shape[1])], axis=1)
 
 
-def synthetic_streams(seed: int = 0, n: int = 60, dim: int = 3):
+def synthetic_streams(seed: int = 0, n: int = 60, dim: int = 3
+                      ) -> tuple[np.ndarray, list[np.ndarray], np.ndarray, np.ndarray, np.ndarray]:
     """A smooth reference (n, dim), 4 training streams and 2 test streams (warped, noisy), and a long one.
 
     Returns ``(reference, training, stream_a, stream_b, long_stream)``; ``long_stream`` is the reference
@@ -105,7 +110,7 @@ def synthetic_streams(seed: int = 0, n: int = 60, dim: int = 3):
     cols = [0.3 * np.sin(2 * np.pi * s), 0.2 * np.cos(3 * np.pi * s), 0.4 * s ** 2]
     reference = 0.5 + np.stack([cols[k % 3] * (1 + 0.1 * (k // 3)) for k in range(dim)], axis=1)
 
-    def stream(m, power):
+    def stream(m: int, power: float) -> np.ndarray:
         return _warp(reference, m, power) + rng.normal(0.0, 0.005, (m, dim))
 
     training = [stream(int(n * f), p) for f, p in ((0.8, 1.2), (1.2, 0.85), (1.0, 1.1), (0.9, 0.9))]
@@ -133,7 +138,7 @@ class CheckStreams:
         return int(self.reference.shape[1])
 
 
-def check_streams(reference=None, training=None, *, dt: float = 0.1, seed: int = 0) -> CheckStreams:
+def check_streams(reference: ArrayLike | None = None, training: Iterable[ArrayLike] | None = None, *, dt: float = 0.1, seed: int = 0) -> CheckStreams:
     """The streams of the checks: :func:`synthetic_streams` of ``seed`` (n = 60, d = 3), or, given a
     ``reference`` (n, d) and ``training`` streams, warped copies of that reference as the test streams."""
     ref, train, a, b, long = synthetic_streams(seed)
@@ -148,12 +153,12 @@ def check_streams(reference=None, training=None, *, dt: float = 0.1, seed: int =
     return CheckStreams(ref, train, a, b, long, float(dt))
 
 
-def _run(est, stream) -> list:
+def _run(est: Any, stream: np.ndarray) -> list[Any]:
     est.start()
     return [est.update(x) for x in stream]
 
 
-def _values_ok(outputs, what: str) -> str | None:
+def _values_ok(outputs: list[Any], what: str) -> str | None:
     for i, v in enumerate(outputs):
         try:
             f = float(v)
@@ -166,11 +171,11 @@ def _values_ok(outputs, what: str) -> str | None:
     return None
 
 
-def _floats(outputs) -> np.ndarray:
+def _floats(outputs: list[Any]) -> np.ndarray:
     return np.array([float(v) for v in outputs])
 
 
-def _valid_outputs(estimator, streams: CheckStreams, outputs: np.ndarray | None) -> np.ndarray:
+def _valid_outputs(estimator: Any, streams: CheckStreams, outputs: np.ndarray | None) -> np.ndarray:
     """The outputs of stream ``a`` (as :func:`check_outputs` returns them), computed unless given."""
     return _floats(_run(estimator, streams.a)) if outputs is None else outputs
 
@@ -178,7 +183,7 @@ def _valid_outputs(estimator, streams: CheckStreams, outputs: np.ndarray | None)
 # -- the checks: each takes a prepared estimator (except the first two) and the streams, returns what it
 #    verified, and raises EstimatorCheckError when that fails -----------------------------------------------
 
-def check_interface(estimator, streams: CheckStreams | None = None) -> str:
+def check_interface(estimator: Any, streams: CheckStreams | None = None) -> str:
     """``prepare``, ``start`` and ``update`` are callable."""
     missing = [m for m in ("prepare", "start", "update") if not callable(getattr(estimator, m, None))]
     if missing:
@@ -186,7 +191,7 @@ def check_interface(estimator, streams: CheckStreams | None = None) -> str:
     return "interface: prepare, start, update"
 
 
-def check_prepare(estimator, streams: CheckStreams) -> str:
+def check_prepare(estimator: Any, streams: CheckStreams) -> str:
     """``prepare(reference, training, dt)`` runs; it leaves ``estimator`` prepared for the later checks."""
     try:
         estimator.prepare(streams.reference, streams.training, streams.dt)
@@ -200,7 +205,7 @@ def check_prepare(estimator, streams: CheckStreams) -> str:
 OUTPUTS_OK = "outputs are finite floats in [0, 1]"
 
 
-def check_outputs(estimator, streams: CheckStreams) -> np.ndarray:
+def check_outputs(estimator: Any, streams: CheckStreams) -> np.ndarray:
     """A valid stream gives a finite float in [0, 1] per sample (:data:`OUTPUTS_OK`); returns those outputs,
     which the later checks compare with. ``crashed`` when ``update`` raised."""
     try:
@@ -214,7 +219,7 @@ def check_outputs(estimator, streams: CheckStreams) -> np.ndarray:
 
 
 
-def check_determinism(estimator, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
+def check_determinism(estimator: Any, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
     """The same stream, after ``start()``, gives the same outputs (``outputs``: :func:`check_outputs`'s)."""
     outputs = _valid_outputs(estimator, streams, outputs)
     again = _floats(_run(estimator, streams.a))
@@ -224,7 +229,7 @@ def check_determinism(estimator, streams: CheckStreams, outputs: np.ndarray | No
     return "same stream gives same outputs"
 
 
-def check_reset(estimator, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
+def check_reset(estimator: Any, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
     """After another stream, ``start()`` and the first stream give the first stream's outputs again."""
     outputs = _valid_outputs(estimator, streams, outputs)
     _run(estimator, streams.b)
@@ -236,7 +241,7 @@ def check_reset(estimator, streams: CheckStreams, outputs: np.ndarray | None = N
     return "start() resets"
 
 
-def check_long_streams(estimator, streams: CheckStreams) -> str:
+def check_long_streams(estimator: Any, streams: CheckStreams) -> str:
     """A stream three times longer than the reference, then still, gives valid outputs throughout."""
     long, n = streams.long, len(streams.reference)
     try:
@@ -248,7 +253,7 @@ def check_long_streams(estimator, streams: CheckStreams) -> str:
     return "streams longer than the reference"
 
 
-def check_confidence(estimator, streams: CheckStreams) -> str:
+def check_confidence(estimator: Any, streams: CheckStreams) -> str:
     """``confidence`` (an attribute or property read after each update) is None or a float in [0, 1]."""
     estimator.start()
     try:
@@ -264,7 +269,7 @@ def check_confidence(estimator, streams: CheckStreams) -> str:
     return "confidence is None or in [0, 1]"
 
 
-def _bad_samples(dim: int) -> dict:
+def _bad_samples(dim: int) -> dict[str, Any]:
     return {
         "NaN": np.full(dim, np.nan),
         "inf": np.full(dim, np.inf),
@@ -274,7 +279,7 @@ def _bad_samples(dim: int) -> dict:
     }
 
 
-def _feed_bad_samples(estimator, streams: CheckStreams) -> tuple[list[str], np.ndarray]:
+def _feed_bad_samples(estimator: Any, streams: CheckStreams) -> tuple[list[str], np.ndarray]:
     """Stream ``a`` with the bad samples in its middle: (what was wrong with how they were taken, the outputs
     of the good samples)."""
     a = streams.a
@@ -295,7 +300,7 @@ def _feed_bad_samples(estimator, streams: CheckStreams) -> tuple[list[str], np.n
     return wrong, np.array(got)
 
 
-def check_bad_samples(estimator, streams: CheckStreams) -> str:
+def check_bad_samples(estimator: Any, streams: CheckStreams) -> str:
     """NaN, inf, too long, too short and non-numeric samples raise ValueError."""
     wrong, _ = _feed_bad_samples(estimator, streams)
     if wrong:
@@ -303,7 +308,7 @@ def check_bad_samples(estimator, streams: CheckStreams) -> str:
     return "bad samples raise ValueError"
 
 
-def check_rejected_sample_keeps_state(estimator, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
+def check_rejected_sample_keeps_state(estimator: Any, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
     """The good samples around rejected ones give the outputs of the stream without them."""
     outputs = _valid_outputs(estimator, streams, outputs)
     _, got = _feed_bad_samples(estimator, streams)
@@ -313,7 +318,7 @@ def check_rejected_sample_keeps_state(estimator, streams: CheckStreams, outputs:
     return "a rejected sample leaves the state unchanged"
 
 
-def check_update_many(estimator, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
+def check_update_many(estimator: Any, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
     """``update_many`` on the whole stream and in blocks of 7 equals looping ``update`` (``crashed`` when it
     raised)."""
     outputs = _valid_outputs(estimator, streams, outputs)
@@ -330,7 +335,7 @@ def check_update_many(estimator, streams: CheckStreams, outputs: np.ndarray | No
     return "update_many equals looping update"
 
 
-def check_update_many_rejects_bad_block(estimator, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
+def check_update_many_rejects_bad_block(estimator: Any, streams: CheckStreams, outputs: np.ndarray | None = None) -> str:
     """A block containing NaN raises ValueError, and the stream goes on as if it had not been offered."""
     outputs = _valid_outputs(estimator, streams, outputs)
     a, many = streams.a, estimator.update_many
@@ -351,7 +356,7 @@ def check_update_many_rejects_bad_block(estimator, streams: CheckStreams, output
     raise EstimatorCheckError("update_many: a block containing NaN was accepted")
 
 
-def measure_update_cost(estimator, streams: CheckStreams) -> tuple[float, float | None]:
+def measure_update_cost(estimator: Any, streams: CheckStreams) -> tuple[float, float | None]:
     """Mean seconds per ``update`` call, and per sample through ``update_many`` (None without it), on the
     reference replayed at its own speed (at least 2000 samples)."""
     stream = _warp(streams.reference, streams.reference.shape[0], 1.0)
@@ -378,7 +383,8 @@ CHECKS = (check_interface, check_prepare, check_outputs, check_determinism, chec
           check_update_many_rejects_bad_block)
 
 
-def check_estimator(estimator, *, reference=None, training=None, dt: float = 0.1, seed: int = 0,
+def check_estimator(estimator: Any, *, reference: ArrayLike | None = None,
+                    training: Iterable[ArrayLike] | None = None, dt: float = 0.1, seed: int = 0,
                     raise_on_error: bool = True) -> CheckReport:
     """Run every check (:data:`CHECKS`) on ``estimator`` (an instance, or a name for
     :func:`~pace_twin.estimators.make`), then measure its per-step cost if all passed.
@@ -399,11 +405,13 @@ def check_estimator(estimator, *, reference=None, training=None, dt: float = 0.1
     streams = check_streams(reference, training, dt=dt, seed=seed)
     report.n_reference = int(streams.reference.shape[0])
 
-    def run(check, *args) -> bool:
-        """Run one check; record it; False when it failed. Its result is kept in ``result``."""
-        nonlocal result
+    results: dict[Callable[..., Any], Any] = {}  # what each passed check returned
+    crashed: dict[Callable[..., Any], bool] = {}  # whether each failed check's estimator raised
+
+    def run(check: Callable[..., Any], *args: Any) -> bool:
+        """Run one check and record it in the report; False when it failed."""
         try:
-            result = check(estimator, streams, *args)
+            result = results[check] = check(estimator, streams, *args)
         except EstimatorCheckError as exc:
             report.failures.append(str(exc))
             report.failed_checks.append(check.__name__)
@@ -417,11 +425,9 @@ def check_estimator(estimator, *, reference=None, training=None, dt: float = 0.1
             raise EstimatorCheckError(str(report))
         return report
 
-    result = None
-    crashed: dict = {}
     if not run(check_interface) or not run(check_prepare):
         return finish()
-    outputs = result if run(check_outputs) else None
+    outputs: np.ndarray | None = results[check_outputs] if run(check_outputs) else None
     if crashed.get(check_outputs):
         return finish()
     if outputs is not None:

@@ -16,8 +16,12 @@ from __future__ import annotations
 import argparse
 import shlex
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from pace_twin.cli_options import add_data, add_no_progress, add_out, add_seed, deprecated_alias
+
+if TYPE_CHECKING:
+    from pace_twin.data import Dataset
 
 __all__ = ["add_commands"]
 
@@ -37,7 +41,7 @@ tune_trials_<task>_<estimator>.csv in tuning_trials/ next to the parameter file 
 """
 
 
-def add_commands(subparsers) -> None:
+def add_commands(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "tune", help="tune estimator parameters (Optuna Gaussian-process sampler)",
         description="Tune gamma (log scale) and window (integer) of a DTW progress estimator to minimise the "
@@ -78,7 +82,7 @@ def add_commands(subparsers) -> None:
     c.set_defaults(func=run_check)
 
 
-def run_check(args) -> int:
+def run_check(args: argparse.Namespace) -> int:
     import dataclasses
     import json
 
@@ -93,7 +97,7 @@ def run_check(args) -> int:
     return 0 if report.passed else 1
 
 
-def run_tune(args) -> int:
+def run_tune(args: argparse.Namespace) -> int:
     from pace_twin.estimators.parameters import user_params_path, write_tuned_entry
     from pace_twin.estimators.tuning import search_space, trials_csv, tunable, tune
     from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
@@ -129,7 +133,8 @@ def run_tune(args) -> int:
             atomic_write_text(csv_path, trials_csv(result.trials))
             print(f"{task} {name}: {result.params} mean phase MSE {result.mse:.3g} "
                   f"({len(result.trials)} trials, {result.provenance['seconds']} s) -> {out}, {csv_path}")
-    if user_params_path() is not None and user_params_path().resolve() != out.resolve():
+    user_path = user_params_path()
+    if user_path is not None and user_path.resolve() != out.resolve():
         print(f"note: $PACE_TWIN_PARAMS names {user_params_path()}, which overrides {out}")
     elif not args.write_defaults and user_params_path() is None:
         print(f"use these parameters with: export PACE_TWIN_PARAMS={shlex.quote(str(out.resolve()))}")
@@ -140,7 +145,7 @@ def run_tune(args) -> int:
 TRUTH_GAMMAS = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
 
 
-def _output(args) -> Path:
+def _output(args: argparse.Namespace) -> Path:
     from pace_twin.estimators.parameters import user_default_params_path, user_params_path
 
     from pace_twin.files import check_output_folder
@@ -159,7 +164,7 @@ def _output(args) -> Path:
     return out
 
 
-def _dataset(args):
+def _dataset(args: argparse.Namespace) -> Dataset:
     if args.data:
         from pace_twin.data import load_dataset
 
@@ -169,7 +174,7 @@ def _dataset(args):
     return builtin_dataset()
 
 
-def _select_truth(args, tasks) -> int:
+def _select_truth(args: argparse.Namespace, tasks: list[str]) -> int:
     import datetime as dt
 
     from pace_twin.estimators.parameters import write_truth_entry

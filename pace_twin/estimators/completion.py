@@ -16,10 +16,13 @@ project (the paper does not say). The phase-side cost uses, per trajectory, the 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from pace_twin.estimators.metrics import QUARTILES, nanmean, per_quartile_mean
 
@@ -50,26 +53,26 @@ def t_bar(durations: Sequence[float]) -> float:
     return float(d.mean())
 
 
-def t_o(t, t_bar: float):
+def t_o(t: ArrayLike, t_bar: float) -> Any:
     """Time-only prediction ``max(t_bar, t)`` (s); ``t`` scalar or array."""
     return np.maximum(t_bar, t)
 
 
-def t_nom(t, tau, t_bar: float):
+def t_nom(t: ArrayLike, tau: ArrayLike, t_bar: float) -> np.ndarray:
     """Nominal prediction ``t + (1 - tau) * t_bar`` (s)."""
     return np.asarray(t, dtype=np.float64) + (1.0 - np.asarray(tau, dtype=np.float64)) * t_bar
 
 
-def t_lin(t, tau, tau_min: float = TAU_MIN):
+def t_lin(t: ArrayLike, tau: ArrayLike, tau_min: float = TAU_MIN) -> np.ndarray:
     """Linear prediction ``t / tau`` (s), with tau floored at ``tau_min`` so tau = 0 stays finite."""
     return np.asarray(t, dtype=np.float64) / np.maximum(np.asarray(tau, dtype=np.float64), tau_min)
 
 
-def _as_float(x):
+def _as_float(x: Any) -> Any:
     return float(x) if np.ndim(x) == 0 else x
 
 
-def _check_phases(phases, where: str = "phases") -> list[np.ndarray]:
+def _check_phases(phases: Iterable[ArrayLike], where: str = "phases") -> list[np.ndarray]:
     out = []
     for k, p in enumerate(phases):
         a = np.asarray(p, dtype=np.float64)
@@ -93,16 +96,16 @@ class HybridPredictor:
     t_star: float
     tau_star: float
     tau_min: float = TAU_MIN
-    curves: dict = field(default_factory=dict, repr=False, compare=False)
+    curves: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
-    def predict(self, t, tau):
+    def predict(self, t: ArrayLike, tau: ArrayLike) -> Any:
         """Predicted completion time (s) at elapsed time ``t`` with phase ``tau`` (scalars or arrays)."""
         t = np.asarray(t, dtype=np.float64)
         tau = np.asarray(tau, dtype=np.float64)
         linear = (t > self.t_star) & (tau > self.tau_star)
         return _as_float(np.where(linear, t_lin(t, tau, self.tau_min), t_nom(t, tau, self.t_bar)))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         return {"t_bar": self.t_bar, "t_star": self.t_star, "tau_star": self.tau_star, "tau_min": self.tau_min}
 
     @classmethod
@@ -163,7 +166,7 @@ class HybridPredictor:
                    tau_min=tau_min, curves=curves)
 
 
-def completion_predictions(phase, dt: float, t_bar: float, hybrid: HybridPredictor | None = None
+def completion_predictions(phase: ArrayLike, dt: float, t_bar: float, hybrid: HybridPredictor | None = None
                            ) -> dict[str, np.ndarray]:
     """Per-step completion-time predictions (m,) in s of one stream for every method in :data:`METHODS`.
 

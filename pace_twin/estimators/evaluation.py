@@ -6,7 +6,7 @@ benchmark suites (``pace-twin bench phase|completion``) build their tables from 
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import TYPE_CHECKING, Any, Sequence, cast
 
 import numpy as np
 
@@ -17,15 +17,19 @@ from pace_twin.estimators.preparation import build_estimator, prepared
 from pace_twin.estimators.truth import phase_truth
 from pace_twin.exceptions import EstimatorError
 
+if TYPE_CHECKING:
+    from pace_twin.data import Dataset, Trajectory
+    from pace_twin.estimators.base import ProgressEstimator
+
 __all__ = ["build_estimator", "prepare_predictor", "estimate_phases", "check_phases", "evaluate_phase",
            "evaluate_completion", "mean_phase_mse"]
 
 
-def _name_of(estimator, built) -> str:
+def _name_of(estimator: Any, built: Any) -> str:
     return estimator if isinstance(estimator, str) else getattr(built, "name", type(built).__name__)
 
 
-def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence[str] | None = None,
+def estimate_phases(estimator: Any, streams: Sequence[np.ndarray], *, names: Sequence[str] | None = None,
                     label: str | None = None) -> list[np.ndarray]:
     """Run a prepared estimator over each stream (m_k, d) from ``start()``: phases [(m_k,)].
 
@@ -50,7 +54,7 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence
 
     fingerprint = estimator_fingerprint(estimator)
     streams = list(streams)
-    out: list = [None] * len(streams)
+    out: list[np.ndarray | None] = [None] * len(streams)
     all_real = fingerprint is not None
     if fingerprint is not None:
         for k, s in enumerate(streams):
@@ -67,10 +71,10 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence
             computed = batch([streams[k] for k in todo])
         except ValueError:
             computed = None  # a bad stream: the loop below raises the estimator's own message
-        if computed is not None:
+        if computed is not None and fingerprint is not None:  # (a batch runs only with a fingerprint)
             for k, phases in zip(todo, computed):
-                out[k] = check_phases(np.asarray(phases, dtype=np.float64), len(streams[k]), where(k))
-                store_phases(fingerprint, streams[k], out[k])
+                out[k] = checked = check_phases(np.asarray(phases, dtype=np.float64), len(streams[k]), where(k))
+                store_phases(fingerprint, streams[k], checked)
             todo = []
     for k in todo:
         s = streams[k]
@@ -84,10 +88,10 @@ def estimate_phases(estimator, streams: Sequence[np.ndarray], *, names: Sequence
             if isinstance(exc, EstimatorError):
                 raise
             raise EstimatorError(f"{where(k)}: returned something that is not a phase ({exc})") from exc
-        out[k] = check_phases(phases, len(s), where(k))
+        out[k] = checked = check_phases(phases, len(s), where(k))
         if fingerprint is not None:
-            store_phases(fingerprint, s, out[k])
-    return out
+            store_phases(fingerprint, s, checked)
+    return cast("list[np.ndarray]", out)  # every entry is filled by now
 
 
 def check_phases(phases: np.ndarray, n: int, where: str) -> np.ndarray:
@@ -101,7 +105,7 @@ def check_phases(phases: np.ndarray, n: int, where: str) -> np.ndarray:
     return phases
 
 
-def _load(dataset):
+def _load(dataset: Dataset | None) -> Dataset:
     if dataset is None:
         from pace_twin.data import builtin_dataset
 
@@ -109,12 +113,13 @@ def _load(dataset):
     return dataset
 
 
-def _prepared(estimator, dataset, action, params, training_split: str):
+def _prepared(estimator: Any, dataset: Dataset, action: str, params: dict[str, Any] | None, training_split: str
+              ) -> tuple[ProgressEstimator, Trajectory, list[Trajectory]]:
     est = prepared(estimator, dataset, action, params, training_split=training_split)
     return est, dataset.reference(action), dataset.split(action, training_split)
 
 
-def prepare_predictor(estimator, dataset=None, action: str = "rail_placing", *, params: dict | None = None,
+def prepare_predictor(estimator: Any, dataset: Dataset | None = None, action: str = "rail_placing", *, params: dict[str, Any] | None = None,
                       training_split: str = "training") -> tuple[object, float, HybridPredictor]:
     """``(estimator, t_bar, hybrid)`` for ``action``: the estimator prepared on the reference and
     ``training_split``, their nominal duration (s) and the hybrid completion predictor fitted on the
@@ -128,8 +133,8 @@ def prepare_predictor(estimator, dataset=None, action: str = "rail_placing", *, 
     return est, nominal, hybrid
 
 
-def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, truth: str = "exact",
-                   split: str = "test", params: dict | None = None, training_split: str = "training") -> list[dict]:
+def evaluate_phase(estimator: Any, dataset: Dataset | None = None, action: str = "rail_placing", *, truth: str = "exact",
+                   split: str = "test", params: dict[str, Any] | None = None, training_split: str = "training") -> list[dict[str, Any]]:
     """Phase MSE of ``estimator`` on every trajectory of ``split``, one record per trajectory.
 
     The estimator (name, factory or instance; see :func:`build_estimator`) is prepared with the
@@ -153,15 +158,15 @@ def evaluate_phase(estimator, dataset=None, action: str = "rail_placing", *, tru
     return records
 
 
-def mean_phase_mse(records: Sequence[dict]) -> dict[str, float]:
+def mean_phase_mse(records: Sequence[dict[str, Any]]) -> dict[str, float]:
     """Mean of the per-trajectory MSEs (q1..q4, overall) over ``records``."""
     if not records:
         raise ValueError("records: expected at least one phase record")
     return {k: nanmean(r[k] for r in records) for k in (*QUARTILES, "overall")}
 
 
-def evaluate_completion(estimator, dataset=None, action: str = "rail_placing", *, split: str = "test",
-                        params: dict | None = None, training_split: str = "training") -> dict:
+def evaluate_completion(estimator: Any, dataset: Dataset | None = None, action: str = "rail_placing", *, split: str = "test",
+                        params: dict[str, Any] | None = None, training_split: str = "training") -> dict[str, Any]:
     """Completion-time MAE (s) per quartile for time-only, nominal, linear and hybrid (Table 1 layout).
 
     ``t_bar`` comes from the reference and ``training_split``; the hybrid's ``t*`` and ``tau*`` are fitted

@@ -25,6 +25,9 @@ both agree), deterministic. Per-step cost: ``O(anchors * d + hidden * (hidden + 
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any, cast
+
 import json
 import logging
 import math
@@ -35,6 +38,9 @@ import numpy as np
 
 from pace_twin.estimators.base import BaseEstimator
 from pace_twin.estimators.completion import t_bar as nominal_duration
+
+if TYPE_CHECKING:
+    from pace_twin.data import Dataset
 
 _log = logging.getLogger(__name__)
 
@@ -73,8 +79,9 @@ class Featuriser:
         return np.concatenate([w / w.sum(axis=1, keepdims=True), t[:, None], np.minimum(speed, 5.0)[:, None]], 1)
 
 
-def _sigmoid(z):
-    return 1.0 / (1.0 + np.exp(-z))
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    s: np.ndarray = 1.0 / (1.0 + np.exp(-z))
+    return s
 
 
 class GRUPhaseEstimator(BaseEstimator):
@@ -99,13 +106,13 @@ class GRUPhaseEstimator(BaseEstimator):
         self.params = {} if weights is None else {"weights": str(weights)}
         self.fingerprint_files = (str(path),)
 
-    def _prepare(self, reference, training, dt):
+    def _prepare(self, reference: np.ndarray, training: list[np.ndarray], dt: float) -> None:
         t_bar = nominal_duration([(len(y) - 1) * dt for y in [reference, *training]])
         self._features = Featuriser(reference, t_bar, dt, self.anchors)
 
-    def _start(self):
+    def _start(self) -> None:
         self._h = np.zeros(self.hidden)
-        self._prev = None
+        self._prev: np.ndarray | None = None
         self._i = 0
 
     def _cell(self, f: np.ndarray, h: np.ndarray) -> np.ndarray:
@@ -116,9 +123,10 @@ class GRUPhaseEstimator(BaseEstimator):
         r = _sigmoid(gi[:n] + gh[:n])
         z = _sigmoid(gi[n:2 * n] + gh[n:2 * n])
         c = np.tanh(gi[2 * n:] + r * gh[2 * n:])
-        return (1.0 - z) * c + z * h
+        h_next: np.ndarray = (1.0 - z) * c + z * h
+        return h_next
 
-    def _update(self, sample):
+    def _update(self, sample: np.ndarray) -> float:
         f = self._features.one(sample, self._prev, self._i)
         self._h = self._cell(f, self._h)
         self._prev = sample
@@ -129,7 +137,7 @@ class GRUPhaseEstimator(BaseEstimator):
 
 # -- training -----------------------------------------------------------------------------------------
 
-def _warp(traj: np.ndarray, label: np.ndarray, rng) -> tuple[np.ndarray, np.ndarray]:
+def _warp(traj: np.ndarray, label: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Resample along a random smooth monotone warp with a random overall speed (0.8-1.25x)."""
     m = len(traj)
     new_m = max(10, int(round(m * math.exp(rng.uniform(math.log(0.8), math.log(1.25))))))
@@ -141,7 +149,8 @@ def _warp(traj: np.ndarray, label: np.ndarray, rng) -> tuple[np.ndarray, np.ndar
             np.interp(w, idx, label))
 
 
-def _augment(traj, label, reference, rng):
+def _augment(traj: np.ndarray, label: np.ndarray, reference: np.ndarray, rng: np.random.Generator
+             ) -> tuple[np.ndarray, np.ndarray]:
     x, y = _warp(traj, label, rng)
     centre = reference.mean(axis=0)
     x = centre + (x - centre) * rng.normal(1.0, 0.05) + rng.normal(0.0, 0.02, 3)
@@ -150,8 +159,8 @@ def _augment(traj, label, reference, rng):
 
 def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hidden: int = 32, anchors: int = 16,
           batch: int = 10,
-          dataset=None, actions=None, max_sequences: int | None = None, progress: bool = False,
-          command: str | None = None) -> dict:
+          dataset: Dataset | None = None, actions: Iterable[str] | None = None, max_sequences: int | None = None, progress: bool = False,
+          command: str | None = None) -> dict[str, Any]:
     """Train the GRU on the training split (see the module docstring); write ``gru_phase.npz`` and
     ``gru_phase.json`` into ``out`` (None: write nothing). Returns the weights and the provenance."""
     import torch
@@ -174,12 +183,12 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
         for action in actions or dataset.actions:
             ref = dataset.reference(action).positions
             training = [t.positions for t in dataset.split(action, "training")][:max_sequences]
-            dt = dataset.dt
+            dt = cast(float, dataset.dt)
             tb = nominal_duration([(len(y) - 1) * dt for y in [ref, *training]])
             feat = Featuriser(ref, tb, dt, anchors)
             for traj, lab in zip(training, aligned_phases(training, ref)):
                 items.append((traj, lab, ref, feat))
-        gru = torch.nn.GRU(anchors + 2, hidden, batch_first=True).double()
+        gru: Any = torch.nn.GRU(anchors + 2, hidden, batch_first=True).double()
         head = torch.nn.Linear(hidden, 1).double()
         opt = torch.optim.Adam([*gru.parameters(), *head.parameters()], lr=3e-3)
         losses = []
@@ -208,7 +217,7 @@ def train(out: str | Path | None = None, *, seed: int = 0, epochs: int = 150, hi
     finally:
         torch.set_num_threads(threads)
         torch.use_deterministic_algorithms(deterministic)
-    weights = {"w_ih": gru.weight_ih_l0.detach().numpy().copy(), "w_hh": gru.weight_hh_l0.detach().numpy().copy(),
+    weights: dict[str, Any] = {"w_ih": gru.weight_ih_l0.detach().numpy().copy(), "w_hh": gru.weight_hh_l0.detach().numpy().copy(),
                "b_ih": gru.bias_ih_l0.detach().numpy().copy(), "b_hh": gru.bias_hh_l0.detach().numpy().copy(),
                "w_out": head.weight.detach().numpy().copy(), "b_out": head.bias.detach().numpy().copy(),
                "anchors": np.array(anchors)}

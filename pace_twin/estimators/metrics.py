@@ -7,7 +7,10 @@ over the samples inside each quartile; "overall" over all samples.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = ["QUARTILES", "quartile_index", "nanmean", "per_quartile_mean", "phase_mse", "absolute_error_per_quartile"]
 
@@ -25,14 +28,14 @@ def quartile_index(m: int) -> np.ndarray:
     return np.minimum((frac * 4.0).astype(np.int64), 3)
 
 
-def nanmean(values) -> float:
+def nanmean(values: Iterable[float]) -> float:
     """Mean of the non-NaN ``values``; NaN (without a warning) when there is none."""
     v = np.asarray(list(values), dtype=np.float64)
     v = v[~np.isnan(v)]
     return float(v.mean()) if v.size else float("nan")
 
 
-def per_quartile_mean(values) -> dict[str, float]:
+def per_quartile_mean(values: ArrayLike) -> dict[str, float]:
     """Mean of per-sample ``values`` (m,) over each quartile and overall: keys q1..q4 and "overall".
 
     A quartile with no sample (m < 4) is NaN.
@@ -49,7 +52,7 @@ def per_quartile_mean(values) -> dict[str, float]:
     return out
 
 
-def phase_mse(estimate, truth) -> dict[str, float]:
+def phase_mse(estimate: ArrayLike, truth: ArrayLike) -> dict[str, float]:
     """Phase mean squared error per quartile and overall (q1..q4, "overall") of one trajectory.
 
     ``estimate`` and ``truth`` are (m,) phases in [0, 1].
@@ -61,7 +64,7 @@ def phase_mse(estimate, truth) -> dict[str, float]:
     return per_quartile_mean((e - t) ** 2)
 
 
-def absolute_error_per_quartile(predicted, actual: float) -> dict[str, float]:
+def absolute_error_per_quartile(predicted: ArrayLike, actual: float) -> dict[str, float]:
     """Mean absolute error (s) of per-step completion-time predictions (m,) against ``actual`` (s)."""
     p = np.asarray(predicted, dtype=np.float64)
     return per_quartile_mean(np.abs(p - float(actual)))

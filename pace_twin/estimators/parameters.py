@@ -20,6 +20,8 @@ Layout::
 
 from __future__ import annotations
 
+from typing import Any
+
 import json
 import logging
 import math
@@ -81,11 +83,11 @@ def params_files() -> list[Path]:
     return [PACKAGED_PARAMS] + ([overlay] if overlay is not None else [])
 
 
-def _empty() -> dict:
+def _empty() -> dict[str, Any]:
     return {"format": FORMAT, "estimators": {}, "actions": {}, "truth": {}}
 
 
-def read_params_file(path: str | os.PathLike, *, missing_ok: bool = False) -> dict:
+def read_params_file(path: str | os.PathLike[str], *, missing_ok: bool = False) -> dict[str, Any]:
     """Read and check one parameter file; ``missing_ok`` returns an empty document for a missing file."""
     path = Path(path)
     if not path.exists():
@@ -111,7 +113,7 @@ def read_params_file(path: str | os.PathLike, *, missing_ok: bool = False) -> di
     return doc
 
 
-def load_params() -> dict:
+def load_params() -> dict[str, Any]:
     """The packaged parameters overlaid with the user's file (see :func:`params_files`), if any."""
     doc = read_params_file(PACKAGED_PARAMS, missing_ok=True)
     user = _overlay_path()
@@ -127,7 +129,7 @@ def load_params() -> dict:
     return doc
 
 
-def tuned_params(name: str, action: str | None = None, doc: dict | None = None) -> dict:
+def tuned_params(name: str, action: str | None = None, doc: dict[str, Any] | None = None) -> dict[str, Any]:
     """Parameters for estimator ``name``: tuned for ``action`` if the files have them, else its defaults.
 
     An estimator absent from both files gets ``{}`` (its own defaults).
@@ -140,7 +142,7 @@ def tuned_params(name: str, action: str | None = None, doc: dict | None = None) 
     return dict(doc["estimators"].get(name, {}))
 
 
-def truth_params(action: str | None, doc: dict | None = None) -> dict:
+def truth_params(action: str | None, doc: dict[str, Any] | None = None) -> dict[str, Any]:
     """Offline soft-DTW ground-truth settings for ``action`` (gamma, metric, window), or {}."""
     doc = load_params() if doc is None else doc
     spec = doc["truth"].get(action, {}) if action is not None else {}
@@ -151,8 +153,8 @@ def _geometric_mean(values: list[float]) -> float:
     return math.exp(sum(math.log(v) for v in values) / len(values))
 
 
-def write_tuned_entry(path: str | os.PathLike, action: str, name: str, entry: dict, *,
-                      update_estimator_defaults: bool = False) -> dict:
+def write_tuned_entry(path: str | os.PathLike[str], action: str, name: str, entry: dict[str, Any], *,
+                      update_estimator_defaults: bool = False) -> dict[str, Any]:
     """Add ``entry`` (``params``, ``mse``, ``provenance``) for (action, name) to the file at ``path``.
 
     The file is created if missing and written atomically. With ``update_estimator_defaults`` the
@@ -180,7 +182,7 @@ def write_tuned_entry(path: str | os.PathLike, action: str, name: str, entry: di
     return doc
 
 
-def write_truth_entry(path: str | os.PathLike, action: str, spec: dict) -> dict:
+def write_truth_entry(path: str | os.PathLike[str], action: str, spec: dict[str, Any]) -> dict[str, Any]:
     """Set the offline soft-DTW truth settings (``gamma``, ``metric``, optional ``window``, and
     ``provenance``) of ``action`` in the file at ``path`` (created if missing, written atomically)."""
     path = Path(path)

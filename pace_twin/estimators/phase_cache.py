@@ -23,6 +23,8 @@ folder is always safe.
 
 from __future__ import annotations
 
+from typing import Any
+
 import functools
 import hashlib
 import json
@@ -71,20 +73,20 @@ def code_version() -> str:
     return h.hexdigest()[:16]
 
 
-def _cacheable(estimator) -> bool:
+def _cacheable(estimator: object) -> bool:
     from pace_twin.estimators.builtin import MultiReferenceEstimator, OnlineDTWEstimator
 
     return type(estimator).__module__ == "pace_twin.estimators.builtin" and isinstance(
         estimator, (OnlineDTWEstimator, MultiReferenceEstimator)) and getattr(estimator, "reference", None) is not None
 
 
-def _update_array(h, a: np.ndarray) -> None:
+def _update_array(h: Any, a: np.ndarray) -> None:
     a = np.ascontiguousarray(a, dtype=np.float64)
     h.update(repr(a.shape).encode())
     h.update(a.tobytes())
 
 
-def estimator_fingerprint(estimator) -> str | None:
+def estimator_fingerprint(estimator: Any) -> str | None:
     """32 hex digits naming a prepared built-in DTW estimator's phases (class, name, parameters, reference,
     training trajectories, dt, :func:`code_version`); None for an estimator that is not cached."""
     if not _cacheable(estimator):
@@ -95,14 +97,15 @@ def estimator_fingerprint(estimator) -> str | None:
     memo = estimator.__dict__.get("_phase_fingerprint")
     if memo is not None and memo[0] is estimator.reference and memo[1] is estimator.training and \
             memo[2] == (estimator.dt, params, code_version()):
-        return memo[3]
+        memoised: str = memo[3]
+        return memoised
     fingerprint = _fingerprint(estimator, params)
     estimator.__dict__["_phase_fingerprint"] = (estimator.reference, estimator.training,
                                                 (estimator.dt, params, code_version()), fingerprint)
     return fingerprint
 
 
-def _fingerprint(estimator, params: str) -> str:
+def _fingerprint(estimator: Any, params: str) -> str:
     h = hashlib.sha256()
     cls = type(estimator)
     h.update(f"{cls.__module__}.{cls.__qualname__}|{estimator.name}|{code_version()}|dt {estimator.dt!r}|".encode())

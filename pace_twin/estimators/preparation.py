@@ -17,14 +17,21 @@ from __future__ import annotations
 import copy
 import json
 from collections import OrderedDict
+from typing import TYPE_CHECKING, Any
+
+from pace_twin.estimators.base import ProgressEstimator
+
+if TYPE_CHECKING:
+    from pace_twin.data import Dataset
 
 __all__ = ["prepared", "build_estimator"]
 
-_CACHE: OrderedDict[tuple, object] = OrderedDict()
+_CACHE: OrderedDict[tuple[Any, ...], ProgressEstimator] = OrderedDict()
 _MAX_CACHED = 64
 
 
-def build_estimator(estimator, action: str | None = None, params: dict | None = None):
+def build_estimator(estimator: Any, action: str | None = None, params: dict[str, Any] | None = None
+                    ) -> ProgressEstimator:
     """An estimator from a registry name (tuned for ``action``, ``params`` overriding), a factory
     (called with ``**params``) or an instance (used as it is; ``params`` must then be empty)."""
     params = dict(params or {})
@@ -35,14 +42,16 @@ def build_estimator(estimator, action: str | None = None, params: dict | None = 
     if callable(getattr(estimator, "prepare", None)):
         if params:
             raise ValueError("params: an estimator instance was given; pass a name or a factory to set params")
-        return estimator
+        instance: ProgressEstimator = estimator
+        return instance
     if callable(estimator):
-        return estimator(**params)
+        built: ProgressEstimator = estimator(**params)
+        return built
     raise ValueError(f"estimator: expected a name, a factory or an estimator, got {type(estimator).__name__}")
 
 
-def prepared(spec, dataset, action: str, params: dict | None = None, *, training_split: str = "training",
-             cache: bool = True):
+def prepared(spec: Any, dataset: Dataset, action: str, params: dict[str, Any] | None = None, *, training_split: str = "training",
+             cache: bool = True) -> ProgressEstimator:
     """An estimator for ``action``, prepared on ``dataset``'s reference and ``training_split``.
 
     Args:
@@ -76,7 +85,7 @@ def prepared(spec, dataset, action: str, params: dict | None = None, *, training
     return copy.deepcopy(est)
 
 
-def _prepare(est, dataset, action: str, training_split: str):
+def _prepare(est: ProgressEstimator, dataset: Dataset, action: str, training_split: str) -> ProgressEstimator:
     reference = dataset.reference(action)
     est.prepare(reference.positions, [t.positions for t in dataset.split(action, training_split)], reference.dt)
     return est

@@ -26,6 +26,8 @@ step only the candidates' means move: ``O(n_alpha * d * basis)`` (``benchmarks/b
 
 from __future__ import annotations
 
+from typing import cast
+
 import math
 
 import numpy as np
@@ -41,7 +43,8 @@ def rbf_features(z: np.ndarray, basis: int) -> np.ndarray:
     centres = np.linspace(0.0, 1.0, basis)
     width = (1.0 / (basis - 1)) ** 2
     phi = np.exp(-0.5 * (z[:, None] - centres[None, :]) ** 2 / width)
-    return phi / phi.sum(axis=1, keepdims=True)
+    normalised: np.ndarray = phi / phi.sum(axis=1, keepdims=True)
+    return normalised
 
 
 class ProMPPhaseEstimator(BaseEstimator):
@@ -69,17 +72,18 @@ class ProMPPhaseEstimator(BaseEstimator):
         self.params = {"basis": self.basis, "n_alpha": self.n_alpha, "ridge": self.ridge,
                        "noise_floor": self.noise_floor, "tempering": self.tempering}
 
-    def _prepare(self, reference, training, dt):
+    def _prepare(self, reference: np.ndarray, training: list[np.ndarray], dt: float) -> None:
         demos = [reference, *training]
         d = reference.shape[1]
-        weights, residuals = [], []
+        per_demo: list[np.ndarray] = []
+        residuals = []
         for y in demos:
             phi = rbf_features(np.linspace(0.0, 1.0, len(y)), self.basis)
             gram = phi.T @ phi + self.ridge * np.eye(self.basis)
             w = np.linalg.solve(gram, phi.T @ y)  # (basis, d)
-            weights.append(w)
+            per_demo.append(w)
             residuals.append(y - phi @ w)
-        weights = np.stack(weights)  # (K, basis, d)
+        weights = np.stack(per_demo)  # (K, basis, d)
         self.mu_w = weights.mean(axis=0).T  # (d, basis)
         centred = weights - weights.mean(axis=0)
         k = len(demos)
@@ -110,18 +114,18 @@ class ProMPPhaseEstimator(BaseEstimator):
             cov -= gain[..., :, None] * cov_phi[..., None, :]
             self._gain[t], self._log_s[t], self._inv_s[t] = gain, np.log(s), 1.0 / s
 
-    def _start(self):
+    def _start(self) -> None:
         self._mean = np.broadcast_to(self.mu_w, (self.n_alpha, *self.mu_w.shape)).copy()  # (A, d, B)
         self._loglik = self._log_prior.copy()
         self._i = 0
 
-    def _update(self, sample):
+    def _update(self, sample: np.ndarray) -> float:
         t = min(self._i, len(self._phi) - 1)
         pred = np.einsum("adb,ab->ad", self._mean, self._phi[t])  # (A, d)
         innov = sample[None, :] - pred
         self._loglik = self._loglik - (0.5 * self.tempering) * (innov * innov * self._inv_s[t] + self._log_s[t]).sum(axis=1)
         self._mean = self._mean + self._gain[t] * innov[..., None]
         best = int(np.argmax(self._loglik))
-        tau = min(1.0, float(self.alphas[best]) * self._i * self.dt)
+        tau = min(1.0, float(self.alphas[best]) * self._i * cast(float, self.dt))  # set by prepare
         self._i += 1
         return tau

@@ -24,7 +24,7 @@ import json
 import sys
 from pathlib import Path
 from importlib import metadata
-from typing import Callable
+from typing import Any, Callable
 
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
@@ -64,14 +64,14 @@ def available() -> list[str]:
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
-def _value(text: str):
+def _value(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError:
         return text
 
 
-def _params_file(path: Path, spec: str) -> dict:
+def _params_file(path: Path, spec: str) -> dict[str, Any]:
     try:
         if path.suffix == ".toml":
             import tomllib
@@ -86,7 +86,7 @@ def _params_file(path: Path, spec: str) -> dict:
     return doc
 
 
-def parse_spec(spec: str) -> tuple[str, dict]:
+def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
     """Split an estimator spec into (name, parameters); nothing is imported.
 
     ``"name"`` and ``"module:attr"`` have no parameters; ``"NAME:key=value,key=value"`` gives them inline
@@ -147,16 +147,18 @@ def resolve(name: str) -> Callable[..., ProgressEstimator]:
             raise EstimatorError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
                                  f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
         check_factory(obj, name)
-        return obj
+        factory: Callable[..., ProgressEstimator] = obj
+        return factory
     if ":" in name:
         obj = load_attr(name, what="estimator", error=EstimatorError)
         check_factory(obj, name)
-        return obj
+        factory = obj
+        return factory
     raise EstimatorError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
                          "or a 'module:attr' path")
 
 
-def check_factory(obj, name: str) -> None:
+def check_factory(obj: object, name: str) -> None:
     """Check, without calling it, that ``obj`` can be an estimator factory: a class with ``prepare``,
     ``start`` and ``update``, or a Python function (built-ins such as ``print`` are refused).
 
@@ -178,7 +180,7 @@ def check_factory(obj, name: str) -> None:
     raise EstimatorError(f"estimator {name!r}: is {kind}, not an estimator class or factory function")
 
 
-def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator:
+def make(name: str, *, action: str | None = None, **params: Any) -> ProgressEstimator:
     """A new estimator ``name`` with the tuned parameters for ``action``; parameters in the spec
     (``"name:key=value,..."``, see :func:`parse_spec`) override them, and keyword ``params`` override both.
 

@@ -16,6 +16,9 @@ Three kinds (``truth=``):
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import Any
+
 import numpy as np
 
 __all__ = ["TRUTHS", "DEFAULT_SOFT_DTW_TRUTH", "phase_truth", "select_soft_dtw_truth"]
@@ -23,10 +26,10 @@ __all__ = ["TRUTHS", "DEFAULT_SOFT_DTW_TRUTH", "phase_truth", "select_soft_dtw_t
 TRUTHS = ("exact", "soft-dtw", "linear")
 
 #: Offline soft-DTW truth settings used where ``params.json`` has none for the action.
-DEFAULT_SOFT_DTW_TRUTH = {"gamma": 0.3, "metric": "sqeuclidean"}
+DEFAULT_SOFT_DTW_TRUTH: dict[str, Any] = {"gamma": 0.3, "metric": "sqeuclidean"}
 
 
-def _positions(x, where: str) -> np.ndarray:
+def _positions(x: Any, where: str) -> np.ndarray:
     arr = np.asarray(getattr(x, "positions", x), dtype=np.float64)
     if arr.ndim != 2 or arr.shape[0] < 2:
         raise ValueError(f"{where}: expected a Trajectory or an (m, d) array with m >= 2, got shape {arr.shape}")
@@ -37,10 +40,11 @@ def _reference_index_of_phase(ref_phase: np.ndarray, p: np.ndarray) -> np.ndarra
     """Fractional reference index (0..n-1) whose exact phase is p; flat stretches map to their middle."""
     values, inverse = np.unique(ref_phase, return_inverse=True)
     index = np.bincount(inverse, weights=np.arange(ref_phase.size)) / np.bincount(inverse)
-    return np.interp(p, values, index)
+    out: np.ndarray = np.interp(p, values, index)
+    return out
 
 
-def phase_truth(trajectory, reference, truth: str = "exact", *, gamma: float | None = None,
+def phase_truth(trajectory: Any, reference: Any, truth: str = "exact", *, gamma: float | None = None,
                 metric: str | None = None, window: int | None = None) -> np.ndarray:
     """Ground-truth phase (m,) in [0, 1] of ``trajectory`` against ``reference``.
 
@@ -52,7 +56,8 @@ def phase_truth(trajectory, reference, truth: str = "exact", *, gamma: float | N
     ref = _positions(reference, "reference")
     m, n = query.shape[0], ref.shape[0]
     if truth == "linear":
-        return np.arange(m) / (m - 1)
+        linear: np.ndarray = np.arange(m) / (m - 1)
+        return linear
     if truth == "exact":
         phase = getattr(trajectory, "phase", None)
         if phase is None:
@@ -62,7 +67,9 @@ def phase_truth(trajectory, reference, truth: str = "exact", *, gamma: float | N
         ref_phase = getattr(reference, "phase", None)
         if ref_phase is None:
             return phase.copy()
-        return np.clip(_reference_index_of_phase(np.asarray(ref_phase, dtype=np.float64), phase) / (n - 1), 0, 1)
+        mapped: np.ndarray = np.clip(_reference_index_of_phase(np.asarray(ref_phase, dtype=np.float64), phase)
+                                     / (n - 1), 0, 1)
+        return mapped
     if truth == "soft-dtw":
         from pace_twin.dtw import alignment_phase, soft_dtw_alignment
         from pace_twin.estimators.builtin import dtw_metric
@@ -74,15 +81,15 @@ def phase_truth(trajectory, reference, truth: str = "exact", *, gamma: float | N
     raise ValueError(f"truth: expected one of {', '.join(TRUTHS)}, got {truth!r}")
 
 
-def select_soft_dtw_truth(trajectories, reference, gammas, *, metric: str = "sqeuclidean",
+def select_soft_dtw_truth(trajectories: Iterable[Any], reference: Any, gammas: Iterable[float], *, metric: str = "sqeuclidean",
                           window: int | None = None) -> tuple[float, dict[float, float]]:
     """The gamma whose offline soft-DTW truth best matches the exact truth (mean MSE) on trajectories
     that carry an exact phase: how this project picks the per-action soft-DTW truth settings (the
     paper picked gamma by inspecting the alignments). Returns ``(best gamma, {gamma: mean MSE})``.
     """
-    scores = {}
+    scores: dict[float, float] = {}
     for g in gammas:
         scores[float(g)] = float(np.mean([
             np.mean((phase_truth(t, reference, "soft-dtw", gamma=g, metric=metric, window=window)
                      - phase_truth(t, reference, "exact")) ** 2) for t in trajectories]))
-    return min(scores, key=scores.get), scores
+    return min(scores, key=scores.__getitem__), scores

@@ -22,7 +22,7 @@ import io
 import sys
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import truth_params
 from pace_twin.estimators.truth import TRUTHS, phase_truth
 from pace_twin.provenance import library_versions
+
+if TYPE_CHECKING:
+    from pace_twin.data import Dataset
 
 __all__ = ["SEARCH_SPACES", "Space", "search_space", "tunable", "optimise", "TuneResult", "tune", "tuning_objective", "trials_csv"]
 
@@ -94,8 +97,8 @@ def tunable() -> list[str]:
     return out
 
 
-def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials: int, seed: int = 0, *,
-             progress: bool = False, description: str = "tune") -> tuple[dict, float, list[dict]]:
+def optimise(objective: Callable[[dict[str, Any]], float], space: dict[str, Space], trials: int, seed: int = 0, *,
+             progress: bool = False, description: str = "tune") -> tuple[dict[str, Any], float, list[dict[str, Any]]]:
     """Minimise ``objective(params) -> float`` over ``space`` with Optuna's GPSampler (seeded).
 
     Returns ``(best_params, best_value, table)``; ``table`` has one dict per trial: ``trial``, the
@@ -112,10 +115,10 @@ def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials
     optuna.logging.set_verbosity(optuna.logging.ERROR)
     sampler = optuna.samplers.GPSampler(seed=seed, n_startup_trials=min(10, max(2, trials // 3)))
     study = optuna.create_study(direction="minimize", sampler=sampler)
-    table: list[dict] = []
+    table: list[dict[str, Any]] = []
 
-    def run(trial):
-        params = {}
+    def run(trial: Any) -> float:
+        params: dict[str, Any] = {}
         for key, sp in space.items():
             if sp.kind == "log":
                 params[key] = trial.suggest_float(key, sp.low, sp.high, log=True)
@@ -135,7 +138,8 @@ def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials
         from tqdm import tqdm
 
         bar = tqdm(total=trials, desc=description, unit="trial", file=sys.stderr)
-    callbacks = [lambda study, trial: (bar.update(1), bar.set_postfix(best=f"{study.best_value:.4g}"))] if bar else []
+    callbacks: list[Any] = [lambda study, trial: (bar.update(1), bar.set_postfix(best=f"{study.best_value:.4g}"))
+                            ] if bar else []
     try:
         study.optimize(run, n_trials=trials, callbacks=callbacks)
     finally:
@@ -144,8 +148,9 @@ def optimise(objective: Callable[[dict], float], space: dict[str, Space], trials
     return dict(study.best_params), float(study.best_value), table
 
 
-def tuning_objective(estimator: str, dataset, action: str, truth: str = "exact", *,
-                     fixed: dict | None = None) -> Callable[[dict], tuple[float, dict]]:
+def tuning_objective(estimator: str, dataset: Dataset, action: str, truth: str = "exact", *,
+                     fixed: dict[str, Any] | None = None
+                     ) -> Callable[[dict[str, Any]], tuple[float, dict[str, float]]]:
     """``f(params) -> (mean MSE, per-quartile means)`` over the action's training trajectories.
 
     Each trajectory is scored with an estimator prepared on the reference and the other subjects'
@@ -164,8 +169,8 @@ def tuning_objective(estimator: str, dataset, action: str, truth: str = "exact",
     folds = [[i for i, t in enumerate(training) if t.subject == s] for s in subjects]
     fixed = dict(fixed or {})
 
-    def objective(params: dict) -> tuple[float, dict]:
-        per = [None] * len(training)
+    def objective(params: dict[str, Any]) -> tuple[float, dict[str, float]]:
+        per: list[Any] = [None] * len(training)
         for fold in folds:
             held = set(fold)
             rest = [training[i].positions for i in range(len(training)) if i not in held]
@@ -186,19 +191,19 @@ class TuneResult:
 
     action: str
     estimator: str
-    params: dict
+    params: dict[str, Any]
     mse: float
-    mse_quartiles: dict
-    trials: list[dict] = field(repr=False)
-    provenance: dict = field(repr=False)
+    mse_quartiles: dict[str, Any]
+    trials: list[dict[str, Any]] = field(repr=False)
+    provenance: dict[str, Any] = field(repr=False)
 
-    def entry(self) -> dict:
+    def entry(self) -> dict[str, Any]:
         """The parameter-file entry: ``params``, ``mse``, ``mse_quartiles``, ``provenance``."""
         return {"params": self.params, "mse": self.mse, "mse_quartiles": self.mse_quartiles,
                 "provenance": self.provenance}
 
 
-def _dataset_provenance(dataset) -> dict:
+def _dataset_provenance(dataset: Dataset) -> dict[str, Any]:
     """The scalar facts of ``dataset.meta`` (source, generator name/version/seed; not the knobs)."""
     meta = dict(getattr(dataset, "meta", {}) or {})
     out = {k: v for k, v in meta.items() if isinstance(v, (str, int, float, bool))}
@@ -208,7 +213,7 @@ def _dataset_provenance(dataset) -> dict:
     return out
 
 
-def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: str = "exact", seed: int = 0,
+def tune(action: str, estimator: str, *, dataset: Dataset | None = None, trials: int = 25, truth: str = "exact", seed: int = 0,
          progress: bool = True, command: str | None = None) -> TuneResult:
     """Tune an estimator with a search space (:func:`search_space`) for ``action`` on the training split (see the module docstring).
 
@@ -230,9 +235,9 @@ def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: 
     base = dict(getattr(resolve(estimator)(), "params", None) or {})
     fixed = {k: v for k, v in base.items() if k not in space}
     objective = tuning_objective(estimator, dataset, action, truth, fixed=fixed)
-    quartiles: dict[tuple, dict] = {}
+    quartiles: dict[tuple[Any, ...], dict[str, float]] = {}
 
-    def scalar(params):
+    def scalar(params: dict[str, Any]) -> float:
         value, q = objective(params)
         quartiles[tuple(sorted(params.items()))] = q
         return value
@@ -256,7 +261,7 @@ def tune(action: str, estimator: str, *, dataset=None, trials: int = 25, truth: 
                       mse_quartiles=quartiles[tuple(sorted(best.items()))], trials=table, provenance=provenance)
 
 
-def trials_csv(table: list[dict]) -> str:
+def trials_csv(table: list[dict[str, Any]]) -> str:
     """The trials table as CSV text (columns: trial, parameters, value, seconds)."""
     columns = ["trial"] + sorted({k for row in table for k in row} - {"trial", "value", "seconds"}) + ["value", "seconds"]
     buf = io.StringIO()

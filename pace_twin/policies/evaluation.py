@@ -9,9 +9,11 @@ each says which in ``method``); :func:`paired_costs` compares policies seed by s
 
 from __future__ import annotations
 
+from typing import Any
+
 import json
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,7 +43,8 @@ def run_episode(env, policy, seed: int) -> EpisodeRecord:
     waits = {jid: JointWaits(human_wait=float(info["waits"][jid]["human_wait"]),
                              robot_wait=float(info["waits"][jid]["robot_wait"])) for jid in JOINT_IDS}
     return EpisodeRecord(policy=policy.name, seed=int(seed), cost=total, decisions=int(info["decision_count"]),
-                         time=float(info["time"]), truncated=bool(truncated), **waits)
+                         time=float(info["time"]), truncated=bool(truncated),
+                         **waits)  # type: ignore[typeddict-item]  # A1..A3: JOINT_IDS
 
 
 def _stat(values) -> dict:
@@ -49,14 +52,14 @@ def _stat(values) -> dict:
     return {"mean": s.mean, "ci95": [s.lo, s.hi], "method": s.method}
 
 
-def aggregate(records: Iterable[EpisodeRecord]) -> dict:
+def aggregate(records: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
     """``{policy: {"cost": {"mean", "ci95"}, "A1": {"human_wait": {...}, "robot_wait": {...}}, ..., "n": k}}``."""
-    by_policy: dict[str, list[EpisodeRecord]] = {}
+    by_policy: dict[str, list[Mapping[str, Any]]] = {}
     for r in records:
         by_policy.setdefault(r["policy"], []).append(r)
     out = {}
     for name, rs in by_policy.items():
-        entry = {"cost": _stat([r["cost"] for r in rs])}
+        entry: dict[str, Any] = {"cost": _stat([r["cost"] for r in rs])}
         for jid in JOINT_IDS:
             entry[jid] = {k: _stat([r[jid][k] for r in rs]) for k in WAIT_KEYS}
         entry["n"] = len(rs)
@@ -65,7 +68,7 @@ def aggregate(records: Iterable[EpisodeRecord]) -> dict:
     return out
 
 
-def paired_costs(records: Iterable[EpisodeRecord], reference: str) -> dict:
+def paired_costs(records: Iterable[Mapping[str, Any]], reference: str) -> dict[str, Any]:
     """``{policy: {"mean", "ci95", "n", "method"}}``: the cost of each policy minus that of ``reference``,
     paired on the seeds both ran (negative: cheaper than the reference). Empty without the reference."""
     costs: dict[str, dict[int, float]] = {}
@@ -81,7 +84,7 @@ def paired_costs(records: Iterable[EpisodeRecord], reference: str) -> dict:
 class Evaluation:
     """Per-episode ``records`` and their ``summary`` (see :func:`aggregate`), plus what made them."""
 
-    records: list[EpisodeRecord]
+    records: list[Any]  # EpisodeRecord
     summary: dict
     meta: dict = field(default_factory=dict)
 
@@ -173,7 +176,7 @@ def evaluate(policy_names: Sequence[str | object], seeds: int | Iterable[int], s
         raise ValueError("seeds: expected at least one seed")
     env_kwargs = dict(env_kwargs or {})
     policy_params = dict(policy_params or {})
-    policies = [make(p, **policy_params.get(p, {})) if isinstance(p, str) else p for p in policy_names]
+    policies: list[Any] = [make(p, **policy_params.get(p, {})) if isinstance(p, str) else p for p in policy_names]
     if "lam" in env_kwargs:
         for p in policies:
             if hasattr(p, "lam"):
