@@ -83,7 +83,6 @@ def main() -> None:
     args = parser.parse_args()
 
     import pace_twin.envs  # noqa: F401
-
     from pace_twin.policies.ppo import training_env
 
     def assembly(**kw):

@@ -18,7 +18,6 @@ import os
 import platform
 import time
 
-
 BLOCK = 80
 
 

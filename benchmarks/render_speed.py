@@ -34,8 +34,8 @@ BACKEND = configure(_pre.parse_known_args()[0].gl)
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pace_twin.render import FrameRenderer, RenderSettings, VideoWriter, draw_hud, render_episode  # noqa: E402
 from pace_twin.policies import twin_runner  # noqa: E402
+from pace_twin.render import FrameRenderer, RenderSettings, VideoWriter, draw_hud, render_episode  # noqa: E402
 
 FPS = 30
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION

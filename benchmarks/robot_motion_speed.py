@@ -26,8 +26,8 @@ import time
 import mujoco
 import numpy as np
 import trimesh
-
 from pace_twin.assets import asset_path
+
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.motion import (
     DEFAULT_ACCELERATION_SCALING,

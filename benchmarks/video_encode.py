@@ -29,9 +29,13 @@ BACKEND = configure()
 import av  # noqa: E402
 import numpy as np  # noqa: E402
 
-from pace_twin.render import FrameRenderer, RenderSettings, draw_hud  # noqa: E402
-from pace_twin.render import video  # noqa: E402
 from pace_twin.policies import twin_runner  # noqa: E402
+from pace_twin.render import (  # noqa: E402
+    FrameRenderer,
+    RenderSettings,
+    draw_hud,
+    video,  # noqa: E402
+)
 
 FPS = 30
 

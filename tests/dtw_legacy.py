@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pace_twin.dtw._kernels import INF, VAR_EPS, WINDOWED_PEARSON, EUCLIDEAN, _new_state
+from pace_twin.dtw._kernels import EUCLIDEAN, INF, VAR_EPS, WINDOWED_PEARSON, _new_state
 
 jit = functools.partial(njit, cache=True, error_model="numpy")
 _inline = functools.partial(njit, cache=True, error_model="numpy", inline="always")

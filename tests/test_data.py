@@ -19,7 +19,7 @@ from pace_twin.data import (
     save_dataset,
 )
 from pace_twin.data.synthetic import TEST_SUBJECTS, TRAIN_SUBJECTS, SubjectStyle
-from pace_twin.tasks import DurationModel, HUMAN_ONLY_ACTIONS
+from pace_twin.tasks import HUMAN_ONLY_ACTIONS, DurationModel
 from pace_twin.tasks import workcell as wc
 
 TARGET_MEAN_S = {"rail_placing": 22.0, "screw_placing": 18.0, "screwing": 40.0}

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from pace_twin.dtw import OnlineOSDTW, WindowedPearson, distance_matrix, distance_row, pair_distance
-from pace_twin.dtw import open_end_phases
+from pace_twin.dtw import OnlineOSDTW, WindowedPearson, distance_matrix, distance_row, open_end_phases, pair_distance
 
 
 def _direct_wp(a_hist, b_hist, w):

@@ -1,13 +1,12 @@
 """The online row kernels equal the frozen pre-issue-18 copy (tests/dtw_legacy.py) to 1e-12, on the three
 stream shapes the speed benchmark uses: a random walk, a warped copy of the reference, a stationary hand."""
 
+import dtw_legacy
 import numpy as np
 import pytest
 from numba import njit
 
-import dtw_legacy
-from pace_twin.dtw import OnlineOSDTW, WindowedPearson, batch_open_end_phases, open_end_phases
-from pace_twin.dtw import _kernels
+from pace_twin.dtw import OnlineOSDTW, WindowedPearson, _kernels, batch_open_end_phases, open_end_phases
 from pace_twin.dtw.distances import reference_pack
 
 

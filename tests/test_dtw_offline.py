@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-
-from pace_twin.dtw import WindowedPearson, alignment_phase, distance_matrix, soft_dtw, soft_dtw_alignment
-from pace_twin.dtw import _kernels
 from dtw_reference import accumulated_cost
+
+from pace_twin.dtw import WindowedPearson, _kernels, alignment_phase, distance_matrix, soft_dtw, soft_dtw_alignment
 
 tslearn_metrics = pytest.importorskip("tslearn.metrics")
 dtw_ndim = pytest.importorskip("dtaidistance.dtw_ndim")

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from dtw_reference import accumulated_cost
 
 from pace_twin.dtw import (
     OnlineOSDTW,
@@ -11,7 +12,6 @@ from pace_twin.dtw import (
     distance_row,
     open_end_phases,
 )
-from dtw_reference import accumulated_cost
 
 METRICS = ["euclidean", "sqeuclidean", WindowedPearson(4)]
 

@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 import pace_twin
-from pace_twin.estimators import estimate_phases, make
-from pace_twin.estimators import phase_cache
+from pace_twin.estimators import estimate_phases, make, phase_cache
 from pace_twin.estimators.base import BaseEstimator
 
 

@@ -111,7 +111,6 @@ def test_a_short_ppo_run_beats_a_random_policy(tmp_path):
     assert len((tmp_path / "learning_curve.csv").read_text().splitlines()) > 10
     assert config["timesteps"] >= 20_480 and config["phase"] is False
     import gymnasium as gym
-
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     from pace_twin.policies.ppo import UntrustedPolicyWarning

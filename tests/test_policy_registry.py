@@ -9,8 +9,17 @@ import pytest
 
 from pace_twin.cli import main
 from pace_twin.exceptions import ModelError
-from pace_twin.policies import (ENTRY_POINT_GROUP, ExplicitQuery, Oracle, available, evaluate, make,
-                                policy_fingerprint, register, resolve)
+from pace_twin.policies import (
+    ENTRY_POINT_GROUP,
+    ExplicitQuery,
+    Oracle,
+    available,
+    evaluate,
+    make,
+    policy_fingerprint,
+    register,
+    resolve,
+)
 
 PLUGIN = '''
 class AlwaysAssist:

@@ -5,8 +5,8 @@ import gymnasium as gym
 
 import pace_twin.envs  # noqa: F401  (registers the environments)
 from pace_twin.policies import ExplicitQuery, make, run_episode, run_twin_episode
-from pace_twin.tasks.chair_assembly import JOINT_IDS
 from pace_twin.tasks import ActionRecord, EpisodeRecord, JointWaits, StepInfo, TwinEpisodeSummary
+from pace_twin.tasks.chair_assembly import JOINT_IDS
 
 
 def _check_info(info, extra):

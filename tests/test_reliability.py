@@ -207,8 +207,7 @@ def test_units_override_and_the_likely_units():
 
 
 def test_import_into_an_existing_dataset_that_fails_midway_leaves_it_as_it_was(tmp_path, monkeypatch):
-    from pace_twin.data import import_files, load_dataset
-    from pace_twin.data import io
+    from pace_twin.data import import_files, io, load_dataset
 
     ds = tmp_path / "ds"
     import_files([HOSTILE / "ok.csv"], "rail_placing", ds)

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from pace_twin.cli import main
-from pace_twin.files import STALE_STAGE_AGE_S, stale_stage, staged_folder
+from pace_twin.files import STALE_STAGE_AGE_S, staged_folder, stale_stage
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = {"timesteps": 16, "n_envs": 1, "n_steps": 16, "batch_size": 16, "n_epochs": 1, "progress": False}

@@ -9,10 +9,9 @@ trajectory. The first test trajectory's phase curves are kept for the alignment 
 
 from __future__ import annotations
 
-from typing import Any
-
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 

@@ -16,9 +16,8 @@ the axes: lower is better, 1 is as good as ignoring the hand altogether, above 1
 
 from __future__ import annotations
 
-from typing import Any
-
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 

@@ -48,8 +48,8 @@ from pace_twin.bench.cells import Cell, CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report
 from pace_twin.files import atomic_write_text, output_folder, staged_folder
-from pace_twin.tasks import HUMAN_ONLY_ACTIONS
 from pace_twin.provenance import library_versions
+from pace_twin.tasks import HUMAN_ONLY_ACTIONS
 
 _log = logging.getLogger(__name__)
 

@@ -15,6 +15,7 @@ from pace_twin.data.io import (
     TIME_UNITS,
     UNITS,
     ImportLimits,
+    builtin_dataset,
     import_files,
     load_dataset,
     read_csv,
@@ -22,11 +23,11 @@ from pace_twin.data.io import (
     read_trajectory,
     resample,
     save_dataset,
-    builtin_dataset,
     write_csv,
     write_npz,
 )
 from pace_twin.data.mvnx import read_mvnx, write_mvnx
+from pace_twin.data.sensor import XSENS_MVN, SensorModel
 from pace_twin.data.synthetic import (
     DEFAULT_SEED,
     GENERATOR_VERSION,
@@ -35,7 +36,6 @@ from pace_twin.data.synthetic import (
     generate_dataset,
     generate_trajectory,
 )
-from pace_twin.data.sensor import XSENS_MVN, SensorModel
 from pace_twin.data.trajectory import MIN_SAMPLES, REPLAY_SPLITS, SPLITS, STORED_SPLITS, Dataset, Trajectory, min_jerk
 
 __all__ = [

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 import argparse
 import sys
+from typing import Any
 
 from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, write_json
 

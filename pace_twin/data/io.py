@@ -29,11 +29,11 @@ from pathlib import Path
 import numpy as np
 
 from pace_twin.data.mvnx import read_mvnx
-from pace_twin.data.recording import UNITS, IMPORT_LIMITS, ImportLimits, check_dt, recorded_trajectory, resample
+from pace_twin.data.recording import IMPORT_LIMITS, UNITS, ImportLimits, check_dt, recorded_trajectory, resample
 from pace_twin.data.trajectory import STORED_SPLITS, Dataset, Trajectory
-from pace_twin.tasks.chair_assembly import check_action
 from pace_twin.exceptions import ConfigurationError, DataError
 from pace_twin.files import atomic_write_bytes, atomic_write_text, inside, staged_folder
+from pace_twin.tasks.chair_assembly import check_action
 
 __all__ = [
     "UNITS",

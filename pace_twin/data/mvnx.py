@@ -29,8 +29,8 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from pace_twin.data.recording import IMPORT_LIMITS, ImportLimits, recorded_trajectory
-from pace_twin.exceptions import DataError
 from pace_twin.data.trajectory import Trajectory
+from pace_twin.exceptions import DataError
 from pace_twin.files import atomic_write_text
 
 __all__ = ["NAMESPACE", "SEGMENT", "read_mvnx", "write_mvnx", "mvnx_text"]

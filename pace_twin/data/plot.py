@@ -7,8 +7,8 @@ import os
 
 import numpy as np
 
-from pace_twin.files import atomic_write_bytes
 from pace_twin.data.trajectory import Dataset
+from pace_twin.files import atomic_write_bytes
 
 __all__ = ["plot_dataset"]
 

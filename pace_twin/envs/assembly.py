@@ -25,9 +25,9 @@ from pace_twin.data.trajectory import REPLAY_SPLITS
 from pace_twin.envs._phase import PhaseStreams, sample_count, shared_streams
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, observation_space
+from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
-from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import decision, encode_observation
 from pace_twin.tasks.records import StepInfo

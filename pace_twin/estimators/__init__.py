@@ -43,8 +43,8 @@ from pace_twin.estimators.completion import (
     t_nom,
     t_o,
 )
-from pace_twin.estimators.learned import GRUPhaseEstimator
 from pace_twin.estimators.evaluation import estimate_phases, evaluate_completion, evaluate_phase, mean_phase_mse
+from pace_twin.estimators.learned import GRUPhaseEstimator
 from pace_twin.estimators.metrics import QUARTILES, phase_mse
 from pace_twin.estimators.parameters import PARAMS_ENV, load_params, tuned_params
 from pace_twin.estimators.preparation import prepared

@@ -16,7 +16,6 @@ checking and a default ``update_many``.
 from __future__ import annotations
 
 import math
-
 from collections.abc import Iterable, Sequence
 from typing import Any, Protocol, runtime_checkable
 

@@ -23,9 +23,8 @@ states (O(bins * rates)), a rate mixing and two reductions; about 20-40 us at th
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 import math
+from collections.abc import Iterable
 
 import numpy as np
 

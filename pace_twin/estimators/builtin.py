@@ -12,10 +12,9 @@ The DTW work is :class:`pace_twin.dtw.OnlineOSDTW`'s; these classes add the life
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, cast
-
 import hashlib
 import math
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 

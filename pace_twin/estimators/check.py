@@ -30,11 +30,10 @@ pass); each returns the name of what it verified and raises :class:`EstimatorChe
 
 from __future__ import annotations
 
-from typing import Any
-
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike

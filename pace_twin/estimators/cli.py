@@ -100,8 +100,8 @@ def run_check(args: argparse.Namespace) -> int:
 def run_tune(args: argparse.Namespace) -> int:
     from pace_twin.estimators.parameters import user_params_path, write_tuned_entry
     from pace_twin.estimators.tuning import search_space, trials_csv, tunable, tune
-    from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
     from pace_twin.files import atomic_write_text
+    from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS, check_action
 
     tasks = list(HUMAN_ONLY_ACTIONS) if args.task == "all" else [check_action(args.task, where="--task")]
     if args.select_truth:
@@ -147,7 +147,6 @@ TRUTH_GAMMAS = (0.001, 0.003, 0.01, 0.03, 0.1, 0.3, 1.0)
 
 def _output(args: argparse.Namespace) -> Path:
     from pace_twin.estimators.parameters import user_default_params_path, user_params_path
-
     from pace_twin.files import check_output_folder
 
     if args.out:

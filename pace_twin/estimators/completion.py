@@ -17,7 +17,6 @@ project (the paper does not say). The phase-side cost uses, per trajectory, the 
 from __future__ import annotations
 
 from collections.abc import Iterable
-
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 

@@ -25,14 +25,13 @@ both agree), deterministic. Per-step cost: ``O(anchors * d + hidden * (hidden + 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from typing import TYPE_CHECKING, Any, cast
-
 import json
 import logging
 import math
 import time
+from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 

@@ -20,13 +20,12 @@ Layout::
 
 from __future__ import annotations
 
-from typing import Any
-
 import json
 import logging
 import math
 import os
 from pathlib import Path
+from typing import Any
 
 from pace_twin.exceptions import ModelError
 from pace_twin.files import atomic_write_text

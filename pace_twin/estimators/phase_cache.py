@@ -23,8 +23,6 @@ folder is always safe.
 
 from __future__ import annotations
 
-from typing import Any
-
 import functools
 import hashlib
 import json
@@ -32,6 +30,7 @@ import os
 import sys
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 

@@ -26,9 +26,8 @@ step only the candidates' means move: ``O(n_alpha * d * basis)`` (``benchmarks/b
 
 from __future__ import annotations
 
-from typing import cast
-
 import math
+from typing import cast
 
 import numpy as np
 

@@ -22,8 +22,8 @@ import hashlib
 import inspect
 import json
 import sys
-from pathlib import Path
 from importlib import metadata
+from pathlib import Path
 from typing import Any, Callable
 
 from pace_twin.estimators.base import ProgressEstimator

@@ -14,8 +14,16 @@ from __future__ import annotations
 from pace_twin.policies.base import Policy
 from pace_twin.policies.baselines import ExplicitQuery, Oracle
 from pace_twin.policies.evaluation import Evaluation, aggregate, evaluate, paired_costs, run_episode
-from pace_twin.policies.registry import (ENTRY_POINT_GROUP, TRAINED_POLICIES, available, is_policy_folder, make,
-                                         policy_fingerprint, register, resolve)
+from pace_twin.policies.registry import (
+    ENTRY_POINT_GROUP,
+    TRAINED_POLICIES,
+    available,
+    is_policy_folder,
+    make,
+    policy_fingerprint,
+    register,
+    resolve,
+)
 from pace_twin.policies.twin import run_twin_episode, twin_runner
 
 __all__ = ["Policy", "ExplicitQuery", "Oracle", "PPOPolicy", "make", "available", "evaluate", "aggregate",

@@ -9,19 +9,18 @@ each says which in ``method``); :func:`paired_costs` compares policies seed by s
 
 from __future__ import annotations
 
-from typing import Any
-
 import json
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
+from pace_twin.files import atomic_write_text, staged_folder
+from pace_twin.provenance import library_versions
+from pace_twin.stats import METHODS_NOTE, mean_interval, paired_difference
 from pace_twin.tasks.chair_assembly import JOINT_IDS
 from pace_twin.tasks.records import EpisodeRecord, JointWaits, StepInfo
-from pace_twin.files import atomic_write_text, staged_folder
-from pace_twin.stats import METHODS_NOTE, mean_interval, paired_difference
-from pace_twin.provenance import library_versions
 
 __all__ = ["Evaluation", "evaluate", "run_episode", "aggregate", "paired_costs"]
 

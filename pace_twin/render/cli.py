@@ -6,8 +6,7 @@ import argparse
 import json
 import sys
 
-from pace_twin.cli_options import (add_data, add_json, add_no_progress, add_out, add_seed, dataset_kwargs,
-                                   write_json)
+from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, dataset_kwargs, write_json
 
 
 def parse_size(text: str) -> tuple[int, int]:

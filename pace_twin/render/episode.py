@@ -17,8 +17,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from pace_twin.render.gl import configure
 from pace_twin.provenance import library_versions
+from pace_twin.render.gl import configure
 
 __all__ = ["RenderResult", "render_episode", "render_runners"]
 
@@ -144,10 +144,10 @@ def render_runners(
     backend = configure()
     from tqdm import tqdm
 
+    from pace_twin.files import atomic_write_text, staged_folder
     from pace_twin.render.hud import draw_hud
     from pace_twin.render.renderer import FrameRenderer, RenderSettings
     from pace_twin.render.video import ContactSheet, VideoWriter, write_png
-    from pace_twin.files import atomic_write_text, staged_folder
 
     settings = replace(settings or RenderSettings(), width=width, height=height)
     n_frames = None if seconds is None else max(1, round(seconds * fps))

@@ -14,9 +14,9 @@ from __future__ import annotations
 import json
 import logging
 import os
-from typing import Any, cast
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, cast
 
 import numpy as np
 

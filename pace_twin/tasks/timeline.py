@@ -25,7 +25,13 @@ from typing import Any, cast
 
 import numpy as np
 
-from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_HUMAN_INDEX, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
+from pace_twin.tasks.chair_assembly import (
+    HUMAN_ACTIONS,
+    JOINT_HUMAN_INDEX,
+    N_HUMAN_ACTIONS,
+    N_JOINT_ACTIONS,
+    joint_index,
+)
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.records import JointWaits, Waits

@@ -7,7 +7,6 @@ import os
 import time
 
 
-
 def ok(cell, scratch):
     """A well-behaved cell: returns its label."""
     return {"label": cell.label}
