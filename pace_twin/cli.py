@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     # MuJoCo reads MUJOCO_GL once, when first imported (some command modules import it): headless EGL
-    # unless the caller chose (pace_twin.render.gl.configure falls back to OSMesa if mujoco is not yet in).
+    # unless the caller chose (pace_twin.view.gl.configure falls back to OSMesa if mujoco is not yet in).
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     args = parser.parse_args(argv)

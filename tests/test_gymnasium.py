@@ -30,7 +30,7 @@ def _checked(env) -> list[str]:
 def test_import_pace_twin_registers_both_ids_lazily_without_mujoco():
     code = (
         "import sys\n"
-        "import gymnasium as gym, pace_twin\n"
+        "import gymnasium as gym, pace_twin, pace_twin.view\n"
         "gym.register_envs(pace_twin)\n"
         "specs = [gym.spec(i) for i in ('pace_twin/PaceAssembly-v0', 'pace_twin/PaceTwin-v0')]\n"
         "heavy = [m for m in ('mujoco', 'pace_twin.envs.assembly', 'pace_twin.envs.twin_env', 'pace_twin.twin.runner',"
@@ -151,13 +151,13 @@ def test_without_an_opengl_backend_the_twin_is_made_and_render_says_why():
     import os
 
     code = (
-        "import gymnasium as gym, pace_twin\n"
+        "import gymnasium as gym, pace_twin, pace_twin.view\n"
         "env = gym.make('pace_twin/PaceTwin-v0', render_mode='rgb_array', phase=False)\n"
         "env.reset(seed=0)\n"
         "env.step(0)\n"
         "try:\n"
         "    env.render()\n"
-        "except pace_twin.render.GLUnavailableError as exc:\n"
+        "except pace_twin.view.GLUnavailableError as exc:\n"
         "    print('render:', str(exc).splitlines()[0][:60])\n"
     )
     environ = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", "PACE_TWIN_GL_PROBED")}

@@ -16,8 +16,8 @@ import pace_twin
 PACKAGE = Path(pace_twin.__file__).parent
 
 #: Lowest first. ``foundation``: helpers with no domain knowledge; ``cli``: the command line, on top.
-LAYERS = ("foundation", "dtw", "tasks", "data", "estimators", "twin", "envs", "policies", "render", "live",
-          "bench", "cli")
+LAYERS = ("foundation", "dtw", "tasks", "data", "estimators", "twin", "view", "envs", "policies", "render",
+          "live", "bench", "cli")
 FOUNDATION = ("exceptions", "files", "stats", "userdata", "plugins", "provenance", "assets")
 CLI = ("cli", "cli_options", "__main__")
 
@@ -26,12 +26,6 @@ UPWARD_EXCEPTIONS = {
     ("pace_twin", "pace_twin.envs"):
         "importing pace_twin registers the Gymnasium ids (gym.register_envs(pace_twin)); envs/__init__ then "
         "loads only its registration (entry-point strings), its spaces and tasks",
-    ("pace_twin.envs.assembly", "pace_twin.render.hud"):
-        "PaceAssembly-v0's render('rgb_array') draws the twin's HUD (OpenCV only); the frame-drawing half of "
-        "render (hud, gl, renderer) does not depend on policies and could move below envs",
-    ("pace_twin.envs.twin_env", "pace_twin.render"):
-        "PaceTwin-v0's render('rgb_array') uses the off-screen FrameRenderer, the GL configuration and the "
-        "HUD; same remedy as above",
 }
 
 
@@ -114,6 +108,14 @@ def test_the_twin_knows_no_environment_or_policy():
     for m, t in EDGES:
         if layer(m) == "twin":
             assert layer(t) not in ("envs", "policies", "render", "live", "bench"), f"{m} -> {t}"
+
+
+def test_drawing_a_frame_needs_no_domain_package():
+    """The environments' rgb_array rendering comes from pace_twin.view, which imports only foundation
+    helpers (the GL choice, MuJoCo's renderer, OpenCV's HUD): nothing of episodes, policies or video."""
+    from_view = {t for m, t in EDGES if layer(m) == "view" and layer(t) != "view"}
+    assert all(layer(t) == "foundation" for t in from_view), from_view
+    assert ("pace_twin.envs.twin_env", "pace_twin.view") in EDGES
 
 
 def test_no_package_level_cycles():

@@ -40,7 +40,7 @@ def test_twin_run_accepts_the_folder(trained, tmp_path):
 
 
 def test_render_accepts_the_folder_and_an_estimator_and_the_hud_names_it(trained, tmp_path):
-    from pace_twin.render.hud import draw_hud
+    from pace_twin.view import draw_hud
 
     pytest.importorskip("av")
     out = tmp_path / "clip.mp4"

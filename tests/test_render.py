@@ -306,7 +306,7 @@ def test_no_backend_at_all_names_the_packages_to_install():
     proc = _python(_CONFIGURE, MUJOCO_GL=None, PYOPENGL_PLATFORM="glx")
     assert proc.returncode != 0
     last = proc.stderr.strip().splitlines()[-1]
-    assert last.startswith("pace_twin.render.gl.GLUnavailableError")
+    assert last.startswith("pace_twin.view.gl.GLUnavailableError")
     for package in ("libegl1", "libegl-mesa0", "libgl1-mesa-dri", "libosmesa6"):
         assert package in last
 

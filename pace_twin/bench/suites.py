@@ -235,7 +235,7 @@ class SuiteResult:
 
 
 def prepare_gl(config: SuiteConfig) -> str | None:
-    """Choose the OpenGL backend (``pace_twin.render.configure``: EGL, OSMesa fallback) in this process when
+    """Choose the OpenGL backend (``pace_twin.view.configure``: EGL, OSMesa fallback) in this process when
     the suite renders a video, so every worker inherits ``MUJOCO_GL`` before it first imports mujoco.
 
     Returns the backend, or None when there is no video part or no backend starts (the video cell then
@@ -243,7 +243,7 @@ def prepare_gl(config: SuiteConfig) -> str | None:
     """
     if "video" not in config.parts:
         return None
-    from pace_twin.render.gl import GLUnavailableError, configure
+    from pace_twin.view.gl import GLUnavailableError, configure
 
     try:
         return configure()

@@ -158,7 +158,7 @@ class PaceAssemblyEnv(gym.Env):
         human = HUMAN_ACTIONS[i["human_action"]]
         last = ROBOT_TASK_ACTIONS[self._sim.last_robot_action].name
         if self.render_mode == "rgb_array":
-            from pace_twin.render.hud import draw_hud, hud_box  # OpenCV only (no GL)
+            from pace_twin.view.hud import draw_hud, hud_box  # OpenCV only (no GL)
 
             status = {"time": i["time"], "policy": self.spec.id if self.spec is not None else "PaceAssembly-v0",
                       "human_action": human.name, "phase_estimate": i["phase"] if self.use_phase else None,

@@ -68,7 +68,7 @@ class PaceTwinEnv(gym.Env):
         self._renderer = None
         self._gl_error: Exception | None = None
         if render_mode is not None:
-            from pace_twin.render import GLUnavailableError, RenderSettings, configure
+            from pace_twin.view import GLUnavailableError, RenderSettings, configure
 
             self._render_settings = RenderSettings(width=width, height=height)
             try:
@@ -127,7 +127,7 @@ class PaceTwinEnv(gym.Env):
             return None
         if not self._started:
             raise RuntimeError("PaceTwinEnv.render: call reset() first")
-        from pace_twin.render import FrameRenderer, draw_hud
+        from pace_twin.view import FrameRenderer, draw_hud
 
         if self._gl_error is not None:
             raise self._gl_error

@@ -271,7 +271,7 @@ def _twin(args) -> int:
         if "mujoco" not in sys.modules:
             os.environ["MUJOCO_GL"] = "glfw"
     elif args.out:
-        from pace_twin.render.gl import configure
+        from pace_twin.view.gl import configure
 
         configure()
     from pace_twin.live.twin import LiveTwinRunner

@@ -1,5 +1,8 @@
 """Off-screen rendering of twin episodes: MP4 videos with a progress HUD, and contact sheets.
 
+Frames are drawn by :mod:`pace_twin.view` (the GL backend, :class:`FrameRenderer`, the HUD), whose
+names this package re-exports; videos, contact sheets and whole episodes are this package's own.
+
 ``render_episode(policy, seed, out, camera="overview", fps=30, size=(640, 480), compare=None,
 seconds=None)`` runs a ``TwinRunner`` episode and writes ``out`` (MP4), ``out.png`` (contact sheet) and
 ``out.json`` (manifest). The OpenGL backend is chosen by :func:`configure` (EGL, OSMesa fallback) before
@@ -12,7 +15,7 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from pace_twin.render.gl import BACKENDS, PACKAGES, GLUnavailableError, configure
+from pace_twin.view.gl import BACKENDS, PACKAGES, GLUnavailableError, configure
 
 __all__ = [
     "BACKENDS",
@@ -35,25 +38,25 @@ __all__ = [
 ]
 
 _LAZY = {
-    "FrameRenderer": "renderer",
-    "RenderSettings": "renderer",
-    "camera_names": "renderer",
-    "draw_hud": "hud",
-    "hud_box": "hud",
-    "ContactSheet": "video",
-    "VideoWriter": "video",
-    "best_codec": "video",
-    "contact_sheet": "video",
-    "write_png": "video",
-    "RenderResult": "episode",
-    "render_episode": "episode",
-    "render_runners": "episode",
+    "FrameRenderer": "pace_twin.view.renderer",
+    "RenderSettings": "pace_twin.view.renderer",
+    "camera_names": "pace_twin.view.renderer",
+    "draw_hud": "pace_twin.view.hud",
+    "hud_box": "pace_twin.view.hud",
+    "ContactSheet": "pace_twin.render.video",
+    "VideoWriter": "pace_twin.render.video",
+    "best_codec": "pace_twin.render.video",
+    "contact_sheet": "pace_twin.render.video",
+    "write_png": "pace_twin.render.video",
+    "RenderResult": "pace_twin.render.episode",
+    "render_episode": "pace_twin.render.episode",
+    "render_runners": "pace_twin.render.episode",
 }
 
 
 def __getattr__(name: str) -> Any:
     if name in _LAZY:
-        value = getattr(importlib.import_module(f"pace_twin.render.{_LAZY[name]}"), name)
+        value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'pace_twin.render' has no attribute {name!r}")

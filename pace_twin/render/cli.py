@@ -15,7 +15,7 @@ def parse_size(text: str) -> tuple[int, int]:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 640x480") from None
-    from pace_twin.render.renderer import MAX_SIZE
+    from pace_twin.view.renderer import MAX_SIZE
 
     if not (16 <= width <= MAX_SIZE and 16 <= height <= MAX_SIZE):
         raise ValueError(f"--size {text!r}: expected 16 to {MAX_SIZE} pixels a side")
@@ -61,12 +61,12 @@ def _handle(args: argparse.Namespace) -> int:
 
     size = parse_size(args.size)
     check_output_folder(Path(args.out).parent)
-    from pace_twin.render.gl import GLUnavailableError, configure
+    from pace_twin.view.gl import GLUnavailableError, configure
 
     try:
         configure(args.gl)
         from pace_twin.render.episode import render_episode
-        from pace_twin.render.renderer import RenderSettings
+        from pace_twin.view.renderer import RenderSettings
 
         result = render_episode(
             args.policy,

@@ -18,7 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from pace_twin.provenance import library_versions
-from pace_twin.render.gl import configure
+from pace_twin.view.gl import configure
 
 __all__ = ["RenderResult", "render_episode", "render_runners"]
 
@@ -115,7 +115,7 @@ def render_runners(
         seconds: simulated seconds to render (``round(seconds * fps)`` frames), or ``None`` for the whole
             episode. Rendering stops early once every runner is done (a final frame shows the end);
             a runner that finishes before the others keeps showing its last state.
-        settings: a :class:`~pace_twin.render.renderer.RenderSettings` (its size is replaced by ``size``).
+        settings: a :class:`~pace_twin.view.renderer.RenderSettings` (its size is replaced by ``size``).
         hud: draw the progress HUD from ``runner.status()``.
         sheet: write the contact sheet PNG.
         seed: the episodes' seed, recorded in the manifest.
@@ -145,9 +145,9 @@ def render_runners(
     from tqdm import tqdm
 
     from pace_twin.files import atomic_write_text, staged_folder
-    from pace_twin.render.hud import draw_hud
-    from pace_twin.render.renderer import FrameRenderer, RenderSettings
     from pace_twin.render.video import ContactSheet, VideoWriter, write_png
+    from pace_twin.view.hud import draw_hud
+    from pace_twin.view.renderer import FrameRenderer, RenderSettings
 
     settings = replace(settings or RenderSettings(), width=width, height=height)
     n_frames = None if seconds is None else max(1, round(seconds * fps))

@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from pace_twin.render.gl import BACKENDS, PACKAGES, GLUnavailableError, configure
+from pace_twin.view.gl import BACKENDS, PACKAGES, GLUnavailableError, configure
 
 if TYPE_CHECKING:
     import mujoco

@@ -7,7 +7,7 @@ Whether a backend starts is probed in a short subprocess (about 1 s, once per pr
 passed on to child processes through ``PACE_TWIN_GL_PROBED``), because a failed backend cannot be
 swapped for another inside a process that has already imported ``mujoco``.
 
-GL contexts never cross a fork: every :class:`~pace_twin.render.renderer.FrameRenderer` belongs to the
+GL contexts never cross a fork: every :class:`~pace_twin.view.renderer.FrameRenderer` belongs to the
 process that made it, and each worker process makes its own.
 """
 
@@ -106,12 +106,12 @@ def configure(backend: str | None = None) -> str:
         if wanted is not None and wanted != current:
             raise ValueError(
                 f"{source}={raw!r}: mujoco was already imported with MUJOCO_GL={current!r}; "
-                "choose the backend (pace_twin.render.configure) before mujoco is first imported"
+                "choose the backend (pace_twin.view.configure) before mujoco is first imported"
             )
         if current == "glfw" and not os.environ.get("DISPLAY"):
             raise GLUnavailableError(
                 "mujoco was imported without MUJOCO_GL, so it uses glfw, which needs a display; set "
-                "MUJOCO_GL=egl (or call pace_twin.render.configure()) before mujoco is first imported"
+                "MUJOCO_GL=egl (or call pace_twin.view.configure()) before mujoco is first imported"
             )
         return current
 
