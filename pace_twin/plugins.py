@@ -1,19 +1,29 @@
-"""``module:attr`` names of plug-ins (estimators, cell functions): checked, then imported.
+"""Plug-ins (estimators, policies, cell functions): ``module:attr`` names, entry points, registration.
 
-A name is checked for its form (dotted Python identifiers on both sides of one colon) before anything is
-imported, and what it names is returned without being called: callers check the object (a class with the
-right methods, a Python function) before they call it.
+A ``module:attr`` name is checked for its form (dotted Python identifiers on both sides of one colon)
+before anything is imported, and what it names is returned without being called: callers check the object
+(a class with the right methods, a Python function) before they call it. The estimator and policy
+registries share the rest: adding a factory under a name (:func:`register_factory`), the entry points of
+a group (:func:`entry_points`, :func:`load_entry_point`) and what identifies a plug-in's code
+(:func:`code_digest`).
 """
 
 from __future__ import annotations
 
 import importlib
+import inspect
 import re
-from typing import Any
+import sys
+from collections.abc import Callable, MutableMapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any, TypeVar
 
 from pace_twin.exceptions import ConfigurationError
 
-__all__ = ["split_name", "load_attr"]
+__all__ = ["split_name", "load_attr", "register_factory", "entry_points", "load_entry_point", "code_digest"]
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
@@ -50,3 +60,52 @@ def load_attr(spec: str, *, what: str = "plug-in", error=ConfigurationError) -> 
         except AttributeError:
             raise error(f"{what} {spec!r}: module {module_name!r} has no attribute {attr!r}") from None
     return obj
+
+
+def register_factory(registry: MutableMapping[str, F], name: str, factory: F, *, what: str,
+                     error: type[Exception], overwrite: bool = False) -> None:
+    """Add ``factory`` to ``registry`` as ``name`` (a non-empty name without ':'; a different factory under
+    a taken name needs ``overwrite``).
+
+    Raises:
+        ``error``: naming ``what`` (``"estimator"``, ``"policy"``) and the problem.
+    """
+    if not isinstance(name, str) or not name or ":" in name:
+        raise error(f"name: expected a non-empty {what} name without ':', got {name!r}")
+    if not callable(factory):
+        raise error(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
+    if name in registry and not overwrite and registry[name] is not factory:
+        raise error(f"name: {what} {name!r} is already registered (pass overwrite=True to replace it)")
+    registry[name] = factory
+
+
+def entry_points(group: str) -> dict[str, metadata.EntryPoint]:
+    """The installed distributions' entry points of ``group``, by name."""
+    return {ep.name: ep for ep in metadata.entry_points(group=group)}
+
+
+def load_entry_point(ep: metadata.EntryPoint, *, what: str, error: type[Exception]) -> Any:
+    """What entry point ``ep`` names, imported.
+
+    Raises:
+        ``error``: the entry point failed to load (its exception chained).
+    """
+    try:
+        return ep.load()
+    except Exception as exc:
+        raise error(f"{what} {ep.name!r}: entry point {ep.value!r} of group {ep.group!r} failed to load: "
+                    f"{exc}") from exc
+
+
+def code_digest(h: Any, factory: object, ep: metadata.EntryPoint | None = None,
+                files: tuple[str, ...] = ()) -> None:
+    """Feed ``h`` (a hashlib object) what identifies a plug-in's code: the source file of the module that
+    defines ``factory`` (editing a plug-in on disk changes it), any further ``files``, and the name and
+    version of the distribution providing its entry point ``ep``."""
+    module = sys.modules.get(getattr(factory, "__module__", "") or "", None) or inspect.getmodule(factory)
+    for file in (getattr(module, "__file__", None), *files):
+        if file and Path(file).is_file():
+            h.update(Path(file).read_bytes())
+    if ep is not None and ep.dist is not None:
+        h.update(f"{ep.dist.name}=={ep.dist.version}".encode())
+

@@ -20,10 +20,13 @@ from pace_twin.bench._common import load_data
 from pace_twin.bench.cells import Cell, CellRun
 from pace_twin.bench.report import Report, Table, matplotlib_agg
 from pace_twin.stats import METHODS_NOTE
+from pace_twin.tasks.chair_assembly import JOINT_IDS
 
 __all__ = ["plan", "run_cell", "aggregate", "policy_variants", "policy_key", "episode_table", "paired_table"]
 
-JOINTS = ("A1", "A2", "A3")
+
+#: The joint action ids (an alias of :data:`~pace_twin.tasks.chair_assembly.JOINT_IDS`, the one definition).
+JOINTS = JOINT_IDS
 
 
 def policy_variants(config) -> list[tuple[str, str, str | None]]:
@@ -75,11 +78,11 @@ def episode_table(name: str, title: str, summary: dict, order: list[str]) -> Tab
         if label not in summary:
             continue
         e = summary[label]
-        waits = [e[j][k]["mean"] for j in JOINTS for k in ("human_wait", "robot_wait")]
+        waits = [e[j][k]["mean"] for j in JOINT_IDS for k in ("human_wait", "robot_wait")]
         cost = e["cost"]
         half = (cost["ci95"][1] - cost["ci95"][0]) / 2 if e["n"] > 1 else float("nan")  # no interval from 1
         rows.append([label, *waits, cost["mean"], half, e["n"]])
-    cols = ["policy", *[f"{j} {w} wait (s)" for j in JOINTS for w in ("human", "robot")], "cost", "cost ±95%",
+    cols = ["policy", *[f"{j} {w} wait (s)" for j in JOINT_IDS for w in ("human", "robot")], "cost", "cost ±95%",
             "episodes"]
     return Table(name, title, cols, rows, floatfmt=".2f")
 
@@ -147,7 +150,7 @@ def _figure(plt, tables: list[tuple[str, Table]]):
     split, table = tables[-1]
     rows = {r[0]: r for r in table.rows}
     top = 0.0
-    for j, joint in enumerate(JOINTS):
+    for j, joint in enumerate(JOINT_IDS):
         human = np.array([rows[lab][1 + 2 * j] if lab in rows else np.nan for lab in labels])
         robot = np.array([rows[lab][2 + 2 * j] if lab in rows else np.nan for lab in labels])
         axes[1].bar(x + (j - 1) * 0.27, human, 0.27, color=f"C{j}", label=f"{joint} human")

@@ -21,7 +21,6 @@ import functools
 import hashlib
 import inspect
 import json
-import sys
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
@@ -29,7 +28,7 @@ from typing import Any, Callable
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
 from pace_twin.exceptions import EstimatorError
-from pace_twin.plugins import load_attr
+from pace_twin.plugins import code_digest, entry_points, load_attr, load_entry_point, register_factory
 
 __all__ = ["DEFAULT_ESTIMATOR", "ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
            "fingerprint"]
@@ -43,17 +42,11 @@ _REGISTRY: dict[str, Callable[..., ProgressEstimator]] = {}
 
 def register(name: str, factory: Callable[..., ProgressEstimator], *, overwrite: bool = False) -> None:
     """Make ``factory`` (class or function taking keyword parameters) available as ``name``."""
-    if not isinstance(name, str) or not name or ":" in name:
-        raise EstimatorError(f"name: expected a non-empty estimator name without ':', got {name!r}")
-    if not callable(factory):
-        raise EstimatorError(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
-    if name in _REGISTRY and not overwrite and _REGISTRY[name] is not factory:
-        raise EstimatorError(f"name: estimator {name!r} is already registered (pass overwrite=True to replace it)")
-    _REGISTRY[name] = factory
+    register_factory(_REGISTRY, name, factory, what="estimator", error=EstimatorError, overwrite=overwrite)
 
 
 def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return entry_points(ENTRY_POINT_GROUP)
 
 
 def available() -> list[str]:
@@ -122,14 +115,7 @@ def fingerprint(spec: str) -> str:
     name, params = parse_spec(spec)
     factory = resolve(name)
     h = hashlib.sha256(json.dumps([name, params], sort_keys=True, default=repr).encode())
-    module = sys.modules.get(getattr(factory, "__module__", ""), None) or inspect.getmodule(factory)
-    files = [getattr(module, "__file__", None), *getattr(factory, "fingerprint_files", ())]
-    for file in files:
-        if file and Path(file).is_file():
-            h.update(Path(file).read_bytes())
-    ep = _entry_points().get(name)
-    if ep is not None and ep.dist is not None:
-        h.update(f"{ep.dist.name}=={ep.dist.version}".encode())
+    code_digest(h, factory, _entry_points().get(name), tuple(getattr(factory, "fingerprint_files", ())))
     return h.hexdigest()[:16]
 
 
@@ -141,11 +127,7 @@ def resolve(name: str) -> Callable[..., ProgressEstimator]:
         return _REGISTRY[name]
     eps = _entry_points()
     if name in eps:
-        try:
-            obj = eps[name].load()
-        except Exception as exc:
-            raise EstimatorError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
-                                 f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
+        obj = load_entry_point(eps[name], what="estimator", error=EstimatorError)
         check_factory(obj, name)
         factory: Callable[..., ProgressEstimator] = obj
         return factory

@@ -16,6 +16,8 @@ its meaning, increments :data:`SCHEMA_VERSION`; adding an optional field does no
 
 from __future__ import annotations
 
+from pace_twin.tasks.chair_assembly import JOINT_IDS
+
 __all__ = ["SCHEMA_VERSION", "SCHEMA", "EVENTS", "DECISIONS", "validate"]
 
 SCHEMA_VERSION = 1
@@ -24,7 +26,7 @@ EVENTS = ("human_reached", "robot_prepared", "joint_started", "joint_ended", "ho
 
 _number = {"type": "number"}
 _time = {"type": "number", "description": "stream time, s (the time code of the sample it was decided on)"}
-_joint = {"type": ["string", "null"], "enum": ["A1", "A2", "A3", None]}
+_joint = {"type": ["string", "null"], "enum": [*JOINT_IDS, None]}
 
 _DECISION = {
     "type": "object",

@@ -21,14 +21,13 @@ import functools
 import hashlib
 import inspect
 import os
-import sys
 from collections.abc import Callable
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from pace_twin.exceptions import ModelError
-from pace_twin.plugins import load_attr
+from pace_twin.plugins import code_digest, entry_points, load_attr, load_entry_point, register_factory
 from pace_twin.policies.base import Policy
 from pace_twin.policies.baselines import ExplicitQuery, Oracle
 
@@ -44,17 +43,11 @@ _REGISTRY: dict[str, Callable[..., Policy]] = {}
 
 def register(name: str, factory: Callable[..., Policy], *, overwrite: bool = False) -> None:
     """Make ``factory`` (class or function taking keyword parameters, returning a policy) available as ``name``."""
-    if not isinstance(name, str) or not name or ":" in name:
-        raise ModelError(f"name: expected a non-empty policy name without ':', got {name!r}")
-    if not callable(factory):
-        raise ModelError(f"factory for policy {name!r}: expected a class or function, got {type(factory).__name__}")
-    if name in _REGISTRY and not overwrite and _REGISTRY[name] is not factory:
-        raise ModelError(f"name: policy {name!r} is already registered (pass overwrite=True to replace it)")
-    _REGISTRY[name] = factory
+    register_factory(_REGISTRY, name, factory, what="policy", error=ModelError, overwrite=overwrite)
 
 
 def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return entry_points(ENTRY_POINT_GROUP)
 
 
 def available() -> tuple[str, ...]:
@@ -95,11 +88,7 @@ def resolve(name: str | os.PathLike) -> Callable[..., Policy]:
         return _REGISTRY[name]
     eps = _entry_points()
     if name in eps:
-        try:
-            obj = eps[name].load()
-        except Exception as exc:
-            raise ModelError(f"policy {name!r}: entry point {eps[name].value!r} of group {ENTRY_POINT_GROUP!r} "
-                             f"failed to load: {exc}") from exc
+        obj = load_entry_point(eps[name], what="policy", error=ModelError)
         _check_factory(obj, name)
         return obj
     if is_policy_folder(name):
@@ -175,15 +164,8 @@ def policy_fingerprint(name: Any) -> str:
         return h.hexdigest()[:16]
     if not isinstance(name, str) or name in _REGISTRY:
         return ""
-    factory = resolve(name)
-    module = sys.modules.get(getattr(factory, "__module__", ""), None) or inspect.getmodule(factory)
     h = hashlib.sha256(name.encode())
-    file = getattr(module, "__file__", None)
-    if file and Path(file).is_file():
-        h.update(Path(file).read_bytes())
-    ep = _entry_points().get(name)
-    if ep is not None and ep.dist is not None:
-        h.update(f"{ep.dist.name}=={ep.dist.version}".encode())
+    code_digest(h, resolve(name), _entry_points().get(name))
     return h.hexdigest()[:16]
 
 
