@@ -26,6 +26,7 @@ import traceback
 import weakref
 from collections.abc import Iterator, Sequence
 from multiprocessing.connection import wait as wait_for
+from typing import cast
 
 from pace_twin.bench.cells import Cell, execute_cell
 from pace_twin.exceptions import ConfigurationError
@@ -206,7 +207,7 @@ class LocalExecutor(Executor):
                     timeout = max(0.0, min(w.started + self.cell_timeout for w in busy) - now)
                 wait_for([w.conn for w in busy] + [w.process.sentinel for w in busy], timeout=timeout)
                 for worker in list(busy):
-                    cell = worker.cell
+                    cell = cast(Cell, worker.cell)  # a busy worker runs a cell
                     record = None
                     if worker.conn.poll():
                         try:

@@ -28,6 +28,7 @@ robot idle cut vs PACE w/o phase, no more human waiting  PACE's robot wait (A1-A
 from __future__ import annotations
 
 import json
+from typing import cast
 
 from pace_twin.bench.cells import CellRun
 from pace_twin.bench.report import Report, Table
@@ -59,16 +60,17 @@ def _phase_rows(phase) -> list[tuple[bool | None, str]]:
     mse = {(r[0], r[1]): r[6] for r in phase}
     quart = {(r[0], r[1]): r[2:6] for r in phase}
     tasks = list(dict.fromkeys(r[0] for r in phase))
-    out = []
+    out: list[tuple[bool | None, str]] = []
     # OE-DTW poor
-    ok, notes = True, []
+    ok: bool | None = True
+    notes = []
     for t in tasks:
         oe = [mse.get((t, e)) for e in ("oe-dtw-eu", "oe-dtw-wp")]
         os_ = [mse.get((t, e)) for e in ("os-dtw-eu", "os-dtw-wp")]
         if None in oe + os_:
             ok = None
             continue
-        ok = ok and min(oe) > max(os_) if ok is not None else None
+        ok = ok and min(cast("list[float]", oe)) > max(cast("list[float]", os_)) if ok is not None else None
         notes.append(f"{t}: OE {oe[0]:.3g}/{oe[1]:.3g} vs OS {os_[0]:.3g}/{os_[1]:.3g}")
     out.append((ok, "; ".join(notes) + " (EU/WP)"))
 

@@ -25,6 +25,7 @@ import os
 import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -134,7 +135,7 @@ def csv_text(traj: Trajectory) -> str:
     for i in range(len(traj)):
         x, y, z = traj.positions[i]
         out.write(f"{_fmt(times[i])},{_fmt(x)},{_fmt(y)},{_fmt(z)}")
-        out.write(f",{_fmt(traj.phase[i])}\n" if has_phase else "\n")
+        out.write(f",{_fmt(traj.phase[i])}\n" if traj.phase is not None else "\n")
     return out.getvalue()
 
 
@@ -175,14 +176,14 @@ def read_npz(path: str | os.PathLike, action: str, subject: int = 0, trial: int 
     positions = positions * _scale(units or "m", f"{path}: field 'units'")
     time_scale = _scale(time_units, f"{path}: time units", TIME_UNITS)
     if "t" in arrays:
-        times = _npz_numbers(path, arrays, "t") * time_scale
+        times: np.ndarray = _npz_numbers(path, arrays, "t") * time_scale
         if times.shape != (len(positions),):
             raise DataError(f"{path}: field 't' must have shape ({len(positions)},), got {times.shape}")
     elif "dt" in arrays:
-        step = _npz_numbers(path, arrays, "dt")
-        if step.shape != ():
-            raise DataError(f"{path}: field 'dt' must be a scalar period, got an array of shape {step.shape}")
-        step = float(step) * time_scale
+        period = _npz_numbers(path, arrays, "dt")
+        if period.shape != ():
+            raise DataError(f"{path}: field 'dt' must be a scalar period, got an array of shape {period.shape}")
+        step = float(period) * time_scale
         if not (np.isfinite(step) and step > 0):
             raise DataError(f"{path}: field 'dt' must be a period > 0 s, got {step}")
         times = np.arange(len(positions)) * step
@@ -274,7 +275,7 @@ def manifest_dict(ds: Dataset) -> dict:
     """The manifest of ``ds`` as saved (files relative to the dataset directory)."""
     actions = {}
     for action in ds.actions:
-        entry = {split: [] for split in STORED_SPLITS}
+        entry: dict[str, list[Any]] = {split: [] for split in STORED_SPLITS}
         for split, traj in ds.trajectories(action):
             entry[split].append({
                 "file": _relpath(split, traj),
@@ -431,7 +432,7 @@ def import_files(files: Sequence[str | os.PathLike], action: str, out: str | os.
     if subject is None:
         subject = max((t.subject for t in taken), default=0) + 1
     trial = max((t.trial for t in taken if t.subject == subject and t.action == action), default=0)
-    new = []
+    new: list[Any] = []
     for file in files:
         trial += 1
         traj = read_trajectory(file, action, subject, trial, dt=dt, units=units, time_units=time_units,

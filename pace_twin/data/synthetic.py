@@ -52,6 +52,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import asdict, dataclass, fields, replace
 from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 
@@ -309,7 +310,7 @@ class SubjectStyle:
         stance = np.asarray(wc.HUMAN_STANCE) + np.array([*(rng.normal(0.0, 1.0, 2) * config.stance_std), 0.0])
         return cls(
             body=body,
-            stance=tuple(float(v) for v in stance),
+            stance=(float(stance[0]), float(stance[1]), float(stance[2])),
             lean=float(rng.uniform(*config.lean_range)),
             speed=speed,
             pause_probability=float(min(0.9, config.pause_probability * habit)),
@@ -524,7 +525,7 @@ _SCREW_CLEARANCE = 0.18  # the hand carries a screw this high above its hole bef
 def _rail_placing(sc: _Script, blunder: bool) -> dict:
     rng = sc.rng
     fallen = int(rng.integers(4)) if blunder else -1
-    meta = {"blunders": int(blunder), "fallen_rail": fallen}
+    meta: dict[str, Any] = {"blunders": int(blunder), "fallen_rail": fallen}
     hover_up = wc.RAIL_LENGTH - _RAIL_GRIP
     for k in range(4):
         start, slot = wc.RAIL_STARTS[k], wc.RAIL_SLOTS[k]
@@ -707,7 +708,7 @@ def generate_dataset(seed: int = DEFAULT_SEED, config: GeneratorConfig | None = 
     seed = _check_seed(seed)
     config = (config or GeneratorConfig()).with_knobs(**knobs)
     actions = tuple(check_action(a) for a in actions)
-    jobs = []
+    jobs: list[tuple[str, str, int, int, bool | None]] = []
     for action in actions:
         jobs.append((action, "reference", REFERENCE_SUBJECT, REFERENCE_TRIAL, False))
         for subject in TRAIN_SUBJECTS:

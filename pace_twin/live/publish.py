@@ -10,6 +10,7 @@ import json
 import socket
 import sys
 from pathlib import Path
+from typing import Any
 
 __all__ = ["Publisher"]
 
@@ -21,7 +22,7 @@ class Publisher:
         self.out = out or "-"
         self.lines = 0
         self._sock = None
-        self._file = None
+        self._file: Any = None  # a text stream, unless the output is UDP
         if self.out == "-":
             self._file, self._close = sys.stdout, False
         elif self.out.startswith("udp://"):

@@ -33,6 +33,7 @@ import sys
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -190,7 +191,7 @@ def vecnormalize_from_config(config: dict, venv):
     from stable_baselines3.common.vec_env import VecNormalize
 
     hp = config["hyperparams"]
-    out = VecNormalize(venv, training=False, norm_obs=True, norm_reward=False, clip_obs=float(config["clip_obs"]),
+    out: Any = VecNormalize(venv, training=False, norm_obs=True, norm_reward=False, clip_obs=float(config["clip_obs"]),
                        gamma=float(hp["gamma"]), epsilon=float(config["epsilon"]))
     out.obs_rms.mean = np.asarray(config["obs_mean"], dtype=np.float64)
     out.obs_rms.var = np.asarray(config["obs_var"], dtype=np.float64)
@@ -257,7 +258,7 @@ def _train(out: Path, estimator, phase, timesteps, seed, split, lam, estimator_p
         env_kwargs["estimator_params"] = dict(estimator_params)
     made_kwargs = {**env_kwargs, **({"dataset": dataset} if dataset is not None else {})}
 
-    venv = VecNormalize(VecMonitor(DummyVecEnv([lambda: training_env(**made_kwargs)] * int(hp["n_envs"]))),
+    venv: Any = VecNormalize(VecMonitor(DummyVecEnv([lambda: training_env(**made_kwargs)] * int(hp["n_envs"]))),
                         norm_obs=True, norm_reward=True, gamma=float(hp["gamma"]))
     model = PPO("MlpPolicy", venv, n_steps=int(hp["n_steps"]), batch_size=int(hp["batch_size"]),
                 n_epochs=int(hp["n_epochs"]), learning_rate=float(hp["learning_rate"]), gamma=float(hp["gamma"]),

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import cv2
 import numpy as np
@@ -76,7 +77,7 @@ def codec_available(codec: str) -> bool:
     with tempfile.TemporaryDirectory(prefix="pace-twin-codec-") as tmp:
         path = os.path.join(tmp, "probe.mp4")
         with _quiet_stderr():
-            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*codec), 30.0, (32, 32))
+            writer = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*codec), 30.0, (32, 32))  # type: ignore[attr-defined]
             ok = writer.isOpened()
             if ok:
                 writer.write(np.zeros((32, 32, 3), np.uint8))
@@ -145,9 +146,10 @@ class VideoWriter:
             stream.pix_fmt = "yuv420p"
             stream.options = dict(H264_OPTIONS)
             self._stream = stream
-            self._writer = self._container
+            self._writer: Any = self._container
             return
-        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*self.codec), self.fps, self.size)
+        self._writer = cv2.VideoWriter(str(self._tmp), cv2.VideoWriter_fourcc(*self.codec),  # type: ignore[attr-defined]
+                                       self.fps, self.size)
         if not self._writer.isOpened():
             raise RuntimeError(f"OpenCV could not open an MP4 writer with codec {self.codec!r} for {self.path}")
 

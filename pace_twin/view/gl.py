@@ -17,6 +17,7 @@ import logging
 import os
 import subprocess
 import sys
+from typing import cast
 
 log = logging.getLogger(__name__)
 
@@ -120,8 +121,8 @@ def configure(backend: str | None = None) -> str:
         return probed
 
     strict = backend is not None or wanted in ("osmesa", "glfw")
-    candidates = (wanted,) if strict else BACKENDS
-    reasons = []
+    candidates: tuple[str, ...] = (cast(str, wanted),) if strict else BACKENDS  # strict: a backend was named
+    reasons: list[str] = []
     for i, candidate in enumerate(candidates):
         ok, reason = probe(candidate)
         if ok:
