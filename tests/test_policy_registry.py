@@ -114,3 +114,15 @@ def test_the_commands_take_a_plugin_policy(plugin_module, tmp_path, capsys):
     assert main(["eval", "--policies", "nope", "--seeds", "2", "--out", str(tmp_path / "bad"),
                  "--no-progress"]) == 2
     assert "unknown name 'nope'" in capsys.readouterr().err
+
+
+def test_bench_plans_a_plugin_policy_keyed_by_its_code(plugin_module):
+    from pace_twin.bench import assembly
+    from pace_twin.bench.suites import suite_config
+
+    spec = f"{plugin_module}:AlwaysAssist"
+    cells = [c for c in assembly.plan(suite_config("assembly", policies=("explicit", spec), seeds=2))
+             if c.params["policy"] == spec]
+    assert cells and all(len(c.params["policy_key"]) == 16 for c in cells)
+    with pytest.raises(ValueError, match="--policy nope: policy: unknown name 'nope'"):
+        suite_config("assembly", policies=("explicit", "nope"))
