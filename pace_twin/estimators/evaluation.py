@@ -120,7 +120,7 @@ def _prepared(estimator: Any, dataset: Dataset, action: str, params: dict[str, A
 
 
 def prepare_predictor(estimator: Any, dataset: Dataset | None = None, action: str = "rail_placing", *, params: dict[str, Any] | None = None,
-                      training_split: str = "training") -> tuple[object, float, HybridPredictor]:
+                      training_split: str = "training") -> tuple[ProgressEstimator, float, HybridPredictor]:
     """``(estimator, t_bar, hybrid)`` for ``action``: the estimator prepared on the reference and
     ``training_split``, their nominal duration (s) and the hybrid completion predictor fitted on the
     estimator's phases over them (what Table 1 and the live pipeline use)."""

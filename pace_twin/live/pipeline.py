@@ -18,7 +18,7 @@ the assist loop ends it when the robot has done it with the human.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 
@@ -212,7 +212,7 @@ class EstimatePipeline:
                 break
             h = self.human
             if h.is_joint and h.started_at is not None and g.t - h.started_at >= self.joint_means[
-                    joint_index(h.human_action)] - 1e-9:
+                    cast(int, joint_index(h.human_action))] - 1e-9:  # a joint action has an index
                 h.next_action(g.t)
                 if h.done:
                     break

@@ -23,7 +23,7 @@ from __future__ import annotations
 import socket
 import time
 from dataclasses import dataclass, field
-from typing import Iterator, NamedTuple
+from typing import Iterator, NamedTuple, cast
 
 import numpy as np
 
@@ -64,16 +64,17 @@ def _demo(spec: str, rate: float, dataset=None) -> Recording:
     parts = spec.split(":")
     if len(parts) == 1:
         joint = DurationModel.load().joint
-        pieces, actions = [], []
-        for action in HUMAN_ACTIONS:
-            if action.is_joint:
-                l = [a for a in HUMAN_ACTIONS if a.is_joint].index(action)
+        pieces: list[np.ndarray] = []
+        actions: list[tuple[int, str]] = []
+        for human in HUMAN_ACTIONS:
+            if human.is_joint:
+                l = [a for a in HUMAN_ACTIONS if a.is_joint].index(human)
                 if l < len(joint) - 1:  # the last joint action ends the task
-                    pieces.append(np.repeat(pieces[-1][-1:], int(round(joint[l][0] / ds.dt)), axis=0))
+                    pieces.append(np.repeat(pieces[-1][-1:], int(round(joint[l][0] / cast(float, ds.dt))), axis=0))
                 continue
-            actions.append((sum(len(p) for p in pieces), action.name))
-            pieces.append(ds.split(action.name, "test")[0].positions)
-        positions, dt = np.concatenate(pieces), ds.dt
+            actions.append((sum(len(p) for p in pieces), human.name))
+            pieces.append(ds.split(human.name, "test")[0].positions)
+        positions, dt = np.concatenate(pieces), cast(float, ds.dt)  # the built-in data have one period
     else:
         action = check_action(parts[1], where=f"{spec}: action")
         try:
