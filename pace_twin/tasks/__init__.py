@@ -34,9 +34,11 @@ from pace_twin.tasks.records import (
 from pace_twin.tasks.timeline import (
     JOINT_HUMAN_INDEX,
     Collaboration,
+    EpisodeDraw,
     EpisodeDurations,
     Transition,
     WaitLedger,
+    draw_episode,
     optimal_decisions,
     sample_episode_durations,
 )
@@ -69,9 +71,11 @@ __all__ = [
     "TwinEpisodeSummary",
     "JOINT_HUMAN_INDEX",
     "Collaboration",
+    "EpisodeDraw",
     "EpisodeDurations",
     "Transition",
     "WaitLedger",
+    "draw_episode",
     "optimal_decisions",
     "sample_episode_durations",
 ]
