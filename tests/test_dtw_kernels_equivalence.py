@@ -2,15 +2,21 @@
 stream shapes the speed benchmark uses: a random walk, a warped copy of the reference, a stationary hand;
 the offline value equals the plain recursion (tests/dtw_reference.py) to 1e-12 on the same shapes."""
 
+import dtw_legacy
 import numpy as np
 import pytest
+from dtw_reference import accumulated_cost
 from numba import njit
 
-import dtw_legacy
-from dtw_reference import accumulated_cost
-from pace_twin.dtw import (OnlineOSDTW, WindowedPearson, batch_open_end_phases, open_end_phases, soft_dtw,
-                           soft_dtw_alignment)
-from pace_twin.dtw import _kernels
+from pace_twin.dtw import (
+    OnlineOSDTW,
+    WindowedPearson,
+    _kernels,
+    batch_open_end_phases,
+    open_end_phases,
+    soft_dtw,
+    soft_dtw_alignment,
+)
 from pace_twin.dtw.distances import reference_pack
 
 

@@ -49,8 +49,8 @@ from pace_twin.bench.cells import Cell, CellRun, run_cells
 from pace_twin.bench.executors import Executor, make_executor
 from pace_twin.bench.report import Report
 from pace_twin.files import atomic_write_text, output_folder, staged_folder
-from pace_twin.tasks import HUMAN_ONLY_ACTIONS
 from pace_twin.provenance import library_versions
+from pace_twin.tasks import HUMAN_ONLY_ACTIONS
 
 _log = logging.getLogger(__name__)
 
@@ -212,12 +212,13 @@ def suite_config(name: str, *, estimators=(), seeds: int | None = None, data: st
 
 
 def _check_policies(policies) -> None:
-    from pace_twin.policies import available, is_policy_folder
+    from pace_twin.policies import resolve
 
     for p in policies:
-        if p not in available() and not is_policy_folder(p):
-            raise ValueError(f"--policy {p}: expected one of {', '.join(available())} or a trained policy folder "
-                             "(with model.zip and config.json)")
+        try:
+            resolve(p)
+        except ValueError as exc:
+            raise type(exc)(f"--policy {p}: {exc}") from None
 
 
 def _check_estimator_spec(spec: str) -> None:
@@ -243,7 +244,7 @@ class SuiteResult:
 
 
 def prepare_gl(config: SuiteConfig) -> str | None:
-    """Choose the OpenGL backend (``pace_twin.render.configure``: EGL, OSMesa fallback) in this process when
+    """Choose the OpenGL backend (``pace_twin.view.configure``: EGL, OSMesa fallback) in this process when
     the suite renders a video, so every worker inherits ``MUJOCO_GL`` before it first imports mujoco.
 
     Returns the backend, or None when there is no video part or no backend starts (the video cell then
@@ -251,7 +252,7 @@ def prepare_gl(config: SuiteConfig) -> str | None:
     """
     if "video" not in config.parts:
         return None
-    from pace_twin.render.gl import GLUnavailableError, configure
+    from pace_twin.view.gl import GLUnavailableError, configure
 
     try:
         return configure()

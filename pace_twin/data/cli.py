@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
 
 from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, write_json
 
@@ -109,7 +110,7 @@ def info_dict(ds) -> dict:
     """``{action: {split: {"count": n, "mean_duration_s": x | None}}}`` over every split name."""
     from pace_twin.data.trajectory import SPLITS
 
-    out = {}
+    out: dict[str, Any] = {}
     for action in ds.actions:
         out[action] = {}
         for split in SPLITS:

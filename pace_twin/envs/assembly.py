@@ -18,20 +18,22 @@ carries the whole sampled timeline (``info["timeline"]``), which is how the orac
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import gymnasium as gym
 import numpy as np
 
 from pace_twin.data.durations import default_durations
 from pace_twin.data.trajectory import REPLAY_SPLITS
-from pace_twin.envs._phase import sample_count, shared_streams
+from pace_twin.envs._phase import PhaseStreams, sample_count, shared_streams
 from pace_twin.envs.registration import MAX_DECISIONS, RENDER_FPS
 from pace_twin.envs.spaces import action_space, observation_space
+from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_ACTIONS
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
-from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import decision, encode_observation
+from pace_twin.tasks.records import StepInfo
 from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, draw_episode
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
@@ -57,12 +59,12 @@ class PaceAssemblyEnv(gym.Env):
             progress HUD drawn from the state: what ``stable_baselines3``'s ``make_vec_env`` asks for) or None.
 
     Observation (12,) float32 and ``Discrete(2)`` actions: see :mod:`pace_twin.envs.spaces`.
-    ``info``: ``waits`` (per joint action running human/robot wait, s), ``time`` (s since the human
-    started), ``human_action`` (index), ``human_action_end`` (true end of the current human action, s,
-    None while the human waits at a joint action), ``elapsed``, ``phase`` (estimate), ``phase_true``
-    (elapsed / true duration), ``decision_count``, ``joint_action`` (index of the next joint action),
-    ``cost`` (running total); after a step ``robot_idle`` and ``human_idle`` (that transition's, s); at
-    reset also ``timeline`` (the episode's durations as a dict),
+    ``info``: a :class:`~pace_twin.tasks.records.StepInfo`: ``waits`` (per joint action running human/robot
+    wait, s), ``time`` (s since the human started), ``human_action`` (index), ``human_action_end`` (true
+    end of the current human action, s, None while the human waits at a joint action), ``elapsed``,
+    ``phase`` (estimate), ``phase_true`` (elapsed / true duration), ``decision_count``, ``joint_action``
+    (index of the next joint action), ``cost`` (running total); after a step ``robot_idle`` and
+    ``human_idle`` (that transition's, s); at reset also ``timeline`` (the episode's durations as a dict),
     ``demonstrations`` (index per human-only action) and ``episode_seed``.
     """
 
@@ -105,7 +107,7 @@ class PaceAssemblyEnv(gym.Env):
         self.demonstrations: dict[str, int] = {}
         self._sim: Collaboration | None = None
         self._cost = 0.0
-        self._info: dict = {}
+        self._info: StepInfo | None = None
         self._last_decision: int | None = None
 
     # -- gymnasium API -------------------------------------------------------------------------------
@@ -148,7 +150,7 @@ class PaceAssemblyEnv(gym.Env):
         human = HUMAN_ACTIONS[i["human_action"]]
         last = ROBOT_TASK_ACTIONS[self._sim.last_robot_action].name
         if self.render_mode == "rgb_array":
-            from pace_twin.render.hud import draw_hud, hud_box  # OpenCV only (no GL)
+            from pace_twin.view.hud import draw_hud, hud_box  # OpenCV only (no GL)
 
             status = {"time": i["time"], "policy": self.spec.id if self.spec is not None else "PaceAssembly-v0",
                       "human_action": human.name, "phase_estimate": i["phase"] if self.use_phase else None,
@@ -168,34 +170,25 @@ class PaceAssemblyEnv(gym.Env):
                 f"waits: {waits}  cost {i['cost']:.2f}\n")
 
     # -- helpers -------------------------------------------------------------------------------------
-    def _observe(self):
-        sim = self._sim
+    def _observe(self) -> tuple[np.ndarray, StepInfo]:
+        sim, episode = cast(Collaboration, self._sim), cast(EpisodeDurations, self.episode)  # set by reset()
         j, elapsed, end = sim.human_state()
         action = HUMAN_ACTIONS[j]
         if action.is_joint:
             phase, phase_true = 1.0, 1.0
         else:
-            duration = self.episode.human[j]
+            duration = episode.human[j]
             phase_true = min(1.0, elapsed / duration)
             phase = self._phase(action.name, elapsed, duration) if self.use_phase else 0.0
         obs = encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase)
-        info = {
-            "waits": sim.waits(),
-            "time": sim.t,
-            "human_action": j,
-            "human_action_end": end,
-            "elapsed": elapsed,
-            "phase": phase,
-            "phase_true": phase_true,
-            "decision_count": sim.decision_count,
-            "joint_action": min(sim.l, len(JOINT_ACTIONS) - 1),
-            "cost": self._cost,
-        }
+        info = StepInfo(waits=sim.waits(), time=sim.t, human_action=j, human_action_end=end, elapsed=elapsed,
+                        phase=phase, phase_true=phase_true, decision_count=sim.decision_count,
+                        joint_action=min(sim.l, len(JOINT_ACTIONS) - 1), cost=self._cost)
         return obs, info
 
     def _phase(self, action: str, elapsed: float, duration: float) -> float:
         dt = self.dt[action]
         n = sample_count(duration, dt)
-        stream = self.streams.stream(action, self.demonstrations[action], n)
+        stream = cast(PhaseStreams, self.streams).stream(action, self.demonstrations[action], n)  # use_phase
         revealed = min(n, int(math.floor(elapsed / dt + 1e-9)) + 1)
         return float(stream[revealed - 1])

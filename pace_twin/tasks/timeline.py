@@ -22,13 +22,21 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
-from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, JOINT_HUMAN_INDEX, N_HUMAN_ACTIONS, N_JOINT_ACTIONS, joint_index
+from pace_twin.tasks.chair_assembly import (
+    HUMAN_ACTIONS,
+    HUMAN_ONLY_ACTIONS,
+    JOINT_HUMAN_INDEX,
+    N_HUMAN_ACTIONS,
+    N_JOINT_ACTIONS,
+    joint_index,
+)
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
+from pace_twin.tasks.records import JointWaits, Waits
 
 __all__ = [
     "EpisodeDurations",
@@ -65,7 +73,7 @@ class EpisodeDurations:
     first_robot_action: int = 0
     robot_offset: float = 0.0
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         for name, n in (("human", N_HUMAN_ACTIONS), ("prepare", N_JOINT_ACTIONS), ("homing", N_JOINT_ACTIONS)):
             value = getattr(self, name)
             if len(value) != n:
@@ -97,15 +105,16 @@ class EpisodeDurations:
         start = 0 if l == 0 else JOINT_HUMAN_INDEX[l - 1] + 1
         return float(sum(self.human[start:JOINT_HUMAN_INDEX[l]]))
 
-    def to_dict(self) -> dict:
+    def to_dict(self) -> dict[str, Any]:
         """Plain lists and numbers (JSON-ready); :meth:`from_dict` inverts it."""
         return {"human": list(self.human), "prepare": list(self.prepare), "homing": list(self.homing),
                 "robot_task": list(self.robot_task), "first_robot_action": self.first_robot_action,
                 "robot_offset": self.robot_offset}
 
     @classmethod
-    def from_dict(cls, doc: dict) -> "EpisodeDurations":
-        return cls(**{k: tuple(float(x) for x in v) if isinstance(v, list) else v for k, v in doc.items()})
+    def from_dict(cls, doc: dict[str, Any]) -> "EpisodeDurations":
+        fields: dict[str, Any] = {k: tuple(float(x) for x in v) if isinstance(v, list) else v for k, v in doc.items()}
+        return cls(**fields)
 
 
 def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_robot_moves: int) -> EpisodeDurations:
@@ -123,7 +132,7 @@ def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_r
     human = []
     for action in HUMAN_ACTIONS:
         if action.is_joint:
-            human.append(model.sample(model.joint[joint_index(action.index)], rng))
+            human.append(model.sample(model.joint[cast(int, joint_index(action.index))], rng))
         else:
             human.append(model.sample(model.human[action.name], rng))
     prepare = [model.sample(g, rng) for g in model.prepare]
@@ -253,9 +262,9 @@ class WaitLedger:
         robot, human = self.charge(a, b)
         return robot + self.lam * human
 
-    def waits(self, t: float) -> dict[str, dict[str, float]]:
+    def waits(self, t: float) -> Waits:
         """Running totals up to time ``t``: ``{"A1": {"human_wait": s, "robot_wait": s}, ...}``."""
-        return {name: {"human_wait": _overlap(0.0, t, h, s), "robot_wait": _overlap(0.0, t, p, s)}
+        return {name: JointWaits(human_wait=_overlap(0.0, t, h, s), robot_wait=_overlap(0.0, t, p, s))
                 for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started)}
 
 
@@ -368,7 +377,7 @@ class Collaboration:
         reward = -(robot_idle + self.lam * human_idle)
         return Transition(start, end, robot_idle, human_idle, reward, terminated)
 
-    def waits(self) -> dict[str, dict[str, float]]:
+    def waits(self) -> Waits:
         """Running totals per joint action up to the current time."""
         return self.ledger.waits(self.t)
 
