@@ -139,13 +139,15 @@ def safety_table(records: list[dict], order: Sequence[str]) -> Table:
                          "entry is n/a.")
     else:
         touched = [f"{r[0]} ({r[8]} in {r[9]} episodes)" for r in reported if isinstance(r[8], int) and r[8] > 0]
-        closest = min((r for r in reported if not isinstance(r[3], str)), key=lambda r: r[3], default=None)
-        stops = max((r for r in reported if not isinstance(r[6], str)), key=lambda r: r[6], default=None)
+        measured = [r for r in reported if not isinstance(r[3], str)]
+        closest: list | None = min(measured, key=lambda r: r[3]) if measured else None
+        counted = [r for r in reported if not isinstance(r[6], str)]
+        most: list | None = max(counted, key=lambda r: r[6]) if counted else None
         parts = ["robot-human contacts: " + (", ".join(touched) if touched else "none")]
         if closest is not None:
             parts.append(f"closest approach {closest[3]:.3f} m ({closest[0]})")
-        if stops is not None:
-            parts.append(f"most protective stops per episode: {stops[0]} ({stops[6]:.2f})")
+        if most is not None:
+            parts.append(f"most protective stops per episode: {most[0]} ({most[6]:.2f})")
         table.reading = "; ".join(parts) + "."
     return table
 
@@ -215,7 +217,7 @@ def _durations_reading(rows: list[list]) -> str:
 def ended_early_table(records: list[dict], order: Sequence[str]) -> Table:
     """Per policy: episodes, episodes that ended before the assembly was done, and why (counted)."""
     groups = _by_policy(records)
-    rows = []
+    rows: list[list] = []
     for label in _ordered(groups, order):
         reasons: dict[str, int] = {}
         for r in groups[label]:
@@ -334,7 +336,8 @@ def twin_vs_pomdp_table(twin_records: list[dict], pomdp_records: list[dict], ord
     for r in twin_records:
         if (r["policy"], int(r["seed"])) in pomdp:
             groups.setdefault((r["policy"], bool(r.get("faults"))), []).append(r)
-    rows, verdicts = [], {False: [], True: []}
+    rows: list[list] = []
+    verdicts: dict[bool, list[tuple[str, str, Interval]]] = {False: [], True: []}
     for label in _ordered({k[0] for k in groups}, order):
         for faults in (False, True):
             rs = groups.get((label, faults))
