@@ -170,7 +170,7 @@ SUITES: dict[str, SuiteConfig] = {
                          video={"policy": "pace", "seed": 0, "seconds": 60.0, "size": [480, 360], "fps": 15,
                                 "camera": "overview"}),
     "paper": SuiteConfig("paper", _ALL, assembly_seeds=1000, assembly_chunk=100, twin_seeds=200, twin_chunk=10,
-                         twin_fault_seeds=100,
+                         twin_fault_seeds=50,
                          leaderboard_seeds=1000, leaderboard_twin_seeds=10, retrain_policies=True,
                          video={"policy": "pace", "seed": 0, "seconds": None, "size": [640, 480], "fps": 30,
                                 "camera": "overview"}),
