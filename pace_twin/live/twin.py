@@ -144,7 +144,7 @@ class LiveTwinRunner(TwinRunner):
         policy = resolve(policy)
         options = twin_options(policy, kwargs.pop("estimator", None), kwargs.pop("estimator_params", None))
         super().__init__(policy, seed, **options, **kwargs)
-        self._origin_s = self.twin._origin * TIMESTEP
+        self._origin_s = self.twin.robot_offset
         first = self._pull()
         if first is None:
             raise ValueError("live twin: the stream ended before its first sample (check --port / --timeout)")

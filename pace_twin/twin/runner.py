@@ -1,35 +1,43 @@
 """One collaboration episode in physics: the Panda sorts cubes and assists, the mocap hand replays the human.
 
-:class:`Twin` is the episode's state machine at the physics rate (2 ms). The robot runs planned skills
-(:mod:`pace_twin.twin.skills`): a sorting move picks a cube from the tray and drops it into the bin of its
-colour, starting and ending at the home pose, after which the policy decides (docs/methods.md section 3):
-0 one more sorting move, 1 assist: the preparatory action (fetch the left side or a key from the warehouse
-table), the joint action with the human as soon as both are ready (co-transport of the side into its seat,
-or the key hand-over at ``HANDOVER_POINT``), then homing, which ends at a decision point too. The human
-replays one demonstration per human-only action (:mod:`pace_twin.twin.hand`), waits at a joint action
-until the robot is prepared, then follows the joint action's scripted motion. A demonstration's blunder
-(a rail that falls after it was placed, ``meta["events"]``) happens in physics too: the rail leaves its
-seat at the recorded time, lies at ``meta["fallen_position"]``, and the replayed hand picks it up there
-and seats it again (the episode's ``events`` say when). The estimator reads the
-hand's position from physics every 0.1 s. Waits are measured in physics time by
-:class:`pace_twin.tasks.timeline.WaitLedger`.
+:class:`Twin` is the episode at the physics rate (2 ms). Every action ends on a condition measured in
+``MjData`` and the waits are the times between those events (:class:`pace_twin.tasks.timeline.WaitLedger`
+does the accounting, :class:`pace_twin.twin.events.EpisodeLog` keeps the record):
 
-Everything random is drawn at reset from ``numpy.random.default_rng(seed)``: the tray arrangement and
-the order in which cubes are picked (a sorted cube returns to a free tray slot at the end of the next
-move), the demonstration of each human-only action, and how far the robot is into its first move when
-the human starts (``U(0, duration)``; the twin simulates that part before time 0). Skills are planned from
-cached IK goals, so every duration is known when the episode starts: ``timeline`` is the episode as
-:class:`~pace_twin.tasks.timeline.EpisodeDurations`, which the oracle uses, and the physics reproduces it
-to the step.
+- the robot (:class:`pace_twin.twin.robot_side.RobotController`): a sorting move picks a cube from the tray
+  by friction, checks it after lifting (re-planned retries), drops it into the bin of its colour and ends
+  when the robot is home and the cube has come to rest (inside its bin: sorted; elsewhere: re-grasped or
+  missed); a feeder refills the tray. At the end of each sorting and homing action the policy decides
+  (docs/methods.md section 3): 0 one more sorting move, 1 assist: the preparatory action (fetch the left
+  side or a key from wherever it lies on the warehouse table), the joint action with the human as soon as
+  both are ready, then homing.
+- the human replays one demonstration per human-only action (:mod:`pace_twin.twin.hand`); at the end of
+  its part it presses the button (explicit query, ``press_button``), moves the hand to the joint action's
+  hand-over point (the side's far end as the robot offers it, or the key at ``handover_point``) and
+  *then* it waits: the human's wait starts when its part is done and its hand is there, the robot's when
+  it is there with the part. Co-transport (A1): the hand follows the side's far end while the robot
+  lowers it until it is seated within tolerance; key hand-over (A2, A3): the robot lets go once the key
+  has been within grasp distance of the palm for a dwell time. A joint action ends when the robot has let
+  go and the hand has moved on to the start of its next action (or its rest).
+- A demonstration's blunder (a rail that falls after it was placed, ``meta["events"]``) happens in physics
+  too (:class:`~pace_twin.twin.hand.PlacingLogic`).
+- A chair part that is lost or unreachable ends the episode cleanly with its reason (``end_reason``);
+  ``max_sim_time_s`` is a watchdog on the episode's simulated time, so nothing hangs.
 
-:class:`TwinRunner` drives a :class:`Twin` with a policy: ``advance(seconds)`` steps physics and logic
-together and asks the policy at every decision point.
+Random draws come from generators spawned from the seed, one per purpose
+(:func:`pace_twin.twin.faults.streams`): the tray and the pick order, the demonstrations, the robot's
+head start, the feeder's magazine, grasp slips, part misplacement; a fault switched on draws only from its
+own stream. ``timeline`` is the episode's *nominal* plan as
+:class:`~pace_twin.tasks.timeline.EpisodeDurations` (the drawn human demonstrations, the robot's planned
+motions without retries), which the oracle plans on; the physics decides what really happens.
+
+:class:`TwinRunner` runs a policy in :class:`pace_twin.envs.twin_env.PaceTwinEnv` (the one driver) and
+steps it in simulated time for the renderer, the suites and the command line.
 """
 
 from __future__ import annotations
 
 import time as _time
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -40,7 +48,9 @@ from pace_twin.tasks import workcell as wc
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, JOINT_HUMAN_INDEX, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.observation import Decision, encode_observation
-from pace_twin.tasks.timeline import EpisodeDurations, WaitLedger
+from pace_twin.tasks.timeline import EpisodeDurations
+from pace_twin.twin.events import EpisodeLog
+from pace_twin.twin.faults import Faults, streams
 from pace_twin.twin.hand import (
     HAND_UP,
     FollowPath,
@@ -50,28 +60,38 @@ from pace_twin.twin.hand import (
     rail_placing_logic,
     screw_placing_logic,
 )
-from pace_twin.twin.scene import CUBES_PER_COLOUR, TIMESTEP, TRAY_SLOTS, Scene, build_scene
-from pace_twin.twin.skills import GRIP_OPEN_S, SkillExecutor, SkillLibrary
+from pace_twin.twin.robot_side import HANDOVER_DWELL_S, ActionResult, Feeder, RobotController
+from pace_twin.twin.scene import CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
+from pace_twin.twin.skills import GRIP_OPEN_S, SIDE_MEET_OFFSET, SkillLibrary
 from pace_twin.twin.states import HumanState, RobotState
 
-__all__ = ["Twin", "TwinRunner", "run_episode", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR"]
+__all__ = ["Twin", "TwinRunner", "run_episode", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED",
+           "MAX_SIM_TIME_S", "robot_kind", "robot_duration_spread"]
 
 _COLOUR_INDEX = {a.colour: a.index for a in ROBOT_TASK_ACTIONS}
-#: Scripted joint actions, s: the hand's reach to the part, what follows the robot's part, the hand's
-#: move on to the start of its next action.
-JOINT_SCRIPT = {"reach_s": 2.0, "settle_s": 0.5, "after_s": 1.5, "key_reach_s": 1.6, "key_after_s": 1.3}
+#: Nominal hand motions of the joint actions, s: its move on to the start of its next action after the
+#: co-transport and after a key hand-over (the nominal timeline's joint durations use them).
+JOINT_SCRIPT = {"after_s": 1.5, "key_after_s": 1.3}
+#: The hand's mean speed on a reach (minimum-jerk timing), m/s, and the shortest reach, s.
+HAND_SPEED = 0.5
+_MIN_REACH_S = 0.6
+#: The watchdog: an episode still running after this much simulated time ends (``end_reason``), s.
+MAX_SIM_TIME_S = 1800.0
 _STEPS_PER_SAMPLE = 50  # 0.1 s demonstrations at a 2 ms physics step
+_CHECK = 5  # the human side's conditions are checked every 10 ms
 
 
 def _steps(seconds: float) -> int:
     return int(round(seconds / TIMESTEP))
 
 
-@dataclass
-class _Move:
-    slot: int
-    cube: str
-    colour: str
+def _reach(p0, p1, start: float, late: float = 0.0) -> list:
+    """The hand's paths from ``p0`` to ``p1`` (3,) m starting at ``start`` s: ``late`` s still, then a
+    minimum-jerk reach at ``HAND_SPEED`` on average."""
+    p0 = np.asarray(p0, float)
+    duration = max(_MIN_REACH_S, float(np.linalg.norm(np.asarray(p1, float) - p0)) / HAND_SPEED)
+    paths = [HoldPath(p0, start, start + late)] if late > 0 else []
+    return paths + [MinJerkPath(p0, p1, start + late, duration)]
 
 
 class Twin:
@@ -88,15 +108,23 @@ class Twin:
         demonstrations: optional per-action override of the replayed trajectories
             (``{action: Trajectory}``), e.g. short ones in tests.
         robot_xml: another Panda MJCF (Menagerie names) instead of ours.
-        press_button: the human presses the assistance button when it reaches a joint action (the
+        press_button: the human presses the assistance button when its part of an action is done (the
             explicit-query baseline; the hand's motion only, decisions come from the policy).
+        faults: :class:`~pace_twin.twin.faults.Faults` or a mapping of its keys (None: none).
+        handover_point: (3,) m where the robot offers a key (default ``workcell.HANDOVER_POINT``).
+        max_sim_time_s: the watchdog on simulated time.
     """
 
     def __init__(self, *, dataset=None, split: str = "test", estimator: str | None = None,
                  estimator_params: dict | None = None, phase: bool = True, lam: float = 3.0,
                  max_decisions: int = 100, demonstrations: dict | None = None, robot_xml=None,
-                 press_button: bool = False):
+                 press_button: bool = False, faults=None, handover_point=None,
+                 max_sim_time_s: float = MAX_SIM_TIME_S):
         self.press_button = bool(press_button)
+        self.faults = Faults.of(faults)
+        if not (isinstance(max_sim_time_s, (int, float)) and max_sim_time_s > 0):
+            raise ValueError(f"max_sim_time_s: expected a number of seconds > 0, got {max_sim_time_s!r}")
+        self.max_sim_time_s = float(max_sim_time_s)
         if dataset is None:
             from pace_twin.data import builtin_dataset
 
@@ -109,13 +137,11 @@ class Twin:
         if not (isinstance(max_decisions, int) and max_decisions >= 1):
             raise ValueError(f"max_decisions: expected an integer >= 1, got {max_decisions!r}")
         self.max_decisions = max_decisions
-        self.ledger_lam = float(lam)
+        self.lam = float(lam)
         self._override = dict(demonstrations or {})
         self.demos = {}
         for a in HUMAN_ACTIONS:
-            if a.is_joint:
-                continue
-            if a.name in self._override:
+            if a.is_joint or a.name in self._override:
                 continue
             demos = dataset.split(a.name, split)
             if not demos:
@@ -124,11 +150,18 @@ class Twin:
         self.scene: Scene = build_scene(robot_xml=robot_xml)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
-        self.skills = SkillLibrary(self.scene.robot, robot_xml=robot_xml)
+        self.skills = SkillLibrary(self.scene.robot, robot_xml=robot_xml, handover_point=handover_point)
+        self.feeder = Feeder(self.scene)
         self._sleep_policy = self.model.tree_sleep_policy.copy()  # a falling part changes its own for a while
-        self._hand_body = self.scene.body["human_hand"]
-        self._handle_site = self.model.site("left_side_handle").id
-        self._key_sites = [self.model.site(f"allen_key_{k}_grasp").id for k in range(2)]
+        self._rest_relpose = {p: self.model.eq_data[self.scene.eq[f"{p}_rest"], 3:10].copy()
+                              for p in ("left_side", "allen_key_0", "allen_key_1")}
+        m = self.model
+        self._handle_site = m.site("left_side_handle").id
+        self._key_sites = [m.site(f"allen_key_{k}_grasp").id for k in range(2)]
+        # where the hand meets the robot: the side's far end as the robot offers it, the key at the hand-over
+        handle_local = m.site_pos[self._handle_site]
+        self._meet_points = [wc.LEFT_SIDE_SEAT + SIDE_MEET_OFFSET + handle_local + [0.0, 0.0, HAND_UP]]
+        self._meet_points += [self.skills.handover_point + [0.0, -0.03, HAND_UP]] * 2
         self._estimators = {}
         if self.use_phase:
             for a in HUMAN_ACTIONS:
@@ -146,10 +179,9 @@ class Twin:
 
     # --- reset -------------------------------------------------------------------------------------------
     def reset(self, seed: int) -> None:
-        """Start the episode of ``seed``: draw everything, plan, simulate until the human starts."""
+        """Start the episode of ``seed``: draw, place, plan the nominal timeline, simulate until the human starts."""
         self.seed = int(seed)
-        rng_tray, rng_demo, rng_offset = (np.random.default_rng(s)
-                                          for s in np.random.SeedSequence(self.seed).spawn(3))
+        rng = streams(self.seed)
         m, d = self.model, self.data
         m.tree_sleep_policy[:] = self._sleep_policy
         self.scene.reset(d)
@@ -157,27 +189,10 @@ class Twin:
         robot.set_q(d, self.skills.goal("home"))
         robot.set_gripper(d, 0.06)
         d.qpos[m.jnt_qposadr[robot.finger_ids]] = 0.03
-        # tray: 8 cubes in 9 slots, then the whole sequence of picks
-        cubes = [name for name, _ in self.scene.cubes]
-        colour = dict(self.scene.cubes)
-        slots = rng_tray.permutation(len(TRAY_SLOTS))[:len(cubes)]
-        self._slot_of = {c: int(s) for c, s in zip(cubes, slots)}
-        for c, s in self._slot_of.items():
-            self.scene.set_pose(d, c, TRAY_SLOTS[s])
-        occupancy = {s: c for c, s in self._slot_of.items()}
-        self._moves: list[_Move] = []
-        self._returns: list[int] = []  # free slot the cube of move k - 1 returns to at the end of move k
-        for k in range(self.max_decisions + 2):
-            slot = int(rng_tray.choice(sorted(occupancy)))
-            cube = occupancy.pop(slot)
-            self._moves.append(_Move(slot, cube, colour[cube]))
-            if k >= 1:
-                free = [s for s in range(len(TRAY_SLOTS)) if s not in occupancy and s != slot]
-                back = int(rng_tray.choice(free))
-                occupancy[back] = self._moves[k - 1].cube
-                self._returns.append(back)
-            else:
-                self._returns.append(-1)
+        self.feeder.reset(d, rng["tray"], rng["feeder"])
+        self._misplace(d, rng["part_offset"])
+        moves = self.feeder.nominal_moves(rng["tray"], self.max_decisions + 2)
+        self._nominal_slots = [slot for slot, _ in moves]
         # human: one demonstration per human-only action
         self.trajectories = {}
         for a in HUMAN_ACTIONS:
@@ -187,64 +202,68 @@ class Twin:
                 self.trajectories[a.name] = self._override[a.name]
             else:
                 demos = self.demos[a.name]
-                self.trajectories[a.name] = demos[int(rng_demo.integers(len(demos)))]
-        # plan every skill (IK goals cached), and the timeline the physics will reproduce
-        self._sort_skills = [self.skills.sort(mv.slot, mv.colour, mv.cube) for mv in self._moves]
-        self._prepare = [self.skills.prepare_side(), self.skills.prepare_key(0), self.skills.prepare_key(1)]
-        js = JOINT_SCRIPT
-        self._joint = [self.skills.co_transport(js["reach_s"], js["settle_s"], js["after_s"]),
-                       self.skills.hand_over(0, js["key_reach_s"], js["key_after_s"]),
-                       self.skills.hand_over(1, js["key_reach_s"], js["key_after_s"])]
-        self._homing = [self.skills.home_from_side(), self.skills.home_from_handover(0),
-                        self.skills.home_from_handover(1)]
-        first_steps = self._sort_skills[0].steps
-        offset_steps = int(rng_offset.integers(0, first_steps))
-        human = []
-        for a in HUMAN_ACTIONS:
-            if a.is_joint:
-                human.append(self._joint[joint_index(a.index)].duration)
-            else:
-                human.append(self.trajectories[a.name].duration)
+                self.trajectories[a.name] = demos[int(rng["demonstrations"].integers(len(demos)))]
+        # the nominal timeline: the drawn human, the robot's planned motions
+        sk = self.skills
+        sorts = [sk.sort(slot, self.feeder.colour[cube], cube) for slot, cube in moves]
+        joint = [sk.lower_side().duration + GRIP_OPEN_S + JOINT_SCRIPT["after_s"]]
+        joint += [HANDOVER_DWELL_S + GRIP_OPEN_S + JOINT_SCRIPT["key_after_s"]] * 2
+        human = [joint[joint_index(a.index)] if a.is_joint else self.trajectories[a.name].duration
+                 for a in HUMAN_ACTIONS]
+        offset_steps = int(rng["offset"].integers(0, sorts[0].steps))
         self.timeline = EpisodeDurations(
-            human=tuple(human), prepare=tuple(s.duration for s in self._prepare),
-            homing=tuple(s.duration for s in self._homing),
-            robot_task=tuple(s.duration for s in self._sort_skills),
-            first_robot_action=_COLOUR_INDEX[self._moves[0].colour], robot_offset=offset_steps * TIMESTEP)
+            human=tuple(human),
+            prepare=(sk.prepare_side().duration, sk.prepare_key(0).duration, sk.prepare_key(1).duration),
+            homing=(sk.home_from_side().duration, sk.home_from_handover(0).duration,
+                    sk.home_from_handover(1).duration),
+            robot_task=tuple(s.duration for s in sorts),
+            first_robot_action=_COLOUR_INDEX[self.feeder.colour[moves[0][1]]], robot_offset=offset_steps * TIMESTEP)
         # the episode's bookkeeping
-        self.ledger = WaitLedger(N_JOINT_ACTIONS, self.ledger_lam)
-        self.actions: list[dict] = []
-        self.events: list[tuple[float, str]] = []
+        self.log = EpisodeLog(self.lam)
+        self.ledger = self.log.ledger
+        self.robot = RobotController(self.scene, sk, self.feeder, rng["grasp_slip"], self.faults.grasp_slip,
+                                     lambda what: self.log.event(self.time, what))
         self.cubes_sorted = 0
         self.cubes_missed = 0
         self.joint_done = 0
         self.decision_count = 0
         self.last_decision: int | None = None
         self.done = False
+        self.end_reason: str | None = None
         self._n = 0  # physics steps since reset
         self._origin = offset_steps  # the step at which the human starts (episode time 0)
         self._charged_until = 0.0
         self._cost = 0.0
-        self._last_reward = 0.0
         self._decision_pending = False
         self._move_k = 0
         self._l = 0  # next joint action
-        self._robot_state = RobotState.SORTING
         self._robot_action_start = 0
-        self._last_robot_action = _COLOUR_INDEX[self._moves[0].colour]
+        self._last_robot_action = self.timeline.first_robot_action
         self._human_j = 0
         self._human_state = HumanState.PENDING  # before time 0
         self._human_start = 0
         self._hand_path = HoldPath(self.trajectories["rail_placing"].positions[0], 0.0, 0.0)
+        self._paths: list = []
+        self._human_done = False
         self._placing = None
         self._phase = 0.0
         self._samples = 0
         d.mocap_pos[self.scene.hand_mocap] = self._hand_path.p
         mujoco.mj_forward(m, d)
-        self._wall0 = _time.perf_counter()
-        self.executor = SkillExecutor(self.scene)
-        self.executor.start(self._sort_skills[0], d)
+        self._begin_robot(RobotState.SORTING, self.robot.sort(self._nominal_slots[0]))
         self._advance(self._origin)
         self._start_human_action(0)
+
+    def _misplace(self, d: mujoco.MjData, rng: np.random.Generator) -> None:
+        """The ``part_offset`` fault: the side and the keys lie off their places by a random horizontal offset."""
+        for part, rel in self._rest_relpose.items():
+            angle, length = rng.uniform(0.0, 2 * np.pi), rng.uniform(0.0, self.faults.part_offset)
+            if self.faults.part_offset <= 0:
+                continue
+            pose = rel.copy()
+            pose[:2] += length * np.array([np.cos(angle), np.sin(angle)])
+            self.model.eq_data[self.scene.eq[f"{part}_rest"], 3:10] = pose
+            self.scene.set_pose(d, part, pose[:3], pose[3:])
 
     # --- time ------------------------------------------------------------------------------------------
     @property
@@ -252,30 +271,39 @@ class Twin:
         """Episode time, s since the human started (the robot was already into its first move)."""
         return (self._n - self._origin) * TIMESTEP
 
+    @property
+    def robot_offset(self) -> float:
+        """How long the robot's first move had run when the human started, s."""
+        return self._origin * TIMESTEP
+
     def _t(self, n: int | None = None) -> float:
         return ((self._n if n is None else n) - self._origin) * TIMESTEP
 
+    def _end(self, reason: str) -> None:
+        self.done = True
+        self.end_reason = reason
+        self._decision_pending = False
+        self.log.event(self.time, reason)
+
     # --- human -----------------------------------------------------------------------------------------
+    def _hand(self) -> np.ndarray:
+        return self.data.mocap_pos[self.scene.hand_mocap]
+
     def _start_human_action(self, j: int) -> None:
         action = HUMAN_ACTIONS[j]
         self._human_j = j
         self._human_start = self._n
         if action.is_joint:
             l = joint_index(j)
-            self._human_state = HumanState.WAITING
-            self.ledger.human_reached(l, self._t())
-            here = self.data.mocap_pos[self.scene.hand_mocap].copy()
-            now = self._n * TIMESTEP
-            if self.press_button:  # explicit query: the human presses the button, then waits
+            self._human_state = HumanState.REACHING
+            here, now = self._hand().copy(), self._n * TIMESTEP
+            paths = []
+            if self.press_button:  # explicit query: the human presses the button, then reaches
                 press = wc.BUTTON + [0.0, 0.0, HAND_UP]
-                self._wait_paths = [MinJerkPath(here, press, now, 1.0), HoldPath(press, now + 1.0, now + 1.3),
-                                    MinJerkPath(press, here, now + 1.3, 1.0)]
-                self.events.append((self._t(), "button pressed"))
-            else:
-                self._wait_paths = [HoldPath(here, now, now)]
-            self.events.append((self._t(), f"human reached {action.joint.id}"))
-            if self._robot_state == RobotState.PREPARED and self._l == l:
-                self._start_joint(l)
+                paths = [MinJerkPath(here, press, now, 1.0), HoldPath(press, now + 1.0, now + 1.3)]
+                here, now = press, now + 1.3
+                self.log.event(self._t() + 1.0, "button pressed")
+            self._paths = paths + _reach(here, self._meet_points[l], now, self.faults.hand_late)
             return
         self._human_state = HumanState.REPLAY
         self._hand_path, self._replay_end, meta = self._human_motion(action.name)
@@ -303,12 +331,11 @@ class Twin:
         j = self._human_j
         action = HUMAN_ACTIONS[j]
         start = self._t(self._human_start)
-        self.actions.append({"actor": "human", "action": action.name, "start": start, "end": self.time,
-                             "duration": self.time - start})
+        self.log.action("human", action.name, start, self.time)
         if self._placing is not None:
             forced = self._placing.finish(self.scene, self.data)
             if forced:
-                self.events.append((self.time, f"{forced} part(s) of {action.name} seated at the action's end"))
+                self.log.event(self.time, f"{forced} part(s) of {action.name} seated at the action's end")
             self._placing = None
         if action.name == "screwing":  # the key is put down, flat on the assembly table, where the hand is
             key = "allen_key_0"
@@ -317,161 +344,68 @@ class Twin:
                 self.scene.attach(self.data, key, "rest", relpose=[x, y, wc.ALLEN_KEY_STARTS[0][2], 1, 0, 0, 0])
         self._start_human_action(j + 1)
 
-    # --- robot -----------------------------------------------------------------------------------------
-    def _start_robot(self, state: RobotState, skill) -> None:
-        self._robot_state = state
-        self._robot_action_start = self._n
-        self.executor.start(skill, self.data)
+    def _human_reached(self) -> None:
+        l = joint_index(self._human_j)
+        self._human_state = HumanState.WAITING
+        self.ledger.human_reached(l, self.time)
+        self.log.event(self.time, f"human reached {JOINT_ACTIONS[l].id}")
+        if self.robot.state == RobotState.PREPARED and self._l == l:
+            self._start_joint(l)
 
-    def _log_robot(self, name: str) -> None:
-        start = self._t(self._robot_action_start)
-        self.actions.append({"actor": "robot", "action": name, "start": start, "end": self.time,
-                             "duration": self.time - start})
-
-    def _robot_skill_ended(self) -> None:
-        state = self._robot_state
-        if state == RobotState.SORTING:
-            mv = self._moves[self._move_k]
-            self._log_robot(f"sort_{mv.colour}")
-            self.actions[-1]["cube"] = mv.cube
-            self._check_sorted(mv)
-            if self._move_k >= 1:  # the cube of the previous move returns to the tray
-                prev = self._moves[self._move_k - 1]
-                self.scene.set_pose(self.data, prev.cube, TRAY_SLOTS[self._returns[self._move_k]])
-            self._last_robot_action = _COLOUR_INDEX[mv.colour]
-            self._move_k += 1
-            self._robot_state = RobotState.IDLE
-            self._decision_pending = True
-        elif state == RobotState.PREPARING:
-            l = self._l
-            self._log_robot(f"prepare_{JOINT_ACTIONS[l].id}")
-            self.ledger.robot_prepared(l, self.time)
-            self._robot_state = RobotState.PREPARED
-            self.events.append((self.time, f"robot prepared {JOINT_ACTIONS[l].id}"))
-            if self._human_state == HumanState.WAITING and joint_index(self._human_j) == l:
-                self._start_joint(l)
-        elif state == RobotState.JOINT:
-            self._end_joint()
-        elif state == RobotState.HOMING:
-            self._log_robot(f"homing_{JOINT_ACTIONS[self._l - 1].id}")
-            self._robot_state = RobotState.IDLE
-            self._decision_pending = True
-
-    def _check_sorted(self, mv: _Move) -> None:
-        pos = self.data.xpos[self.scene.body[mv.cube]]
-        centre = wc.BINS[mv.colour]
-        half = np.asarray(wc.BIN_SIZE[:2]) / 2
-        # inside the bin's walls, possibly on top of a cube sorted before
-        inside = bool(np.all(np.abs(pos[:2] - centre[:2]) < half)
-                      and centre[2] < pos[2] < centre[2] + wc.BIN_SIZE[2] + wc.CUBE_SIZE)
-        self.actions[-1]["landed"] = inside
-        if inside:
-            self.cubes_sorted += 1
-        else:
-            self.cubes_missed += 1
-
-    # --- joint actions ---------------------------------------------------------------------------------
-    def _start_joint(self, l: int) -> None:
-        t = self.time
-        self.ledger.joint_started(l, t)
-        self._joint_start = self._n
-        skill = self._joint[l]
-        self._start_robot(RobotState.JOINT, skill)
-        self._human_state = HumanState.JOINT
-        js = JOINT_SCRIPT
-        now = self._n * TIMESTEP
-        hand = self.data.mocap_pos[self.scene.hand_mocap].copy()
-        next_j = JOINT_HUMAN_INDEX[l] + 1
-        if next_j < len(HUMAN_ACTIONS):
-            target_after = self._next_start(next_j)
-        else:
-            target_after = wc.HUMAN_REST
-        if l == 0:
-            handle = self.data.site_xpos[self._handle_site] + [0.0, 0.0, HAND_UP]
-            reach, after = js["reach_s"], js["after_s"]
-            follow_end = now + skill.duration - after
-            self._joint_paths = [MinJerkPath(hand, handle, now, reach),
-                                 FollowPath(self._handle_site, now + reach, follow_end)]
-            self._after_path = (follow_end, after, target_after)
-        else:
-            key = self.data.site_xpos[self._key_sites[l - 1]] + [0.0, -0.03, HAND_UP]  # at the key, human side
-            reach, after = js["key_reach_s"], js["key_after_s"]
-            self._joint_paths = [MinJerkPath(hand, key, now, reach),
-                                 HoldPath(key, now + reach, now + reach + GRIP_OPEN_S)]
-            self._after_path = (now + reach + GRIP_OPEN_S, after, target_after)
-        self._after = None
-        self._joint_end = self._n + skill.steps
-        self.events.append((t, f"joint action {JOINT_ACTIONS[l].id} starts"))
-
-    def _joint_hand_position(self) -> np.ndarray:
-        now = self._n * TIMESTEP
-        for path in self._joint_paths:
+    def _path_position(self, now: float) -> np.ndarray:
+        for path in self._paths:
             if now < path.end - 1e-9:
                 return path.position(now, self.data)
-        if self._after is None:  # on to the start of the next action, from wherever the hand is now
-            start, duration, target = self._after_path
-            self._after = MinJerkPath(self.data.mocap_pos[self.scene.hand_mocap], target, start, duration)
-        return self._after.position(now)
+        return self._paths[-1].position(now, self.data)
 
-    def _end_joint(self) -> None:
+    def _human_step(self, n: int) -> None:
+        """The hand for the coming physics step ``n``, and the human side's events."""
+        d = self.data
+        state = self._human_state
+        if state == HumanState.REPLAY:
+            hand = self._hand_path.position(n * TIMESTEP)
+            d.mocap_pos[self.scene.hand_mocap] = hand
+            if (n - self._human_start) % _STEPS_PER_SAMPLE == 0:
+                self._sample_hand()
+            if n >= self._replay_end:  # the last sample: the action is over, the next starts now
+                self._end_human_action()
+            elif self._placing is not None and n % _CHECK == 0:  # every 10 ms
+                placing = self._placing
+                seen = len(placing.events)
+                placing.update(self.scene, d, hand)
+                if placing.fallen and len(placing.events) > seen:
+                    self._log_blunder(placing.events[seen:])
+        elif state in (HumanState.REACHING, HumanState.JOINT) and self._paths:
+            now = n * TIMESTEP
+            d.mocap_pos[self.scene.hand_mocap] = self._path_position(now)
+            if n % _CHECK == 0 and now >= self._paths[-1].end - 1e-9:
+                if state == HumanState.REACHING:
+                    self._human_reached()
+                elif self._after_started:
+                    self._human_done = True
+                elif self._released():
+                    self._move_on(now)
+
+    def _released(self) -> bool:
+        """The robot has let go of the joint action's part (to the seat or to the hand) and opened."""
         l = self._l
-        jid = JOINT_ACTIONS[l].id
-        start = self._t(self._joint_start)
-        self.actions.append({"actor": "joint", "action": HUMAN_ACTIONS[JOINT_HUMAN_INDEX[l]].name, "id": jid,
-                             "start": start, "end": self.time, "duration": self.time - start})
-        self.joint_done += 1
-        self._l += 1
-        if self._l >= N_JOINT_ACTIONS:
-            self.done = True
-            self._robot_state = RobotState.DONE
-            self._human_state = HumanState.DONE
-            self.events.append((self.time, "assembly done"))
-            return
-        self._start_robot(RobotState.HOMING, self._homing[l])
-        self._start_human_action(JOINT_HUMAN_INDEX[l] + 1)
+        part = "left_side" if l == 0 else f"allen_key_{l - 1}"
+        return self.scene.holder(self.data, part) in ("seat", "human") and \
+            self.scene.robot.gripper_width(self.data) > 0.02
 
-    # --- stepping --------------------------------------------------------------------------------------
-    def _advance(self, n_steps: int) -> None:
-        """Step physics and logic ``n_steps`` times, stopping early at a decision point or the end."""
-        m, d, scene = self.model, self.data, self.scene
-        mocap = scene.hand_mocap
-        executor = self.executor
-        for _ in range(n_steps):
-            if self._decision_pending or self.done:
-                return
-            n = self._n
-            if self._human_state == HumanState.REPLAY:
-                hand = self._hand_path.position(n * TIMESTEP)
-                d.mocap_pos[mocap] = hand
-                if (n - self._human_start) % _STEPS_PER_SAMPLE == 0:
-                    self._sample_hand()
-                if n >= self._replay_end:  # the last sample: the action is over, the next starts now
-                    self._end_human_action()
-                elif self._placing is not None and n % 5 == 0:  # every 10 ms
-                    placing = self._placing
-                    seen = len(placing.events)
-                    placing.update(scene, d, hand)
-                    if placing.fallen and len(placing.events) > seen:
-                        self._log_blunder(placing.events[seen:])
-            if self._human_state == RobotState.JOINT:
-                d.mocap_pos[mocap] = self._joint_hand_position()
-            elif self._human_state == HumanState.WAITING and len(self._wait_paths) > 1:
-                now = n * TIMESTEP
-                if now <= self._wait_paths[-1].end:
-                    path = next(p for p in self._wait_paths if now <= p.end)
-                    d.mocap_pos[mocap] = path.position(now)
-            ended = executor.step(d)
-            mujoco.mj_step(m, d)
-            self._n = n + 1
-            if ended:
-                self._robot_skill_ended()
+    def _move_on(self, now: float) -> None:
+        """After the robot let go: the hand moves on to the start of its next action (or its rest)."""
+        next_j = JOINT_HUMAN_INDEX[self._l] + 1
+        target = self._next_start(next_j) if next_j < len(HUMAN_ACTIONS) else wc.HUMAN_REST
+        self._paths = _reach(self._hand().copy(), target, now)
+        self._after_started = True
 
     def _log_blunder(self, events) -> None:
         """Episode events for a part that fell: its fall, its pick-up where it lies, its seating again."""
         words = {"fall": "falls out of its seat", "pick": "picked up again", "seat": "seated again in slot"}
         for kind, part, seat in events:
             if part in self._placing.fallen:
-                self.events.append((self.time, f"{part} {words[kind]}" + (f" {seat}" if kind == "seat" else "")))
+                self.log.event(self.time, f"{part} {words[kind]}" + (f" {seat}" if kind == "seat" else ""))
 
     def _sample_hand(self) -> None:
         """The estimator's 10 Hz reading of the hand position from physics (the mocap body's position)."""
@@ -480,15 +414,120 @@ class Twin:
             sample = self.data.mocap_pos[self.scene.hand_mocap]
             self._phase = float(self._estimators[HUMAN_ACTIONS[self._human_j].name].update(sample))
 
+    # --- robot -----------------------------------------------------------------------------------------
+    def _begin_robot(self, state: RobotState, script) -> None:
+        self._robot_action_start = self._n
+        result = self.robot.begin(state, script, self.data)
+        if result is not None:
+            self._robot_action_ended(result)
+
+    def _log_robot(self, name: str, **extra) -> None:
+        self.log.action("robot", name, self._t(self._robot_action_start), self.time, **extra)
+
+    def _robot_action_ended(self, result: ActionResult) -> None:
+        state = self.robot.state
+        if state == RobotState.SORTING:
+            colour = self.feeder.colour[result.cube] if result.cube else None
+            if colour is not None:
+                self._log_robot(f"sort_{colour}", cube=result.cube, landed=bool(result.landed),
+                                retries=result.retries)
+                self._last_robot_action = _COLOUR_INDEX[colour]
+                if result.landed:
+                    self.cubes_sorted += 1
+                else:
+                    self.cubes_missed += 1
+            self._move_k += 1
+            self.robot.state = RobotState.IDLE
+            self._decision_pending = True
+        elif state == RobotState.PREPARING:
+            l = self._l
+            self._log_robot(f"prepare_{JOINT_ACTIONS[l].id}", retries=result.retries)
+            if not result.ok:
+                self._end(result.reason)
+                return
+            self.ledger.robot_prepared(l, self.time)
+            self.robot.state = RobotState.PREPARED
+            self.log.event(self.time, f"robot prepared {JOINT_ACTIONS[l].id}")
+            if self._human_state == HumanState.WAITING and joint_index(self._human_j) == l:
+                self._start_joint(l)
+        elif state == RobotState.JOINT:
+            if not result.ok:
+                self._end(result.reason)
+                return
+            self._end_joint()
+        elif state == RobotState.HOMING:
+            self._log_robot(f"homing_{JOINT_ACTIONS[self._l - 1].id}")
+            self.robot.state = RobotState.IDLE
+            self._decision_pending = True
+
+    # --- joint actions ---------------------------------------------------------------------------------
+    def _start_joint(self, l: int) -> None:
+        t = self.time
+        self.ledger.joint_started(l, t)
+        self._joint_start = self._n
+        self._human_state = HumanState.JOINT
+        self._human_done = False
+        self._after_started = False
+        now = self._n * TIMESTEP
+        hand = self._hand().copy()
+        if l == 0:  # the hand holds the side's far end and follows it down
+            self._paths = [FollowPath(self._handle_site, now, now)]
+            script = self.robot.co_transport(lambda d: self._human_done)
+        else:  # the hand takes the key where the robot offers it
+            self._paths = [HoldPath(hand, now, now)]
+            script = self.robot.hand_over(l - 1, lambda d: d.mocap_pos[self.scene.hand_mocap],
+                                          lambda d: self._human_done)
+        self.log.event(t, f"joint action {JOINT_ACTIONS[l].id} starts")
+        self._begin_robot(RobotState.JOINT, script)
+
+    def _end_joint(self) -> None:
+        l = self._l
+        jid = JOINT_ACTIONS[l].id
+        start = self._t(self._joint_start)
+        self.log.action("joint", HUMAN_ACTIONS[JOINT_HUMAN_INDEX[l]].name, start, self.time, id=jid)
+        self.joint_done += 1
+        self._l += 1
+        if self._l >= N_JOINT_ACTIONS:
+            self.robot.state = RobotState.DONE
+            self._human_state = HumanState.DONE
+            self._end("assembly done")
+            return
+        self._start_human_action(JOINT_HUMAN_INDEX[l] + 1)
+        self._begin_robot(RobotState.HOMING, self.robot.homing(l))
+
+    # --- stepping --------------------------------------------------------------------------------------
+    def _advance(self, n_steps: int) -> None:
+        """Step physics and logic ``n_steps`` times, stopping early at a decision point or the end."""
+        m, d = self.model, self.data
+        robot = self.robot
+        limit = self._origin + _steps(self.max_sim_time_s)
+        for _ in range(n_steps):
+            if self._decision_pending or self.done:
+                return
+            n = self._n
+            if self._human_state != HumanState.PENDING:
+                self._human_step(n)
+            result = robot.step(d)
+            mujoco.mj_step(m, d)
+            self._n = n + 1
+            if result is not None:
+                self._robot_action_ended(result)
+            if self._n >= limit and not self.done:
+                self._end(f"watchdog: the episode ran {self.max_sim_time_s:g} s of simulated time")
+
+    def run_until(self, t: float) -> bool:
+        """Advance to episode time ``t`` s, or less: to the next decision point or the end (True then)."""
+        while not (self._decision_pending or self.done):
+            left = _steps(t - self.time)
+            if left <= 0:
+                return False
+            self._advance(min(left, 10_000))
+        return True
+
     def run_to_decision(self) -> bool:
         """Advance to the next decision point; False when the episode has ended instead."""
-        while not (self._decision_pending or self.done):
-            self._advance(10_000)
+        self.run_until(np.inf)
         return not self.done
-
-    def advance(self, seconds: float) -> None:
-        """Advance ``seconds`` of simulated time or to the next decision point, whichever comes first."""
-        self._advance(max(0, _steps(seconds)))
 
     @property
     def decision_pending(self) -> bool:
@@ -503,11 +542,14 @@ class Twin:
         self._decision_pending = False
         self.decision_count += 1
         self.last_decision = int(action)
+        self.log.event(self.time, f"decision {action}")
         if action == Decision.CONTINUE:
-            self._start_robot(RobotState.SORTING, self._sort_skills[self._move_k])
+            k = min(self._move_k, len(self._nominal_slots) - 1)
+            self._begin_robot(RobotState.SORTING, self.robot.sort(self._nominal_slots[k]))
+        elif self._l == 0:
+            self._begin_robot(RobotState.PREPARING, self.robot.prepare_side())
         else:
-            self._start_robot(RobotState.PREPARING, self._prepare[self._l])
-        self.events.append((self.time, f"decision {action}"))
+            self._begin_robot(RobotState.PREPARING, self.robot.prepare_key(self._l - 1))
 
     def charge(self) -> tuple[float, float, float]:
         """(robot idle, human idle, reward) since the last charge; the first also covers [0, first decision]."""
@@ -529,8 +571,6 @@ class Twin:
         start = self._t(self._human_start)
         if self._human_state == HumanState.REPLAY:
             return j, elapsed, start + self.trajectories[HUMAN_ACTIONS[j].name].duration
-        if self._human_state == RobotState.JOINT:
-            return j, elapsed, self._t(self._joint_end)
         if self.done:
             return j, elapsed, self.time
         return j, elapsed, None
@@ -570,18 +610,19 @@ class Twin:
             "cost": self._cost,
             "cubes_sorted": self.cubes_sorted,
             "robot_state": self.robot_state,
+            "end_reason": self.end_reason,
         }
 
     @property
     def robot_state(self) -> str:
         """What the robot does, in words: its :class:`RobotState` and the joint action or colour."""
-        s = self._robot_state
+        s = self.robot.state
         if s in (RobotState.PREPARING, RobotState.PREPARED, RobotState.JOINT):
             return f"{s.value} {JOINT_ACTIONS[min(self._l, N_JOINT_ACTIONS - 1)].id}"
         if s == RobotState.HOMING:
             return f"homing {JOINT_ACTIONS[self._l - 1].id}"
         if s == RobotState.SORTING:
-            return f"sorting {self._moves[self._move_k].colour}"
+            return "sorting"
         return s.value
 
     def status(self, policy: str) -> dict:
@@ -621,48 +662,104 @@ class Twin:
                 "max_orientation_rad": float(max(ori)),
                 "per_goal": {k: {"position_m": v[0], "orientation_rad": v[1]} for k, v in sorted(res.items())}}
 
+    def summary(self) -> dict:
+        """The episode's record (the ``pace-twin twin run`` JSON without the runner's policy and timing)."""
+        import pace_twin
+
+        grasps = self.robot.executor.grasps
+        return {
+            "split": self.split,
+            "estimator": self.estimator_name if self.use_phase else None,
+            "sim_time_s": self.time,
+            "done": self.done,
+            "truncated": self.truncated,
+            "end_reason": self.end_reason or ("truncated: max_decisions reached" if self.truncated else None),
+            "cubes_sorted": self.cubes_sorted,
+            "cubes_missed": self.cubes_missed,
+            "joint_actions_done": self.joint_done,
+            "decisions": self.decision_count,
+            "waits": self.ledger.waits(self.time),
+            "cost": self.log.cost(self.time),
+            "lam": self.ledger.lam,
+            "actions": self.log.actions,
+            "events": [{"time": t, "event": e} for t, e in self.log.events],
+            "grasps": [{"time": t - self.robot_offset, "object": o, "held": ok} for t, o, ok in grasps],
+            "retries": self.robot.retries,
+            "feeder_drops": [{"time": t - self.robot_offset, "cube": c, "slot": s} for t, c, s in self.feeder.drops],
+            "robot_durations": robot_duration_spread(self.log.actions),
+            "faults": self.faults.to_dict(),
+            "handover_point": [float(v) for v in self.skills.handover_point],
+            "timeline": self.timeline.to_dict(),
+            "ik_residuals": self.ik_residuals(),
+            "physics_step_s": TIMESTEP,
+            "robot_offset_s": self.robot_offset,
+            "pace_twin_version": pace_twin.__version__,
+            "cubes_per_colour": CUBES_PER_COLOUR,
+        }
+
+
+def robot_kind(action: dict) -> str | None:
+    """The kind of a robot action record: ``sort`` (every sorting move), ``prepare A1``, ``joint A1``,
+    ``homing A1``, ...; None for the human's."""
+    name = str(action.get("action", ""))
+    if action.get("actor") == "robot":
+        return "sort" if name.startswith("sort_") else name.replace("_", " ", 1)
+    if action.get("actor") == "joint":
+        return f"joint {action.get('id')}"
+    return None
+
+
+def robot_duration_spread(actions: list[dict]) -> dict[str, dict[str, float]]:
+    """Per robot action kind (:func:`robot_kind`): ``n``, ``mean_s``, ``std_s`` (sample), ``min_s``, ``max_s``."""
+    by: dict[str, list[float]] = {}
+    for a in actions:
+        kind = robot_kind(a)
+        if kind is not None:
+            by.setdefault(kind, []).append(float(a["duration"]))
+    return {k: {"n": len(v), "mean_s": float(np.mean(v)), "std_s": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0,
+                "min_s": float(min(v)), "max_s": float(max(v))} for k, v in sorted(by.items())}
+
 
 class TwinRunner:
     """One episode of ``policy`` in the twin on ``seed``, stepped in simulated time.
 
+    The runner holds a :class:`pace_twin.envs.twin_env.PaceTwinEnv` and applies the policy's decisions
+    only through it: :meth:`advance` runs ``PaceTwinEnv.step`` in its pausable form
+    (:meth:`~pace_twin.envs.twin_env.PaceTwinEnv.stepping`), which stops at the simulated times asked for
+    (a renderer's frames at 30 fps of simulated time, a live stream's pace) and goes on where it stopped.
+
     Args:
         policy: a policy object (``name``, ``reset(seed)``, ``act(obs, info)``); names are resolved by the
-            caller (:func:`pace_twin.policies.twin.twin_runner` does it and reads the options below from
-            the policy).
+            caller (:func:`pace_twin.policies.twin.twin_runner` does it and reads the options from the
+            policy).
         seed: the episode's seed.
-        dataset, split: the demonstrations the human replays (default: built-in, ``test``).
-        estimator, estimator_params: the progress estimator (default ``"os-dtw-wp"``) and its parameters.
-        phase: whether the observation carries the estimated phase (False: no estimator runs).
-        press_button: the human presses the assistance button at each joint action (explicit query).
-        lam: weight of human idle time in the cost.
-        max_decisions: decisions after which the episode is cut off.
-        demonstrations: ``{action: Trajectory}`` replayed instead of drawn ones.
+        env_kwargs: the environment's keyword arguments (``dataset``, ``split``, ``estimator``,
+            ``estimator_params``, ``phase``, ``press_button``, ``lam``, ``max_decisions``, ``demonstrations``,
+            ``robot_xml``, ``faults``, ``handover_point``, ``max_sim_time_s``).
 
-    Attributes: ``model``, ``data`` (MjModel, MjData), ``time`` (s since the human started),
-    ``done``, ``camera_names``. ``twin_factory`` builds the :class:`Twin` (a subclass may drive the human
-    otherwise, as :mod:`pace_twin.live.twin` does from a live stream).
+    Attributes: ``env``, ``twin``, ``model``, ``data`` (MjModel, MjData), ``time`` (s since the human
+    started), ``done``, ``camera_names``. ``twin_factory`` builds the :class:`Twin` (a subclass may drive
+    the human otherwise, as :mod:`pace_twin.live.twin` does from a live stream).
     """
 
     twin_factory = Twin
 
-    def __init__(self, policy, seed: int, *, dataset=None, split: str = "test", estimator: str | None = None,
-                 estimator_params: dict | None = None, phase: bool = True, press_button: bool = False,
-                 lam: float = 3.0, max_decisions: int = 100, demonstrations: dict | None = None, robot_xml=None):
+    def __init__(self, policy, seed: int, **env_kwargs):
         if isinstance(policy, str):
             raise TypeError(f"policy: expected a policy object, got the name {policy!r} (resolve it with "
                             "pace_twin.policies.twin.twin_runner or pace_twin.policies.make)")
+        from pace_twin.envs.twin_env import PaceTwinEnv
+
         self.policy = policy
-        self.twin = self.twin_factory(dataset=dataset, split=split, estimator=estimator,
-                                      estimator_params=estimator_params, phase=phase, lam=lam,
-                                      max_decisions=max_decisions, demonstrations=demonstrations,
-                                      robot_xml=robot_xml, press_button=press_button)
         self.seed = int(seed)
-        self._wall = 0.0
         t0 = _time.perf_counter()
-        self.twin.reset(self.seed)
+        self.env = PaceTwinEnv(twin_factory=self.twin_factory, **env_kwargs)
+        self.twin = self.env.twin
+        self._stepping = self.env.stepping(seed=self.seed, reset=True)
+        next(self._stepping)
         self.policy.reset(seed=self.seed)
-        self._first = True
-        self._wall += _time.perf_counter() - t0
+        self._over = False
+        self._wall = _time.perf_counter() - t0
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -678,35 +775,27 @@ class TwinRunner:
 
     @property
     def done(self) -> bool:
-        return self.twin.done or self.twin.truncated
+        return self._over or self.twin.done or self.twin.truncated
 
     @property
     def camera_names(self) -> tuple[str, ...]:
         return self.twin.scene.camera_names
 
-    def _decide(self) -> None:
-        twin = self.twin
-        twin.charge()
-        info = twin.info()
-        if self._first:
-            info["timeline"] = twin.timeline.to_dict()
-            self._first = False
-        twin.decide(int(self.policy.act(twin.observation(), info)))
-
     def advance(self, seconds: float) -> None:
-        """Step physics and all logic by ``seconds`` of simulated time (less if the episode ends)."""
+        """Step the episode by ``seconds`` of simulated time (less if it ends), deciding where it must."""
         t0 = _time.perf_counter()
-        twin = self.twin
-        target = twin._n + _steps(seconds)
-        while twin._n < target and not self.done:
-            if twin.decision_pending:
-                self._decide()
-                continue
-            twin._advance(target - twin._n)
-        if twin.decision_pending and not self.done:
-            self._decide()
-        if twin.done:
-            twin.charge()
+        target = self.twin.time + max(0.0, float(seconds))
+        while not self._over:
+            try:
+                self._stepping.send(target)
+                break  # paused at the target
+            except StopIteration as stop:
+                obs, _, terminated, truncated, info = stop.value
+                if terminated or truncated:
+                    self._over = True
+                    break
+                self._stepping = self.env.stepping(int(self.policy.act(obs, info)))
+                next(self._stepping)
         self._wall += _time.perf_counter() - t0
 
     def run(self) -> dict:
@@ -720,39 +809,13 @@ class TwinRunner:
         return self.twin.status(getattr(self.policy, "name", type(self.policy).__name__))
 
     def summary(self) -> dict:
-        """The ``pace-twin twin run`` JSON: times, cubes, joint actions, waits, cost, actions, IK residuals."""
+        """The ``pace-twin twin run`` JSON: :meth:`Twin.summary` with the policy, seed and timing."""
         twin = self.twin
-        robot_wait = sum(w["robot_wait"] for w in twin.ledger.waits(twin.time).values())
-        human_wait = sum(w["human_wait"] for w in twin.ledger.waits(twin.time).values())
-        import pace_twin
-
-        return {
-            "policy": getattr(self.policy, "name", type(self.policy).__name__),
-            "seed": self.seed,
-            "split": twin.split,
-            "estimator": twin.estimator_name if twin.use_phase else None,
-            "sim_time_s": twin.time,
-            "wall_time_s": self._wall,
-            "real_time_factor": (twin.time + twin._origin * TIMESTEP) / self._wall if self._wall > 0 else None,
-            "done": twin.done,
-            "truncated": twin.truncated,
-            "cubes_sorted": twin.cubes_sorted,
-            "cubes_missed": twin.cubes_missed,
-            "joint_actions_done": twin.joint_done,
-            "decisions": twin.decision_count,
-            "waits": twin.ledger.waits(twin.time),
-            "cost": robot_wait + twin.ledger.lam * human_wait,
-            "lam": twin.ledger.lam,
-            "actions": twin.actions,
-            "events": [{"time": t, "event": e} for t, e in twin.events],
-            "grasps": [{"time": t - twin._origin * TIMESTEP, "object": o, "held": ok} for t, o, ok in twin.executor.grasps],
-            "timeline": twin.timeline.to_dict(),
-            "ik_residuals": twin.ik_residuals(),
-            "physics_step_s": TIMESTEP,
-            "robot_offset_s": twin._origin * TIMESTEP,
-            "pace_twin_version": pace_twin.__version__,
-            "cubes_per_colour": CUBES_PER_COLOUR,
-        }
+        out = {"policy": getattr(self.policy, "name", type(self.policy).__name__), "seed": self.seed,
+               **twin.summary()}
+        out["wall_time_s"] = self._wall
+        out["real_time_factor"] = (twin.time + twin.robot_offset) / self._wall if self._wall > 0 else None
+        return out
 
 
 def run_episode(policy, seed: int, **kwargs) -> dict:

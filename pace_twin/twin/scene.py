@@ -9,11 +9,17 @@ bins, each other and the robot; chair parts touch only the robot (so a grasp can
 else is held by weld equality constraints, which is also how the magnet seats work:
 
 - ``{part}_rest``: the part lies where it is (weld to the world; active at the start),
-- ``{part}_robot``: held by the gripper (weld to the Panda's hand),
+- ``{part}_robot``: held by the gripper (weld to the Panda's hand), engaged only once both finger pads
+  press on the part (:mod:`pace_twin.twin.skills`),
 - ``{part}_human``: held by the human hand (weld to the mocap hand),
-- ``{part}_seat``: snapped into its magnet seat (weld to the seat's body at the seated pose),
+- ``{part}_seat``: snapped into its magnet seat (weld to the seat's body at the seated pose).
 
-plus ``cube_{i}_robot`` for every cube. :class:`Scene` keeps the ids and the activation helpers.
+Cubes have no weld at all: the gripper holds them by contact and friction alone (the Panda's finger pads:
+``condim`` 4, friction 1.5, priority over the cube's geom, :mod:`pace_twin.twin.robot`; the cube's own
+friction 1.0 acts on the tables and bins). There are ``CUBES_PER_COLOUR`` cubes of each colour: eight
+lie in the tray, the others wait in the feeder's magazine under the sorting table (``MAGAZINE``), from
+where the feeder drops one into a free tray slot when the robot has taken a cube
+(:class:`pace_twin.twin.robot_side.Feeder`). :class:`Scene` keeps the ids and the activation helpers.
 """
 
 from __future__ import annotations
@@ -31,6 +37,9 @@ __all__ = [
     "CAMERAS",
     "CUBES_PER_COLOUR",
     "TRAY_SLOTS",
+    "TRAY_CUBES",
+    "MAGAZINE",
+    "FEEDER_DROP",
     "CHAIR_PARTS",
     "TIMESTEP",
     "build_spec",
@@ -42,13 +51,21 @@ __all__ = [
 
 TIMESTEP = 0.002  # physics step, s
 CAMERAS = ("overview", "shoulder", "assembly")
-CUBES_PER_COLOUR = 2
+CUBES_PER_COLOUR = 4
+#: Cubes in the tray at the start (one of the nine slots stays free).
+TRAY_CUBES = 8
 #: Tray slots (9, 3): a 3 x 3 grid spanning the cube spawn square; the cubes take 8, one stays free.
 TRAY_SLOTS = np.array(
     [[wc.CUBE_SPAWN_CENTRE[0] + dx, wc.CUBE_SPAWN_CENTRE[1] + dy, wc.CUBE_SPAWN_CENTRE[2]]
      for dx in (-wc.CUBE_SPAWN_HALF_EXTENT, 0.0, wc.CUBE_SPAWN_HALF_EXTENT)
      for dy in (-wc.CUBE_SPAWN_HALF_EXTENT, 0.0, wc.CUBE_SPAWN_HALF_EXTENT)]
 )
+#: (CUBES_PER_COLOUR * 4 - TRAY_CUBES, 3) where the feeder's magazine keeps its cubes: on the floor under the
+#: sorting table, out of the robot's way, m.
+MAGAZINE = np.array([[wc.SORTING_TABLE.centre[0], -0.35 + 0.1 * k, wc.CUBE_SIZE / 2]
+                     for k in range(CUBES_PER_COLOUR * len(wc.CUBE_COLOURS) - TRAY_CUBES)])
+#: Height above its slot from which the feeder drops a cube into the tray, m.
+FEEDER_DROP = 0.03
 CHAIR_PARTS = ("left_side", "rail_0", "rail_1", "rail_2", "rail_3", "screw_0", "screw_1", "screw_2",
                "allen_key_0", "allen_key_1")
 ATTACHMENTS = ("rest", "robot", "human", "seat")
@@ -153,7 +170,8 @@ def _add_cubes(spec: mujoco.MjSpec) -> list[tuple[str, str]]:
     for k in range(CUBES_PER_COLOUR):
         for colour in wc.CUBE_COLOURS:
             name = f"cube_{i}"
-            body = spec.worldbody.add_body(name=name, pos=list(TRAY_SLOTS[i]))
+            start = TRAY_SLOTS[i] if i < TRAY_CUBES else MAGAZINE[i - TRAY_CUBES]
+            body = spec.worldbody.add_body(name=name, pos=list(start))
             body.add_freejoint(name=f"{name}_free")
             geom = _box(body, name, (0, 0, 0), (wc.CUBE_SIZE,) * 3, wc.CUBE_RGBA[colour],
                         contype=_CUBE, conaffinity=_WORLD | _ROBOT | _CUBE)
@@ -255,7 +273,7 @@ def _add_cameras_and_lights(spec: mujoco.MjSpec) -> None:
         light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
 
 
-def _add_welds(spec: mujoco.MjSpec, cubes: list[tuple[str, str]], robot_hand: str | None) -> None:
+def _add_welds(spec: mujoco.MjSpec, robot_hand: str | None) -> None:
     seats = seat_poses()
 
     def weld(name, body1, body2, active, relpose=None, solref=(0.01, 1.0)):
@@ -278,9 +296,6 @@ def _add_welds(spec: mujoco.MjSpec, cubes: list[tuple[str, str]], robot_hand: st
         if part in seats:
             seat_body, rel = seats[part]
             weld(f"{part}_seat", seat_body, part, False, rel)
-    if robot_hand is not None:
-        for name, _ in cubes:
-            weld(f"{name}_robot", robot_hand, name, False)
 
 
 def build_spec(*, robot=True, robot_xml=None) -> tuple[mujoco.MjSpec, list[tuple[str, str]], object | None]:
@@ -310,7 +325,7 @@ def build_spec(*, robot=True, robot_xml=None) -> tuple[mujoco.MjSpec, list[tuple
 
         adapter = attach_panda(spec, prefix=ROBOT_PREFIX, robot_xml=robot_xml)
         _filter_robot_contacts(spec, adapter)
-    _add_welds(spec, cubes, adapter.hand_body if adapter is not None else None)
+    _add_welds(spec, adapter.hand_body if adapter is not None else None)
     return spec, cubes, adapter
 
 

@@ -1,20 +1,29 @@
 """Robot skills of the twin: move to, pick, place, hand over, co-transport, home.
 
 :class:`SkillLibrary` has these primitives (``move_to``, ``pick``, ``place``, ``home`` give segments,
-``hand_over`` and ``co_transport`` whole joint-action skills) and composes the robot's actions from them:
-a sorting move (``sort`` = pick + place + home), the preparatory actions (``prepare_side``,
-``prepare_key``) and the homing actions.
+``hold`` and ``lower_side`` pieces of the joint actions) and the planned, nominal robot actions built from
+them: a sorting move (``sort`` = pick + place + home), the preparatory actions (``prepare_side``,
+``prepare_key``) and the homing actions. What the robot actually does, with checks and retries, is
+composed from the same primitives by :mod:`pace_twin.twin.robot_side`.
 
 A skill is planned once, when it starts, as a list of :class:`Segment`: joint motions (mink IK to
 Cartesian goals, whose solutions are cached per named goal, then a ruckig trajectory through the joint
 waypoints, sampled once at the physics rate into a table of actuator commands) and gripper actions (the
-arm holds still while the fingers open or close). Executing a skill is then a table look-up per physics
-step, so a skill's duration is known when it starts and comes from the motion itself.
+arm holds still while the fingers open or close, or until a condition measured in ``MjData`` holds).
+Executing a skill is a table look-up per physics step; ``SkillExecutor.step(data, rate)`` advances the
+table by ``rate`` rows per step (interpolating the commands, the velocity feed-forward scaled by
+``rate``), so that a safety monitor can slow the arm down or stop it (rate 0): the time spent slowed is
+part of the skill's time. A segment that waits for a condition (``until``) or closes on an object
+(``grasp``) ends when the physics says so, not after a fixed time: a skill's duration comes from the
+motion and from what happens in the scene.
 
-Grasping: closing the gripper on an object welds it to the hand as soon as both fingers touch it (the
-weld keeps the grasp robust); the fingers then hold their width, resting on the object. Opening the gripper
-releases the weld; a released cube falls, a chair part is handed to whoever takes it (the human hand, a
-magnet seat).
+Grasping: a closing segment ends as soon as both finger pads touch the object and the fingers have
+stopped (``grasp_holds``), at the latest after ``GRIP_CLOSE_S``. A cube is then held by contact and
+friction alone; a chair part (whose geoms touch only the fingers) is welded to the hand at that moment,
+when the physical grasp already holds, and only then leaves its rest weld. With ``executor.slip`` set (the
+``grasp_slip`` fault) the pads are frictionless for that grasp and no weld engages: the object stays
+behind when the arm lifts, which the robot's lift check notices. Opening the gripper releases the weld; a
+released cube falls, a chair part is handed to whoever takes it (the human hand, a magnet seat).
 
 Goals of the workcell (``SkillLibrary``): the tray slots and bins of the sorting task, the left side's
 grasp on the warehouse table, above its seat and at its seat, the Allen keys, the hand-over point; every
@@ -48,9 +57,16 @@ __all__ = [
     "GRIP_CLOSE_S",
     "GRIP_OPEN_S",
     "CO_TRANSPORT_SCALING",
+    "CHECK_EVERY",
 ]
 
-GRIP_CLOSE_S = 0.4  # closing the gripper on an object, s
+#: Conditions (``until``, grasps) are checked every this many physics steps (4 ms), and on a segment's
+#: first step.
+CHECK_EVERY = 2
+#: The fingers have stopped closing once both move slower than this, m/s.
+_FINGER_STOPPED = 0.01
+
+GRIP_CLOSE_S = 0.4  # closing the gripper on an object, at most, s
 GRIP_OPEN_S = 0.3  # opening it, s
 CUBE_OPEN_WIDTH = 0.06  # between tray neighbours the fingers open to 60 mm, m
 PART_OPEN_WIDTH = 0.08
@@ -70,10 +86,15 @@ class Segment:
 
     Attributes:
         ctrl: (n, 7) arm actuator commands at the physics rate (a joint motion), or (1, 7) (hold still).
+        feedforward: (n, 7) the velocity feed-forward part of ``ctrl`` (scaled by the executor's rate), or
+            None for a hold.
         gripper: gripper opening (m) commanded when the segment starts, or None to leave it.
-        grasp: object body whose weld to the hand is made once both fingers touch it in this segment.
+        grasp: object body the fingers close on: the segment ends once the grasp holds (both pads on
+            it, fingers stopped); ``duration`` is then the most it may take.
         release: object body released from the hand when the segment starts.
         handoff: (part, holder) the part is given to when the segment starts (``"seat"``, ``"human"``).
+        until: a condition on ``MjData`` ending the segment (checked every ``CHECK_EVERY`` steps);
+            ``duration`` is then the most it may take (the executor records a time-out).
         label: what the segment does (for logs).
     """
 
@@ -84,6 +105,8 @@ class Segment:
     release: str | None = None
     handoff: tuple[str, str] | None = None
     label: str = ""
+    until: object = None
+    feedforward: np.ndarray | None = None
 
     def __post_init__(self):
         self.steps = max(1, int(round(self.duration / TIMESTEP)))
@@ -91,7 +114,8 @@ class Segment:
 
 @dataclass
 class Skill:
-    """A named, fully planned robot action: segments back to back; ``duration`` s in total."""
+    """A named, planned piece of a robot action: segments back to back; ``duration`` s in total when no
+    condition ends a segment early (the planned, nominal time)."""
 
     name: str
     segments: list[Segment]
@@ -116,8 +140,12 @@ class SkillLibrary:
     """
 
     def __init__(self, robot, *, velocity_scaling: float = DEFAULT_VELOCITY_SCALING,
-                 acceleration_scaling: float = DEFAULT_ACCELERATION_SCALING, robot_xml=None):
+                 acceleration_scaling: float = DEFAULT_ACCELERATION_SCALING, robot_xml=None,
+                 handover_point=None):
         self.robot = robot
+        self.handover_point = np.array(wc.HANDOVER_POINT if handover_point is None else handover_point, float)
+        if self.handover_point.shape != (3,) or not np.isfinite(self.handover_point).all():
+            raise ValueError(f"handover_point: expected 3 finite coordinates (m), got {handover_point!r}")
         self.velocity_scaling = float(velocity_scaling)
         self.acceleration_scaling = float(acceleration_scaling)
         self.ik = InverseKinematics(robot_xml, min_clearance=0.002)
@@ -184,7 +212,7 @@ class SkillLibrary:
         # the key may be offered at any yaw: the one needing the least wrist travel from key 0's pick
         self.goal("key0_grasp", wc.ALLEN_KEY_STARTS[0] + [0, 0, KEY_GRASP_UP])
         self.goal("key0_above", wc.ALLEN_KEY_STARTS[0] + [0, 0, ABOVE], near="key0_grasp")
-        handover = self.goal("handover", wc.HANDOVER_POINT, yaw=_YAWS, near="key0_above")
+        handover = self.goal("handover", self.handover_point, yaw=_YAWS, near="key0_above")
         return {"above": above, "grasp": grasp, "handover": handover}
 
     # --- segments ----------------------------------------------------------------------------------------
@@ -200,13 +228,18 @@ class SkillLibrary:
             n = max(1, int(round(traj.duration / TIMESTEP)))
             times = np.arange(1, n + 1) * TIMESTEP  # the command for the step ending at that time
             q, qd, _ = traj.sample_grid(times)
-            cached = (q + self._feedforward * qd, n * TIMESTEP)
+            ff = self._feedforward * qd
+            cached = (q + ff, ff, n * TIMESTEP)
             self._tables[key] = cached
-        ctrl, duration = cached
-        return Segment(duration, ctrl, label="move " + " -> ".join(names))
+        ctrl, ff, duration = cached
+        return Segment(duration, ctrl, feedforward=ff, label="move " + " -> ".join(names))
 
     def _hold(self, name: str, duration: float, **kw) -> Segment:
         return Segment(float(duration), self._goals[name][None, :].copy(), **kw)
+
+    def hold(self, name: str, duration: float, **kw) -> Segment:
+        """Hold still at goal ``name`` for ``duration`` s (with ``until``: at most that long)."""
+        return self._hold(name, duration, **kw)
 
     # --- skills: the primitives ---------------------------------------------------------------------------
     def move_to(self, *goals: str, scaling: float | None = None, gripper: float | None = None) -> Segment:
@@ -214,6 +247,13 @@ class SkillLibrary:
         seg = self._motion(tuple(goals), scaling)
         seg.gripper = gripper
         return seg
+
+    def pick_goals(self, name: str, position, yaw: float | tuple = 0.0, near: str = "home") -> tuple[str, str]:
+        """Goals ``name`` (TCP at ``position`` (3,) m, pointing down at ``yaw``) and ``name_above`` (``ABOVE``
+        higher): the names of the approach and grasp goals, for a pick of an object lying there."""
+        self.goal(name, position, yaw, near=near)
+        self.goal(f"{name}_above", np.asarray(position, float) + [0, 0, ABOVE], yaw, near=name)
+        return f"{name}_above", name
 
     def pick(self, start: str, above: str, at: str, obj: str, open_width: float) -> list[Segment]:
         """From ``start``, open, approach from ``above``, descend to ``at`` and close on ``obj``."""
@@ -229,29 +269,7 @@ class SkillLibrary:
         """Back to the home pose, through ``via`` (the first is where the arm is)."""
         return self.move_to(*via, "home")
 
-    def co_transport(self, reach_s: float, settle_s: float, after_s: float) -> Skill:
-        """Joint action A1: wait ``reach_s`` for the hand, lower the side into its seat together (slowly),
-        the seat's magnet takes it, let go, hold ``after_s`` while the hand moves on."""
-        self.side_goals()
-        return Skill("joint_A1", [
-            self._hold("side_meet", reach_s, label="wait for the hand"),
-            self.move_to("side_meet", "side_seat", scaling=CO_TRANSPORT_SCALING),
-            self._hold("side_seat", settle_s, handoff=("left_side", "seat"), label="seat the side"),
-            self._hold("side_seat", GRIP_OPEN_S, gripper=PART_OPEN_WIDTH, label="let go"),
-            self._hold("side_seat", after_s, label="hold"),
-        ], self._goals["side_seat"])
-
-    def hand_over(self, k: int, reach_s: float, after_s: float) -> Skill:
-        """Joint action A2/A3: hold key ``k`` at the hand-over point until the hand has it, then let go."""
-        self.key_goals(k)
-        return Skill(f"joint_A{k + 2}", [
-            self._hold("handover", reach_s, label="wait for the hand"),
-            self._hold("handover", GRIP_OPEN_S, gripper=PART_OPEN_WIDTH, handoff=(f"allen_key_{k}", "human"),
-                       label="let go"),
-            self._hold("handover", after_s, label="hold"),
-        ], self._goals["handover"])
-
-    # --- skills: the robot's actions -----------------------------------------------------------------------
+    # --- skills: the robot's actions, as planned (the nominal timeline) ------------------------------------
     def sort(self, slot: int, colour: str, cube: str) -> Skill:
         """Sorting move: pick ``cube`` from tray ``slot``, drop it into the bin of ``colour``, home."""
         self.slot_goals(slot)
@@ -280,6 +298,11 @@ class SkillLibrary:
             self.move_to(at, above, "handover"),
         ], self._goals["handover"])
 
+    def lower_side(self) -> Segment:
+        """The co-transport of A1: the side, held with the human, lowered from above its seat into it (slowly)."""
+        self.side_goals()
+        return self.move_to("side_meet", "side_seat", scaling=CO_TRANSPORT_SCALING)
+
     def home_from_side(self) -> Skill:
         """Homing after A1: retreat from the seated side, then home."""
         self.side_goals()
@@ -293,85 +316,129 @@ class SkillLibrary:
 
 @dataclass
 class SkillExecutor:
-    """Runs one skill at a time at the physics rate: commands from the tables, gripper, grasp welds.
+    """Runs one skill at a time at the physics rate: commands from the tables, gripper, grasps, conditions.
 
-    Call :meth:`start` with a skill and the physics time, then :meth:`step` before every ``mj_step``;
-    it returns True on the step the skill ends. ``log`` records (time, skill, segment label) of
-    every segment start, ``grasps`` (time, object, fingers touching) of every grasp attempt.
+    Call :meth:`start` with a skill, then :meth:`step` before every ``mj_step``; it returns True on the
+    step the skill ends. ``log`` records (time, skill, segment label) of every segment start, ``grasps``
+    (time, object, held) of every grasp attempt (held: both pads on the object and the fingers stopped),
+    ``timeouts`` (time, skill, segment label) of every ``until`` segment whose condition never held.
+    ``slip``: the next grasps slip (frictionless pads, no weld): the ``grasp_slip`` fault.
     """
 
     scene: object
     skill: Skill | None = None
     t0: float = 0.0
+    slip: bool = False
     _seg: int = 0
-    _k: int = 0
+    _k: float = 0.0
+    _n: int = 0
     _grasp_pending: str | None = None
     log: list[tuple[float, str, str]] = field(default_factory=list)
     grasps: list[tuple[float, str, bool]] = field(default_factory=list)
+    timeouts: list[tuple[float, str, str]] = field(default_factory=list)
 
     def __post_init__(self):
         robot = self.scene.robot
+        m = self.scene.model
         self._act = robot.actuator_ids
-        self._finger_bodies = set(int(b) for b in self.scene.model.jnt_bodyid[robot.finger_ids])
-        self._geom_body = self.scene.model.geom_bodyid
+        self._finger_bodies = np.array(sorted(int(b) for b in m.jnt_bodyid[robot.finger_ids]))
+        self._finger_dofs = m.jnt_dofadr[robot.finger_ids]
+        self._geom_body = m.geom_bodyid
+        self._pads = robot.finger_geom_ids
+        self._pad_friction = m.geom_friction[self._pads].copy()
+        self._cubes = {name for name, _ in self.scene.cubes}
 
     @property
     def busy(self) -> bool:
         return self.skill is not None
 
     def start(self, skill: Skill, data: mujoco.MjData) -> None:
-        self.skill, self.t0, self._seg, self._k = skill, float(data.time), 0, 0
+        self.skill, self.t0, self._seg, self._k = skill, float(data.time), 0, 0.0
         self._enter(data)
 
     def _enter(self, data: mujoco.MjData) -> None:
         seg = self.skill.segments[self._seg]
+        self._n = 0
         self.log.append((float(data.time), self.skill.name, seg.label))
         robot = self.scene.robot
         if seg.handoff is not None:
             self.scene.attach(data, *seg.handoff)
         if seg.release is not None:
-            if self.scene.holder(data, seg.release) == "robot":
+            if seg.release not in self._cubes and self.scene.holder(data, seg.release) == "robot":
                 self.scene.release(data, seg.release)
         if seg.gripper is not None:
             robot.set_gripper(data, seg.gripper)
         self._grasp_pending = seg.grasp
+        # a slipping grasp: the pads lose their friction while they close on the object and lift it
+        if self.slip and seg.grasp:
+            self.scene.model.geom_friction[self._pads, 0] = 0.0
 
-    def _touching(self, data: mujoco.MjData, body: int) -> bool:
+    def end_slip(self) -> None:
+        """The slipping grasp is over: the pads' friction as compiled."""
+        self.slip = False
+        self.scene.model.geom_friction[self._pads] = self._pad_friction
+
+    def touching(self, data: mujoco.MjData, body: int) -> bool:
+        """Both fingers touch ``body`` (from ``data.contact``)."""
         n = data.ncon
         if n == 0:
             return False
-        geoms = data.contact.geom[:n]
-        b = self._geom_body[geoms]
-        fingers = set()
-        for b1, b2 in b:
-            if b1 == body and b2 in self._finger_bodies:
-                fingers.add(b2)
-            elif b2 == body and b1 in self._finger_bodies:
-                fingers.add(b1)
-        return len(fingers) == 2
+        b = self._geom_body[data.contact.geom[:n]]
+        hit = ((b[:, 0] == body)[:, None] & (b[:, 1:2] == self._finger_bodies)) | \
+              ((b[:, 1] == body)[:, None] & (b[:, 0:1] == self._finger_bodies))
+        return bool(hit.any(axis=0).all())
 
-    def step(self, data: mujoco.MjData) -> bool:
-        """Command the arm for the coming physics step; True when the skill has just ended."""
+    def grasp_holds(self, data: mujoco.MjData, body: int) -> bool:
+        """Both pads on ``body`` and the fingers stopped closing: the grasp holds."""
+        return bool(np.all(np.abs(data.qvel[self._finger_dofs]) < _FINGER_STOPPED)) and self.touching(data, body)
+
+    def _grasped(self, data: mujoco.MjData) -> None:
+        obj = self._grasp_pending
+        self._grasp_pending = None
+        self.grasps.append((float(data.time), obj, True))
+        if obj in self._cubes or self.slip:
+            return  # friction holds a cube (a slipping grasp holds nothing)
+        # a chair part touches only the fingers: the weld carries it, engaged now that the grasp holds
+        self.scene.attach(data, obj, "robot")
+        self.scene.robot.set_gripper(data, max(0.0, self.scene.robot.gripper_width(data) - 0.001))
+
+    def step(self, data: mujoco.MjData, rate: float = 1.0) -> bool:
+        """Command the arm for the coming physics step, advancing the skill by ``rate`` in [0, 1] table rows
+        (1: as planned, 0: stopped); True when the skill has just ended."""
         if self.skill is None:
             return False
         seg = self.skill.segments[self._seg]
-        row = self._k if self._k < len(seg.ctrl) else len(seg.ctrl) - 1
-        data.ctrl[self._act] = seg.ctrl[row]
-        if self._grasp_pending is not None:
-            body = self.scene.body[self._grasp_pending]
-            if self._touching(data, body):
-                self.scene.attach(data, self._grasp_pending, "robot")
-                # the fingers stay where they touched it (the weld holds it from now on)
-                self.scene.robot.set_gripper(data, max(0.0, self.scene.robot.gripper_width(data) - 0.001))
-                self.grasps.append((float(data.time), self._grasp_pending, True))
-                self._grasp_pending = None
-        self._k += 1
-        if self._k >= seg.steps:
-            if self._grasp_pending is not None:  # closed without both fingers on it: nothing held
+        n = len(seg.ctrl)
+        k = self._k
+        i = int(k)
+        if i >= n - 1:
+            cmd = seg.ctrl[n - 1]
+        else:
+            f = k - i
+            cmd = seg.ctrl[i] if f == 0.0 else seg.ctrl[i] * (1.0 - f) + seg.ctrl[i + 1] * f
+        if seg.feedforward is not None and rate != 1.0:
+            cmd = cmd - (1.0 - rate) * seg.feedforward[min(i, n - 1)]
+        data.ctrl[self._act] = cmd
+        check = self._n % CHECK_EVERY == 0
+        self._n += 1
+        ended = False
+        if check and self._grasp_pending is not None and self._n > 1:
+            if self.grasp_holds(data, self.scene.body[self._grasp_pending]):
+                self._grasped(data)
+                ended = True
+        if check and seg.until is not None and seg.until(data):
+            ended = True
+        self._k = k + rate
+        if self._k >= seg.steps and not ended:
+            if self._grasp_pending is not None:  # closed without both pads on it: nothing held
                 self.grasps.append((float(data.time), self._grasp_pending, False))
                 self._grasp_pending = None
+            elif seg.until is not None:
+                self.timeouts.append((float(data.time), self.skill.name, seg.label))
+            ended = True
+        if ended:
             self._seg += 1
-            self._k = 0
+            self._k = 0.0
             if self._seg >= len(self.skill.segments):
                 self.skill = None
                 return True

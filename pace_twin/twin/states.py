@@ -27,6 +27,7 @@ class HumanState(Enum):
 
     PENDING = "pending"  #: before episode time 0
     REPLAY = "replay"  #: a human-only action, replaying a demonstration
-    WAITING = "waiting"  #: reached a joint action, waiting for the robot
+    REACHING = "reaching"  #: its part done, the hand on the way to the joint action's hand-over point
+    WAITING = "waiting"  #: the hand at the hand-over point, waiting for the robot
     JOINT = "joint"  #: the joint action with the robot
     DONE = "done"  #: the assembly is done
