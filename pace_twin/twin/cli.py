@@ -31,6 +31,10 @@ def add_commands(subparsers) -> None:
     r.add_argument("--estimator", default=None, help="override the estimator the policy uses")
     r.add_argument("--lam", type=float, default=3.0, help="weight of human idle time (default 3)")
     r.add_argument("--max-decisions", type=int, default=100, help="stop after this many decisions (default 100)")
+    r.add_argument("--faults", default=None, metavar="KEY=VALUE[,KEY=VALUE]",
+                   help="inject faults: grasp_slip (probability a robot grasp slips), part_offset (metres of "
+                        "random misplacement of the side and keys on the warehouse table), hand_late (seconds "
+                        "the hand arrives late at each hand-over); e.g. grasp_slip=0.2,hand_late=1.5")
     add_json(r, "write the episode summary as JSON to PATH ('-': stdout)")
     r.set_defaults(func=_run)
 
@@ -56,18 +60,20 @@ def _run(args) -> int:
 
     from pace_twin.files import check_output_folder
     from pace_twin.policies.twin import run_twin_episode
+    from pace_twin.twin.faults import parse_faults
 
+    faults = parse_faults(args.faults or "")  # a bad key or value: a one-line error before anything runs
     if args.json and args.json != "-":
         check_output_folder(Path(args.json).parent, "--json")
     summary = run_twin_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
-                          max_decisions=args.max_decisions, **dataset_kwargs(args))
+                               max_decisions=args.max_decisions, faults=faults, **dataset_kwargs(args))
     write_json(args.json, summary)
     if args.json == "-":
         return 0
     print(f"{summary['policy']} seed {summary['seed']}: {summary['sim_time_s']:.1f} s simulated in "
           f"{summary['wall_time_s']:.1f} s ({summary['real_time_factor']:.0f}x real time), "
           f"{summary['cubes_sorted']} cubes sorted, {summary['joint_actions_done']} joint actions, "
-          f"cost {summary['cost']:.1f}" + (f" -> {args.json}" if args.json else ""))
+          f"cost {summary['cost']:.1f}, {summary['end_reason']}" + (f" -> {args.json}" if args.json else ""))
     return 0
 
 

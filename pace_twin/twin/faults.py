@@ -2,9 +2,9 @@
 
 :class:`Faults` holds the three keys (all off by default):
 
-- ``grasp_slip``: probability in [0, 1] that a robot grasp slips (its finger pads are frictionless for
-  that grasp, no weld engages, the object stays behind when the arm lifts; the lift check notices and the
-  robot re-plans and retries, :mod:`pace_twin.twin.robot_side`);
+- ``grasp_slip``: probability in [0, 1] that a robot grasp slips (the gripper closes with a weak grip
+  that friction cannot hold the object with, no weld engages, the object stays behind when the arm lifts;
+  the lift check notices and the robot re-plans and retries, :mod:`pace_twin.twin.robot_side`);
 - ``part_offset``: metres of random misplacement of the left side and the Allen keys on the warehouse
   table (a horizontal offset of uniformly drawn direction and a length drawn uniformly in
   ``[0, part_offset]``); the robot plans its pick to where the part lies, or reports it unreachable;

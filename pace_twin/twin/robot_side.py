@@ -39,7 +39,7 @@ import numpy as np
 
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.motion import UnreachableGoalError
-from pace_twin.twin.scene import FEEDER_DROP, MAGAZINE, TRAY_CUBES, TRAY_SLOTS
+from pace_twin.twin.scene import CHAIR_PARTS, FEEDER_DROP, MAGAZINE, TRAY_CUBES, TRAY_SLOTS
 from pace_twin.twin.skills import (
     CUBE_OPEN_WIDTH,
     GRIP_OPEN_S,
@@ -172,16 +172,18 @@ class RobotController:
         feeder: the tray's :class:`Feeder`.
         rng_slip: the generator of the ``grasp_slip`` draws; ``grasp_slip``: its probability.
         log: ``log(text)`` records an episode event at the current time.
+        part_welds: the chair parts welded to the hand once their grasp holds (the others: friction alone).
     """
 
-    def __init__(self, scene, library, feeder: Feeder, rng_slip: np.random.Generator, grasp_slip: float, log):
+    def __init__(self, scene, library, feeder: Feeder, rng_slip: np.random.Generator, grasp_slip: float, log,
+                 part_welds=CHAIR_PARTS):
         self.scene = scene
         self.library = library
         self.feeder = feeder
         self.rng_slip = rng_slip
         self.grasp_slip = float(grasp_slip)
         self.log = log
-        self.executor = SkillExecutor(scene)
+        self.executor = SkillExecutor(scene, weld_parts=frozenset(part_welds))
         self.state = RobotState.SORTING
         self.retries = 0
         self._script = None
@@ -236,7 +238,7 @@ class RobotController:
         return bool(np.linalg.norm(p - self.tcp(data)) < HELD_RADIUS and p[2] > lay_z + LIFTED)
 
     def _part_held(self, data, part: str, lay_z: float) -> bool:
-        return self.scene.holder(data, part) == "robot" and self._position(data, part)[2] > lay_z + LIFTED
+        return bool(self._position(data, part)[2] > lay_z + LIFTED)
 
     def in_bin(self, data, cube: str, colour: str) -> bool:
         pos = self._position(data, cube)
@@ -361,7 +363,7 @@ class RobotController:
         data = self._data
         a = self.scene.qadr["left_side"]
         pos = data.qpos[a:a + 3].copy()
-        nominal = np.allclose(pos, wc.LEFT_SIDE_START, atol=1e-6)
+        nominal = np.allclose(pos, wc.LEFT_SIDE_START, atol=5e-4)
         self.library.side_goals()
         if nominal:
             goals = ("side_above", "side_grasp")
@@ -377,7 +379,7 @@ class RobotController:
         key = f"allen_key_{k}"
         pos = self._position(data, key)
         self.library.key_goals(k)
-        if np.allclose(pos, wc.ALLEN_KEY_STARTS[k], atol=1e-6):
+        if np.allclose(pos, wc.ALLEN_KEY_STARTS[k], atol=5e-4):
             goals = (f"key{k}_above", f"key{k}_grasp")
         else:
             grasp = pos + [0.0, 0.0, 0.0075]
@@ -387,7 +389,6 @@ class RobotController:
 
     def _fetch(self, part: str, goals, lay_z: float, to: str):
         if goals is None:
-            self.log(f"{part} unreachable where it lies")
             return ActionResult(False, f"{part} unreachable at {np.round(self._position(self._data, part), 3).tolist()}",
                                 ends_episode=True)
         retries0 = self.retries
@@ -396,7 +397,6 @@ class RobotController:
         if not ok:
             yield Skill("home", [self.library.home(self._at)], self.library.goal("home"))
             self._at = "home"
-            self.log(f"{part} lost: {why}")
             return ActionResult(False, f"{part} lost: {why}", ends_episode=True, retries=self.retries - retries0)
         yield Skill(f"carry {part}", [self.library.move_to(self._at, to)], self.library.goal(to))
         self._at = to

@@ -61,7 +61,7 @@ from pace_twin.twin.hand import (
     screw_placing_logic,
 )
 from pace_twin.twin.robot_side import HANDOVER_DWELL_S, ActionResult, Feeder, RobotController
-from pace_twin.twin.scene import CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
+from pace_twin.twin.scene import CHAIR_PARTS, CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
 from pace_twin.twin.skills import GRIP_OPEN_S, SIDE_MEET_OFFSET, SkillLibrary
 from pace_twin.twin.states import HumanState, RobotState
 
@@ -113,13 +113,17 @@ class Twin:
         faults: :class:`~pace_twin.twin.faults.Faults` or a mapping of its keys (None: none).
         handover_point: (3,) m where the robot offers a key (default ``workcell.HANDOVER_POINT``).
         max_sim_time_s: the watchdog on simulated time.
+        part_welds: the chair parts whose grasp by the robot engages a weld once the grasp holds (default:
+            all); the others are carried by friction alone (the test that the weld moves no event uses it;
+            the side needs its weld: friction alone lets it turn about 50 deg in the grip).
     """
 
     def __init__(self, *, dataset=None, split: str = "test", estimator: str | None = None,
                  estimator_params: dict | None = None, phase: bool = True, lam: float = 3.0,
                  max_decisions: int = 100, demonstrations: dict | None = None, robot_xml=None,
                  press_button: bool = False, faults=None, handover_point=None,
-                 max_sim_time_s: float = MAX_SIM_TIME_S):
+                 max_sim_time_s: float = MAX_SIM_TIME_S, part_welds=CHAIR_PARTS):
+        self.part_welds = tuple(part_welds)
         self.press_button = bool(press_button)
         self.faults = Faults.of(faults)
         if not (isinstance(max_sim_time_s, (int, float)) and max_sim_time_s > 0):
@@ -222,7 +226,7 @@ class Twin:
         self.log = EpisodeLog(self.lam)
         self.ledger = self.log.ledger
         self.robot = RobotController(self.scene, sk, self.feeder, rng["grasp_slip"], self.faults.grasp_slip,
-                                     lambda what: self.log.event(self.time, what))
+                                     lambda what: self.log.event(self.time, what), self.part_welds)
         self.cubes_sorted = 0
         self.cubes_missed = 0
         self.joint_done = 0
@@ -501,6 +505,7 @@ class Twin:
         m, d = self.model, self.data
         robot = self.robot
         limit = self._origin + _steps(self.max_sim_time_s)
+        unstable = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
         for _ in range(n_steps):
             if self._decision_pending or self.done:
                 return
@@ -512,13 +517,15 @@ class Twin:
             self._n = n + 1
             if result is not None:
                 self._robot_action_ended(result)
-            if self._n >= limit and not self.done:
+            if unstable.number:  # MuJoCo has reset the state: nothing after this would mean anything
+                self._end(f"physics unstable (MuJoCo reset the state) at {self.time:.3f} s")
+            elif self._n >= limit and not self.done:
                 self._end(f"watchdog: the episode ran {self.max_sim_time_s:g} s of simulated time")
 
     def run_until(self, t: float) -> bool:
         """Advance to episode time ``t`` s, or less: to the next decision point or the end (True then)."""
         while not (self._decision_pending or self.done):
-            left = _steps(t - self.time)
+            left = 10_000 if t == np.inf else _steps(t - self.time)
             if left <= 0:
                 return False
             self._advance(min(left, 10_000))

@@ -310,6 +310,10 @@ def build_spec(*, robot=True, robot_xml=None) -> tuple[mujoco.MjSpec, list[tuple
     spec.modelname = "pace_twin_workcell"
     spec.option.timestep = TIMESTEP
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    # grasps hold by friction: elliptic friction cones with a high impedance ratio keep a held object from
+    # creeping out of the pads (MuJoCo's soft contacts otherwise let a heavy part, the 1.5 kg side, slide)
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+    spec.option.impratio = 10.0
     # bodies at rest (cubes in the tray, parts on the tables) sleep: physics costs only what moves
     spec.option.enableflags |= int(mujoco.mjtEnableBit.mjENBL_SLEEP)
     spec.visual.global_.offwidth = 1280

@@ -21,8 +21,9 @@ Grasping: a closing segment ends as soon as both finger pads touch the object an
 stopped (``grasp_holds``), at the latest after ``GRIP_CLOSE_S``. A cube is then held by contact and
 friction alone; a chair part (whose geoms touch only the fingers) is welded to the hand at that moment,
 when the physical grasp already holds, and only then leaves its rest weld. With ``executor.slip`` set (the
-``grasp_slip`` fault) the pads are frictionless for that grasp and no weld engages: the object stays
-behind when the arm lifts, which the robot's lift check notices. Opening the gripper releases the weld; a
+``grasp_slip`` fault) the gripper closes with a weak grip (``SLIP_GRIP_FORCE`` instead of its 70 N, as a
+faulty finger drive would) that friction cannot hold the object with, and no weld engages: the object
+slides out or stays behind when the arm lifts, which the robot's lift check notices. Opening the gripper releases the weld; a
 released cube falls, a chair part is handed to whoever takes it (the human hand, a magnet seat).
 
 Goals of the workcell (``SkillLibrary``): the tray slots and bins of the sorting task, the left side's
@@ -47,7 +48,7 @@ from pace_twin.twin.motion import (
     top_down_rotation,
 )
 from pace_twin.twin.robot import HOME_Q
-from pace_twin.twin.scene import TIMESTEP, TRAY_SLOTS
+from pace_twin.twin.scene import CHAIR_PARTS, TIMESTEP, TRAY_SLOTS
 
 __all__ = [
     "Segment",
@@ -63,6 +64,9 @@ __all__ = [
 #: Conditions (``until``, grasps) are checked every this many physics steps (4 ms), and on a segment's
 #: first step.
 CHECK_EVERY = 2
+#: The gripper's force during a slipping grasp (the ``grasp_slip`` fault), N: friction (1.5 at the pads) then
+#: holds less than a cube's weight.
+SLIP_GRIP_FORCE = 0.1
 #: The fingers have stopped closing once both move slower than this, m/s.
 _FINGER_STOPPED = 0.01
 
@@ -322,13 +326,16 @@ class SkillExecutor:
     step the skill ends. ``log`` records (time, skill, segment label) of every segment start, ``grasps``
     (time, object, held) of every grasp attempt (held: both pads on the object and the fingers stopped),
     ``timeouts`` (time, skill, segment label) of every ``until`` segment whose condition never held.
-    ``slip``: the next grasps slip (frictionless pads, no weld): the ``grasp_slip`` fault.
+    ``slip``: the next grasps slip (a weak grip, no weld): the ``grasp_slip`` fault. ``weld_parts``: the
+    chair parts welded to the hand once the grasp holds (default: all); the others are carried by friction
+    alone (what shows that the weld changes no event).
     """
 
     scene: object
     skill: Skill | None = None
     t0: float = 0.0
     slip: bool = False
+    weld_parts: frozenset = frozenset(CHAIR_PARTS)
     _seg: int = 0
     _k: float = 0.0
     _n: int = 0
@@ -344,8 +351,7 @@ class SkillExecutor:
         self._finger_bodies = np.array(sorted(int(b) for b in m.jnt_bodyid[robot.finger_ids]))
         self._finger_dofs = m.jnt_dofadr[robot.finger_ids]
         self._geom_body = m.geom_bodyid
-        self._pads = robot.finger_geom_ids
-        self._pad_friction = m.geom_friction[self._pads].copy()
+        self._grip_force = m.actuator_forcerange[robot.gripper_id].copy()
         self._cubes = {name for name, _ in self.scene.cubes}
 
     @property
@@ -369,14 +375,14 @@ class SkillExecutor:
         if seg.gripper is not None:
             robot.set_gripper(data, seg.gripper)
         self._grasp_pending = seg.grasp
-        # a slipping grasp: the pads lose their friction while they close on the object and lift it
+        # a slipping grasp: a weak grip while the fingers close on the object and lift it
         if self.slip and seg.grasp:
-            self.scene.model.geom_friction[self._pads, 0] = 0.0
+            self.scene.model.actuator_forcerange[robot.gripper_id] = [-SLIP_GRIP_FORCE, SLIP_GRIP_FORCE]
 
     def end_slip(self) -> None:
-        """The slipping grasp is over: the pads' friction as compiled."""
+        """The slipping grasp is over: the gripper's force as compiled."""
         self.slip = False
-        self.scene.model.geom_friction[self._pads] = self._pad_friction
+        self.scene.model.actuator_forcerange[self.scene.robot.gripper_id] = self._grip_force
 
     def touching(self, data: mujoco.MjData, body: int) -> bool:
         """Both fingers touch ``body`` (from ``data.contact``)."""
@@ -398,6 +404,9 @@ class SkillExecutor:
         self.grasps.append((float(data.time), obj, True))
         if obj in self._cubes or self.slip:
             return  # friction holds a cube (a slipping grasp holds nothing)
+        if obj not in self.weld_parts:  # the part leaves its rest; the pads hold it by friction alone
+            self.scene.release(data, obj)
+            return
         # a chair part touches only the fingers: the weld carries it, engaged now that the grasp holds
         self.scene.attach(data, obj, "robot")
         self.scene.robot.set_gripper(data, max(0.0, self.scene.robot.gripper_width(data) - 0.001))
