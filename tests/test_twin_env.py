@@ -40,22 +40,23 @@ def _episode(env, policy, seed):
     return timeline, decisions, total, info
 
 
-def test_waits_in_physics_match_the_event_semantics_of_the_abstract_pomdp(env):
+def test_waits_are_the_times_between_the_physical_events(env):
+    """The waits are measured between events detected in physics, not copied from a timeline: the human's
+    wait of a joint action runs from its hand reaching the hand-over point to the joint start, the robot's
+    from its arrival with the part; the rewards add up to the cost. (Before issue 12 this test asserted
+    that the twin reproduced the abstract POMDP's timeline to 1e-6 s: the physics no longer does.)"""
     for name in ("explicit", "oracle"):
-        timeline, decisions, cost, info = _episode(env, make(name), seed=4)
-        sim = Collaboration(EpisodeDurations.from_dict(timeline))
-        expected = -sum(sim.decide(a).reward for a in decisions)
-        assert sim.done
-        assert cost == pytest.approx(expected, abs=1e-6)
+        _, decisions, cost, info = _episode(env, make(name), seed=4)
         assert cost == pytest.approx(info["cost"], abs=1e-6)
-        for jid, w in sim.waits().items():
-            for key in ("human_wait", "robot_wait"):
-                assert info["waits"][jid][key] == pytest.approx(w[key], abs=1e-6)
-        if name == "explicit":
+        twin = env.unwrapped.twin
+        events = {e: t for t, e in twin.log.events}
+        for jid, w in info["waits"].items():
+            start = events[f"joint action {jid} starts"]
+            assert w["human_wait"] == pytest.approx(start - events[f"human reached {jid}"], abs=1e-9)
+            assert w["robot_wait"] == pytest.approx(start - events[f"robot prepared {jid}"], abs=1e-9)
+        if name == "explicit":  # it assists once the human is there: the robot never waits
             assert all(w["robot_wait"] == 0.0 for w in info["waits"].values())
-            explicit_cost = cost
-        else:
-            assert cost <= explicit_cost + 1e-9  # the oracle is optimal on the same world
+            assert all(w["human_wait"] > 0.0 for w in info["waits"].values())
     assert {"waits", "time", "human_action", "human_action_end", "decision_count", "phase"} <= set(info)
 
 
@@ -148,8 +149,9 @@ def test_fit_durations_writes_a_model_the_abstract_env_loads(short, tmp_path):
     model.save(out)
     loaded = DurationModel.load(out)
     runner = twin_runner("explicit", seed=0, demonstrations=short)
-    assert loaded.prepare[0][0] == pytest.approx(runner.twin.timeline.prepare[0], abs=1e-3)
-    assert loaded.homing[1][0] == pytest.approx(runner.twin.timeline.homing[1], abs=1e-3)
+    assert loaded.prepare[0][0] == pytest.approx(np.mean(samples["prepare_A1"]), abs=1e-4)  # measured in physics
+    assert loaded.prepare[0][0] == pytest.approx(runner.twin.timeline.prepare[0], rel=0.2)  # near the plan
+    assert loaded.homing[1][0] == pytest.approx(runner.twin.timeline.homing[1], abs=1e-3)  # a pure motion
     assert all(5.0 < m < 12.0 for m, _ in loaded.robot_task)
     env = gym.make("pace_twin/PaceAssembly-v0", disable_env_checker=True, durations=loaded, phase=False)
     obs, info = env.reset(seed=0)
@@ -185,7 +187,7 @@ def test_a_rail_that_falls_in_the_demonstration_falls_in_the_twin_and_is_placed_
         assert scene.holder(data, f"rail_{k}") == "seat"
     tops = sorted(tuple(np.round(data.xpos[scene.body[f"rail_{k}"]][:2], 2)) for k in range(4))
     assert tops == sorted(tuple(np.round(s[:2], 2)) for s in wc.RAIL_SLOTS)
-    logged = [e for _, e in runner.twin.events]
+    logged = [e for _, e in runner.twin.log.events]
     assert [e for e in logged if e.startswith(rail)] == [
         f"{rail} falls out of its seat", f"{rail} picked up again", f"{rail} seated again in slot {rail[-1]}"]
     assert not any("seated at the action's end" in e for e in logged)  # the hand placed it again itself

@@ -10,7 +10,8 @@ from pace_twin.assets import asset_path
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.hand import ReplayPath, rail_placing_logic
 from pace_twin.twin.robot import HOME_Q
-from pace_twin.twin.scene import CAMERAS, TIMESTEP, TRAY_SLOTS, build_scene, seat_poses
+from pace_twin.twin.scene import (CAMERAS, CUBES_PER_COLOUR, MAGAZINE, TIMESTEP, TRAY_CUBES, TRAY_SLOTS,
+                                  build_scene, seat_poses)
 from pace_twin.twin.skills import SkillExecutor, SkillLibrary
 
 
@@ -50,9 +51,13 @@ def test_scene_compiles_with_placements_from_the_workcell(scene):
     np.testing.assert_allclose(d.xpos[scene.body["panda/link0"]], wc.ROBOT_BASE, atol=1e-9)
     np.testing.assert_allclose(d.mocap_pos[scene.hand_mocap], wc.HUMAN_REST, atol=1e-9)
     assert scene.camera_names == CAMERAS
-    # cubes: two per colour, with their colour
+    # cubes: CUBES_PER_COLOUR per colour, with their colour; eight in the tray, the rest in the magazine
     colours = [c for _, c in scene.cubes]
-    assert sorted(colours) == sorted(wc.CUBE_COLOURS * 2)
+    assert sorted(colours) == sorted(wc.CUBE_COLOURS * CUBES_PER_COLOUR)
+    for k, (name, _) in enumerate(scene.cubes):
+        start = TRAY_SLOTS[k] if k < TRAY_CUBES else MAGAZINE[k - TRAY_CUBES]
+        np.testing.assert_allclose(d.xpos[scene.body[name]], start, atol=1e-9)
+    assert not any(name.startswith("cube_") for name in scene.eq)  # cubes are held by friction alone
     for name, colour in scene.cubes:
         np.testing.assert_allclose(m.geom(name).rgba, wc.CUBE_RGBA[colour])
         np.testing.assert_allclose(2 * m.geom(name).size, [wc.CUBE_SIZE] * 3)
@@ -133,9 +138,11 @@ def test_only_a_demonstration_with_a_fall_schedules_one():
 def _run_skill(scene, data, skill):
     ex = SkillExecutor(scene)
     ex.start(skill, data)
-    for _ in range(skill.steps):
+    for n in range(skill.steps):  # a grasp ends its segment once it holds: at most the planned steps
         ended = ex.step(data)
         mujoco.mj_step(scene.model, data)
+        if ended:
+            break
     assert ended
     return ex
 
