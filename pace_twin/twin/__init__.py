@@ -12,7 +12,10 @@ seed=0)`` does that and passes the estimator and options explicitly.
 
 Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
 ``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),
-``states`` (the robot's and human's states), ``runner`` (episodes), ``cli`` (``pace-twin twin run | fit-durations``).
+``robot_side`` (the robot's actions checked in physics, retries, the feeder), ``faults`` (fault injection),
+``events`` (the episode's record), ``states`` (the robot's and human's states), ``runner`` (episodes: the
+:class:`Twin`, and :class:`TwinRunner`, which runs a policy through ``PaceTwin-v0``), ``cli``
+(``pace-twin twin run | fit-durations``).
 
 The names below load on first use: importing this package (or ``pace_twin.twin.cli``) does not import
 ``mujoco``, so ``pace-twin --help`` stays fast and ``pace-twin render`` can still choose ``MUJOCO_GL``.
@@ -33,6 +36,7 @@ __all__ = [
     "HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic",
     "Skill", "SkillExecutor", "SkillLibrary",
     "Twin", "TwinRunner", "run_episode", "RobotState", "HumanState",
+    "ActionResult", "Feeder", "RobotController", "Faults", "parse_faults", "EpisodeLog",
 ]
 
 #: Public name -> the submodule of ``pace_twin.twin`` that defines it.
@@ -47,6 +51,9 @@ _LAZY = {
     **dict.fromkeys(("Skill", "SkillExecutor", "SkillLibrary"), "skills"),
     **dict.fromkeys(("Twin", "TwinRunner", "run_episode"), "runner"),
     **dict.fromkeys(("RobotState", "HumanState"), "states"),
+    **dict.fromkeys(("ActionResult", "Feeder", "RobotController"), "robot_side"),
+    **dict.fromkeys(("Faults", "parse_faults"), "faults"),
+    "EpisodeLog": "events",
 }
 
 

@@ -248,6 +248,7 @@ class Twin:
         self._human_start = 0
         self._hand_path = HoldPath(self.trajectories["rail_placing"].positions[0], 0.0, 0.0)
         self._paths: list = []
+        self._press_at = -1
         self._human_done = False
         self._placing = None
         self._phase = 0.0
@@ -305,8 +306,8 @@ class Twin:
             if self.press_button:  # explicit query: the human presses the button, then reaches
                 press = wc.BUTTON + [0.0, 0.0, HAND_UP]
                 paths = [MinJerkPath(here, press, now, 1.0), HoldPath(press, now + 1.0, now + 1.3)]
+                self._press_at = self._n + _steps(1.0)  # logged when the hand is on the button
                 here, now = press, now + 1.3
-                self.log.event(self._t() + 1.0, "button pressed")
             self._paths = paths + _reach(here, self._meet_points[l], now, self.faults.hand_late)
             return
         self._human_state = HumanState.REPLAY
@@ -382,6 +383,8 @@ class Twin:
         elif state in (HumanState.REACHING, HumanState.JOINT) and self._paths:
             now = n * TIMESTEP
             d.mocap_pos[self.scene.hand_mocap] = self._path_position(now)
+            if n == self._press_at:
+                self.log.event(self._t(n), "button pressed")
             if n % _CHECK == 0 and now >= self._paths[-1].end - 1e-9:
                 if state == HumanState.REACHING:
                     self._human_reached()
