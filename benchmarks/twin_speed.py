@@ -45,21 +45,18 @@ def bare_stepping_rate(steps: int = 5000) -> float:
 
 def skill_durations() -> dict:
     from pace_twin.tasks.workcell import CUBE_COLOURS
-    from pace_twin.twin.runner import JOINT_SCRIPT
+    from pace_twin.twin.runner import nominal_joint_durations
     from pace_twin.twin.scene import TRAY_SLOTS, build_scene
     from pace_twin.twin.skills import SkillLibrary
 
     lib = SkillLibrary(build_scene().robot)
     moves = {c: [lib.sort(s, c, "cube_0").duration for s in range(len(TRAY_SLOTS))] for c in CUBE_COLOURS}
-    js = JOINT_SCRIPT
     out = {
         "sorting_move_s": {c: {"mean": float(np.mean(v)), "min": float(min(v)), "max": float(max(v))}
                            for c, v in moves.items()},
         "sorting_move_mean_s": float(np.mean([x for v in moves.values() for x in v])),
         "prepare_s": [lib.prepare_side().duration, lib.prepare_key(0).duration, lib.prepare_key(1).duration],
-        "joint_s": [lib.co_transport(js["reach_s"], js["settle_s"], js["after_s"]).duration,
-                    lib.hand_over(0, js["key_reach_s"], js["key_after_s"]).duration,
-                    lib.hand_over(1, js["key_reach_s"], js["key_after_s"]).duration],
+        "joint_s": list(nominal_joint_durations(lib)),
         "homing_s": [lib.home_from_side().duration, lib.home_from_handover(0).duration,
                      lib.home_from_handover(1).duration],
         "velocity_scaling": lib.velocity_scaling,

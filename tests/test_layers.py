@@ -99,7 +99,7 @@ def test_every_module_is_parsed_and_placed():
     for module in MODULES:
         layer(module)
     assert layer("pace_twin.twin.cli") == "cli" and layer("pace_twin.cli_options") == "cli"
-    assert ("pace_twin.policies.twin", "pace_twin.twin.runner") in EDGES  # function-level imports count
+    assert ("pace_twin.policies.twin", "pace_twin.envs.twin_env") in EDGES  # function-level imports count
 
 
 def test_no_import_points_up():

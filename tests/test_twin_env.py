@@ -12,7 +12,7 @@ from pace_twin.policies import evaluate, make, twin_runner
 from pace_twin.tasks import Collaboration, EpisodeDurations
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
 from pace_twin.tasks.durations import DurationModel
-from pace_twin.twin import TwinRunner
+from pace_twin.policies.twin import TwinRunner
 
 TWIN = "pace_twin/PaceTwin-v0"
 

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from pace_twin.policies import make
-from pace_twin.policies.twin import twin_options
+from pace_twin.policies.twin import TwinRunner, twin_options
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.faults import Faults, parse_faults
-from pace_twin.twin.runner import Twin, TwinRunner
+from pace_twin.twin.runner import Twin
 
 
 class Scripted:

@@ -1,6 +1,6 @@
 """The MuJoCo twin mirroring the live stream: the mocap hand follows it, the robot acts on live decisions.
 
-:class:`LiveTwinRunner` is a :class:`pace_twin.twin.TwinRunner` whose human is the stream instead of a
+:class:`LiveTwinRunner` is a :class:`pace_twin.policies.twin.TwinRunner` whose human is the stream instead of a
 drawn demonstration (:class:`StreamTwin`, a :class:`pace_twin.twin.Twin`): during a human-only action
 the mocap hand follows the stream's positions (linear between samples, :class:`StreamPath`), the
 estimator reads the hand from physics every 0.1 s as in every twin episode, and the action ends by the
@@ -29,10 +29,10 @@ import numpy as np
 
 from pace_twin.live.pipeline import DEFAULT_END_PHASE
 from pace_twin.live.receiver import StreamSample
-from pace_twin.policies.twin import resolve, twin_options
+from pace_twin.policies.twin import TwinRunner, resolve, twin_options
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS
 from pace_twin.twin.hand import HandPath
-from pace_twin.twin.runner import Twin, TwinRunner
+from pace_twin.twin.runner import Twin
 from pace_twin.twin.scene import TIMESTEP
 from pace_twin.twin.states import HumanState
 

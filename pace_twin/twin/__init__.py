@@ -1,7 +1,7 @@
 """The MuJoCo digital twin: the Panda, the workcell scene, the replayed human hand, skills and episodes.
 
     from pace_twin.policies import ExplicitQuery
-    from pace_twin.twin import TwinRunner
+    from pace_twin.policies.twin import TwinRunner
     runner = TwinRunner(ExplicitQuery(), seed=0, phase=False, press_button=True)  # one episode on a seed
     runner.advance(5.0)                          # 5 s of physics and logic
     runner.status()                              # the HUD's numbers
@@ -13,9 +13,9 @@ seed=0)`` does that and passes the estimator and options explicitly.
 Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, ruckig timing),
 ``scene`` (the workcell composed with MjSpec), ``hand`` (the mocap hand), ``skills`` (robot skills),
 ``robot_side`` (the robot's actions checked in physics, retries, the feeder), ``faults`` (fault injection),
-``events`` (the episode's record), ``states`` (the robot's and human's states), ``runner`` (episodes: the
-:class:`Twin`, and :class:`TwinRunner`, which runs a policy through ``PaceTwin-v0``), ``cli``
-(``pace-twin twin run | fit-durations``).
+``events`` (the episode's record), ``states`` (the robot's and human's states), ``runner`` (the episode,
+:class:`Twin`), ``cli`` (``pace-twin twin run | fit-durations``). A policy runs in the twin through
+``PaceTwin-v0`` (:mod:`pace_twin.envs.twin_env`), which :class:`pace_twin.policies.twin.TwinRunner` wraps.
 
 The names below load on first use: importing this package (or ``pace_twin.twin.cli``) does not import
 ``mujoco``, so ``pace-twin --help`` stays fast and ``pace-twin render`` can still choose ``MUJOCO_GL``.
@@ -35,8 +35,8 @@ __all__ = [
     "CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec",
     "HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic",
     "Skill", "SkillExecutor", "SkillLibrary",
-    "Twin", "TwinRunner", "run_episode", "RobotState", "HumanState",
-    "ActionResult", "Feeder", "RobotController", "Faults", "parse_faults", "EpisodeLog",
+    "Twin", "RobotState", "HumanState",
+    "ActionResult", "Feeder", "RobotController", "Faults", "parse_faults", "EpisodeLog", "robot_duration_spread",
 ]
 
 #: Public name -> the submodule of ``pace_twin.twin`` that defines it.
@@ -49,11 +49,11 @@ _LAZY = {
     **dict.fromkeys(("CAMERAS", "TIMESTEP", "Scene", "build_scene", "build_spec"), "scene"),
     **dict.fromkeys(("HandPath", "ReplayPath", "MinJerkPath", "HoldPath", "FollowPath", "PlacingLogic"), "hand"),
     **dict.fromkeys(("Skill", "SkillExecutor", "SkillLibrary"), "skills"),
-    **dict.fromkeys(("Twin", "TwinRunner", "run_episode"), "runner"),
+    "Twin": "runner",
     **dict.fromkeys(("RobotState", "HumanState"), "states"),
     **dict.fromkeys(("ActionResult", "Feeder", "RobotController"), "robot_side"),
     **dict.fromkeys(("Faults", "parse_faults"), "faults"),
-    "EpisodeLog": "events",
+    **dict.fromkeys(("EpisodeLog", "robot_duration_spread"), "events"),
 }
 
 

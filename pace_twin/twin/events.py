@@ -9,10 +9,12 @@ when the human reached a joint action, when the robot was prepared and when the 
 
 from __future__ import annotations
 
+import numpy as np
+
 from pace_twin.tasks.chair_assembly import N_JOINT_ACTIONS
 from pace_twin.tasks.timeline import WaitLedger
 
-__all__ = ["EpisodeLog"]
+__all__ = ["EpisodeLog", "robot_kind", "robot_duration_spread"]
 
 
 class EpisodeLog:
@@ -37,3 +39,29 @@ class EpisodeLog:
     def cost(self, t: float) -> float:
         waits = self.ledger.waits(t).values()
         return sum(w["robot_wait"] for w in waits) + self.ledger.lam * sum(w["human_wait"] for w in waits)
+
+    def robot_durations(self) -> dict[str, dict[str, float]]:
+        """The spread of the robot's action durations: :func:`robot_duration_spread` of ``actions``."""
+        return robot_duration_spread(self.actions)
+
+
+def robot_kind(action: dict) -> str | None:
+    """The kind of a robot action record: ``sort`` (every sorting move), ``prepare A1``, ``joint A1``,
+    ``homing A1``, ...; None for the human's."""
+    name = str(action.get("action", ""))
+    if action.get("actor") == "robot":
+        return "sort" if name.startswith("sort_") else name.replace("_", " ", 1)
+    if action.get("actor") == "joint":
+        return f"joint {action.get('id')}"
+    return None
+
+
+def robot_duration_spread(actions: list[dict]) -> dict[str, dict[str, float]]:
+    """Per robot action kind (:func:`robot_kind`): ``n``, ``mean_s``, ``std_s`` (sample), ``min_s``, ``max_s``."""
+    by: dict[str, list[float]] = {}
+    for a in actions:
+        kind = robot_kind(a)
+        if kind is not None:
+            by.setdefault(kind, []).append(float(a["duration"]))
+    return {k: {"n": len(v), "mean_s": float(np.mean(v)), "std_s": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0,
+                "min_s": float(min(v)), "max_s": float(max(v))} for k, v in sorted(by.items())}

@@ -31,13 +31,11 @@ own stream. ``timeline`` is the episode's *nominal* plan as
 :class:`~pace_twin.tasks.timeline.EpisodeDurations` (the drawn human demonstrations, the robot's planned
 motions without retries), which the oracle plans on; the physics decides what really happens.
 
-:class:`TwinRunner` runs a policy in :class:`pace_twin.envs.twin_env.PaceTwinEnv` (the one driver) and
-steps it in simulated time for the renderer, the suites and the command line.
+:class:`pace_twin.policies.twin.TwinRunner` runs a policy in :class:`pace_twin.envs.twin_env.PaceTwinEnv`
+(the one driver) and steps it in simulated time for the renderer, the suites and the command line.
 """
 
 from __future__ import annotations
-
-import time as _time
 
 import mujoco
 import numpy as np
@@ -65,8 +63,7 @@ from pace_twin.twin.scene import CHAIR_PARTS, CUBES_PER_COLOUR, TIMESTEP, Scene,
 from pace_twin.twin.skills import GRIP_OPEN_S, SIDE_MEET_OFFSET, SkillLibrary
 from pace_twin.twin.states import HumanState, RobotState
 
-__all__ = ["Twin", "TwinRunner", "run_episode", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED",
-           "MAX_SIM_TIME_S", "robot_kind", "robot_duration_spread"]
+__all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "nominal_joint_durations"]
 
 _COLOUR_INDEX = {a.colour: a.index for a in ROBOT_TASK_ACTIONS}
 #: Nominal hand motions of the joint actions, s: its move on to the start of its next action after the
@@ -83,6 +80,13 @@ _CHECK = 5  # the human side's conditions are checked every 10 ms
 
 def _steps(seconds: float) -> int:
     return int(round(seconds / TIMESTEP))
+
+
+def nominal_joint_durations(library: SkillLibrary) -> tuple[float, float, float]:
+    """The joint actions' planned durations, s: A1 lowers the side, lets go and the hand moves on; A2 and
+    A3 dwell, let go and the hand moves on (``JOINT_SCRIPT``); what the nominal timeline uses."""
+    key = HANDOVER_DWELL_S + GRIP_OPEN_S + JOINT_SCRIPT["key_after_s"]
+    return library.lower_side().duration + GRIP_OPEN_S + JOINT_SCRIPT["after_s"], key, key
 
 
 def _reach(p0, p1, start: float, late: float = 0.0) -> list:
@@ -210,8 +214,7 @@ class Twin:
         # the nominal timeline: the drawn human, the robot's planned motions
         sk = self.skills
         sorts = [sk.sort(slot, self.feeder.colour[cube], cube) for slot, cube in moves]
-        joint = [sk.lower_side().duration + GRIP_OPEN_S + JOINT_SCRIPT["after_s"]]
-        joint += [HANDOVER_DWELL_S + GRIP_OPEN_S + JOINT_SCRIPT["key_after_s"]] * 2
+        joint = nominal_joint_durations(sk)
         human = [joint[joint_index(a.index)] if a.is_joint else self.trajectories[a.name].duration
                  for a in HUMAN_ACTIONS]
         offset_steps = int(rng["offset"].integers(0, sorts[0].steps))
@@ -696,7 +699,7 @@ class Twin:
             "grasps": [{"time": t - self.robot_offset, "object": o, "held": ok} for t, o, ok in grasps],
             "retries": self.robot.retries,
             "feeder_drops": [{"time": t - self.robot_offset, "cube": c, "slot": s} for t, c, s in self.feeder.drops],
-            "robot_durations": robot_duration_spread(self.log.actions),
+            "robot_durations": self.log.robot_durations(),
             "faults": self.faults.to_dict(),
             "handover_point": [float(v) for v in self.skills.handover_point],
             "timeline": self.timeline.to_dict(),
@@ -706,129 +709,3 @@ class Twin:
             "pace_twin_version": pace_twin.__version__,
             "cubes_per_colour": CUBES_PER_COLOUR,
         }
-
-
-def robot_kind(action: dict) -> str | None:
-    """The kind of a robot action record: ``sort`` (every sorting move), ``prepare A1``, ``joint A1``,
-    ``homing A1``, ...; None for the human's."""
-    name = str(action.get("action", ""))
-    if action.get("actor") == "robot":
-        return "sort" if name.startswith("sort_") else name.replace("_", " ", 1)
-    if action.get("actor") == "joint":
-        return f"joint {action.get('id')}"
-    return None
-
-
-def robot_duration_spread(actions: list[dict]) -> dict[str, dict[str, float]]:
-    """Per robot action kind (:func:`robot_kind`): ``n``, ``mean_s``, ``std_s`` (sample), ``min_s``, ``max_s``."""
-    by: dict[str, list[float]] = {}
-    for a in actions:
-        kind = robot_kind(a)
-        if kind is not None:
-            by.setdefault(kind, []).append(float(a["duration"]))
-    return {k: {"n": len(v), "mean_s": float(np.mean(v)), "std_s": float(np.std(v, ddof=1)) if len(v) > 1 else 0.0,
-                "min_s": float(min(v)), "max_s": float(max(v))} for k, v in sorted(by.items())}
-
-
-class TwinRunner:
-    """One episode of ``policy`` in the twin on ``seed``, stepped in simulated time.
-
-    The runner holds a :class:`pace_twin.envs.twin_env.PaceTwinEnv` and applies the policy's decisions
-    only through it: :meth:`advance` runs ``PaceTwinEnv.step`` in its pausable form
-    (:meth:`~pace_twin.envs.twin_env.PaceTwinEnv.stepping`), which stops at the simulated times asked for
-    (a renderer's frames at 30 fps of simulated time, a live stream's pace) and goes on where it stopped.
-
-    Args:
-        policy: a policy object (``name``, ``reset(seed)``, ``act(obs, info)``); names are resolved by the
-            caller (:func:`pace_twin.policies.twin.twin_runner` does it and reads the options from the
-            policy).
-        seed: the episode's seed.
-        env_kwargs: the environment's keyword arguments (``dataset``, ``split``, ``estimator``,
-            ``estimator_params``, ``phase``, ``press_button``, ``lam``, ``max_decisions``, ``demonstrations``,
-            ``robot_xml``, ``faults``, ``handover_point``, ``max_sim_time_s``).
-
-    Attributes: ``env``, ``twin``, ``model``, ``data`` (MjModel, MjData), ``time`` (s since the human
-    started), ``done``, ``camera_names``. ``twin_factory`` builds the :class:`Twin` (a subclass may drive
-    the human otherwise, as :mod:`pace_twin.live.twin` does from a live stream).
-    """
-
-    twin_factory = Twin
-
-    def __init__(self, policy, seed: int, **env_kwargs):
-        if isinstance(policy, str):
-            raise TypeError(f"policy: expected a policy object, got the name {policy!r} (resolve it with "
-                            "pace_twin.policies.twin.twin_runner or pace_twin.policies.make)")
-        from pace_twin.envs.twin_env import PaceTwinEnv
-
-        self.policy = policy
-        self.seed = int(seed)
-        t0 = _time.perf_counter()
-        self.env = PaceTwinEnv(twin_factory=self.twin_factory, **env_kwargs)
-        self.twin = self.env.twin
-        self._stepping = self.env.stepping(seed=self.seed, reset=True)
-        next(self._stepping)
-        self.policy.reset(seed=self.seed)
-        self._over = False
-        self._wall = _time.perf_counter() - t0
-
-    @property
-    def model(self) -> mujoco.MjModel:
-        return self.twin.model
-
-    @property
-    def data(self) -> mujoco.MjData:
-        return self.twin.data
-
-    @property
-    def time(self) -> float:
-        return self.twin.time
-
-    @property
-    def done(self) -> bool:
-        return self._over or self.twin.done or self.twin.truncated
-
-    @property
-    def camera_names(self) -> tuple[str, ...]:
-        return self.twin.scene.camera_names
-
-    def advance(self, seconds: float) -> None:
-        """Step the episode by ``seconds`` of simulated time (less if it ends), deciding where it must."""
-        t0 = _time.perf_counter()
-        target = self.twin.time + max(0.0, float(seconds))
-        while not self._over:
-            try:
-                self._stepping.send(target)
-                break  # paused at the target
-            except StopIteration as stop:
-                obs, _, terminated, truncated, info = stop.value
-                if terminated or truncated:
-                    self._over = True
-                    break
-                self._stepping = self.env.stepping(int(self.policy.act(obs, info)))
-                next(self._stepping)
-        self._wall += _time.perf_counter() - t0
-
-    def run(self) -> dict:
-        """Run to the end of the episode; returns :meth:`summary`."""
-        while not self.done:
-            self.advance(60.0)
-        return self.summary()
-
-    def status(self) -> dict:
-        """The HUD's numbers (:meth:`Twin.status`) with the policy's name."""
-        return self.twin.status(getattr(self.policy, "name", type(self.policy).__name__))
-
-    def summary(self) -> dict:
-        """The ``pace-twin twin run`` JSON: :meth:`Twin.summary` with the policy, seed and timing."""
-        twin = self.twin
-        out = {"policy": getattr(self.policy, "name", type(self.policy).__name__), "seed": self.seed,
-               **twin.summary()}
-        out["wall_time_s"] = self._wall
-        out["real_time_factor"] = (twin.time + twin.robot_offset) / self._wall if self._wall > 0 else None
-        return out
-
-
-def run_episode(policy, seed: int, **kwargs) -> dict:
-    """One seed of ``policy`` (an object) headless, to the end: the summary dict (``kwargs`` as for
-    :class:`TwinRunner`); :func:`pace_twin.policies.twin.run_twin_episode` takes names too."""
-    return TwinRunner(policy, seed, **kwargs).run()
