@@ -33,7 +33,6 @@ from pace_twin.policies.twin import TwinRunner, resolve, twin_options
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS
 from pace_twin.twin.hand import HandPath
 from pace_twin.twin.runner import Twin
-from pace_twin.twin.scene import TIMESTEP
 from pace_twin.twin.states import HumanState
 
 __all__ = ["StreamPath", "StreamTwin", "LiveTwinRunner"]
