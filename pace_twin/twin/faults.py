@@ -26,7 +26,7 @@ import numpy as np
 __all__ = ["Faults", "parse_faults", "STREAMS", "streams"]
 
 #: The purposes of the episode's random streams, in the order they are spawned from its seed.
-STREAMS = ("tray", "demonstrations", "offset", "feeder", "grasp_slip", "part_offset")
+STREAMS = ("tray", "sensor", "offset", "feeder", "grasp_slip", "part_offset")
 
 _EXPECT = {
     "grasp_slip": "a probability in [0, 1]",

@@ -14,8 +14,8 @@ between pieces the script checks what happened in ``MjData``:
   where it lies (the same attempt budget), otherwise it is counted missed;
 - the co-transport of A1 lowers the side until its pose is within ``SEAT_TOLERANCE`` (m, rad) of its
   seat: only then does the seat's magnet (weld) take it and the gripper open;
-- a key hand-over opens once the key has stayed within ``PALM_GRASP_DISTANCE`` of the palm for
-  ``HANDOVER_DWELL_S``; the weld to the hand engages then (the hand is at the key).
+- a key hand-over opens once the key's free end has stayed within ``PALM_GRASP_DISTANCE`` of the palm for
+  ``HANDOVER_DWELL_S`` (measured by the twin); the weld to the hand engages then (the hand is at the key).
 
 A script returns an :class:`ActionResult`; a lost or unreachable chair part ends the episode with its
 reason (the twin reports it), a lost cube only counts as missed. Every wait on a condition has a time-out,
@@ -189,10 +189,8 @@ class RobotController:
         self._script = None
         self._at = "home"
         self._data = None
-        m = scene.model
         self._seat = (wc.LEFT_SIDE_SEAT.copy(), np.array([1.0, 0.0, 0.0, 0.0]))
         self.side_grasp_local = library.side_grasp_local
-        self._key_sites = [m.site(f"allen_key_{k}_grasp").id for k in range(2)]
 
     # --- running a script ------------------------------------------------------------------------------
     def begin(self, state: RobotState, script, data: mujoco.MjData) -> ActionResult | None:
@@ -419,16 +417,14 @@ class RobotController:
             self.library.goal("side_seat"))
         return ActionResult(True)
 
-    def hand_over(self, k: int, palm, human_done):
-        """Joint action A2/A3: hold key ``k`` until it has been within ``PALM_GRASP_DISTANCE`` of the palm
-        (``palm(data)`` (3,) m) for ``HANDOVER_DWELL_S``, then let go to the hand; hold until it moved on."""
+    def hand_over(self, k: int, in_hand, human_done):
+        """Joint action A2/A3: hold key ``k`` until the hand has held it (``in_hand(data)``: the key within
+        grasp distance of the palm) for ``HANDOVER_DWELL_S``, then let go to the hand; hold until it moved on."""
         key = f"allen_key_{k}"
-        site = self._key_sites[k]
         since = [None]
 
         def taken(data):
-            near = np.linalg.norm(data.site_xpos[site] - palm(data)) < PALM_GRASP_DISTANCE
-            if not near:
+            if not in_hand(data):
                 since[0] = None
                 return False
             if since[0] is None:

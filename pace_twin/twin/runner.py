@@ -11,7 +11,8 @@ does the accounting, :class:`pace_twin.twin.events.EpisodeLog` keeps the record)
   (docs/methods.md section 3): 0 one more sorting move, 1 assist: the preparatory action (fetch the left
   side or a key from wherever it lies on the warehouse table), the joint action with the human as soon as
   both are ready, then homing.
-- the human replays one demonstration per human-only action (:mod:`pace_twin.twin.hand`); at the end of
+- the human replays one demonstration per human-only action (:mod:`pace_twin.twin.hand`: parts are
+  picked up when the hand is at them and seated within tolerance, never by force); at the end of
   its part it presses the button (explicit query, ``press_button``), moves the hand to the joint action's
   hand-over point (the side's far end as the robot offers it, or the key at ``handover_point``) and
   *then* it waits: the human's wait starts when its part is done and its hand is there, the robot's when
@@ -24,12 +25,23 @@ does the accounting, :class:`pace_twin.twin.events.EpisodeLog` keeps the record)
 - A chair part that is lost or unreachable ends the episode cleanly with its reason (``end_reason``);
   ``max_sim_time_s`` is a watchdog on the episode's simulated time, so nothing hangs.
 
-Random draws come from generators spawned from the seed, one per purpose
-(:func:`pace_twin.twin.faults.streams`): the tray and the pick order, the demonstrations, the robot's
-head start, the feeder's magazine, grasp slips, part misplacement; a fault switched on draws only from its
-own stream. ``timeline`` is the episode's *nominal* plan as
-:class:`~pace_twin.tasks.timeline.EpisodeDurations` (the drawn human demonstrations, the robot's planned
-motions without retries), which the oracle plans on; the physics decides what really happens.
+The human: the demonstrations and their durations are the POMDP's draws on the same seed
+(:func:`pace_twin.tasks.timeline.draw_episode` with ``PaceAssembly-v0``'s duration model of the split), each
+demonstration time-warped to its drawn duration (``unstretched``: as recorded), so the twin and the POMDP
+face the same human timings. The hand replays the demonstration's clean motion (the recording itself for
+data without one) and carries a kinematic upper body (:class:`pace_twin.twin.body.HumanBody`, the arm
+solved for the hand every step, collision capsules the robot can touch); the estimator reads the hand
+through a simulated Xsens sensor (:class:`pace_twin.twin.sensor.HandSensor`, ``sensor="xsens"`` or
+``"ideal"``). Every physics step a separation monitor (:class:`pace_twin.twin.safety.SeparationMonitor`,
+speed and separation monitoring after ISO/TS 15066) measures the robot-human distance and sets the rate at
+which the robot's skill advances (slowed, or a protective stop): time lost to safety is robot time.
+
+Every other random draw comes from a generator spawned from the seed, one per purpose
+(:func:`pace_twin.twin.faults.streams`): the tray and the pick order, the sensor's errors, the robot's head
+start, the feeder's magazine, grasp slips, part misplacement; a fault switched on draws only from its own
+stream. ``timeline`` is the episode's *nominal* plan as :class:`~pace_twin.tasks.timeline.EpisodeDurations`
+(the drawn human durations, the robot's planned motions without retries), which the oracle plans on; the
+physics decides what really happens.
 
 :class:`pace_twin.policies.twin.TwinRunner` runs a policy in :class:`pace_twin.envs.twin_env.PaceTwinEnv`
 (the one driver) and steps it in simulated time for the renderer, the suites and the command line.
@@ -40,13 +52,16 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from pace_twin.data.durations import default_durations
+from pace_twin.data.sensor import XSENS_MVN, SensorModel
 from pace_twin.estimators.preparation import prepared
 from pace_twin.estimators.registry import DEFAULT_ESTIMATOR
 from pace_twin.tasks import workcell as wc
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, JOINT_HUMAN_INDEX, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.observation import Decision, encode_observation
-from pace_twin.tasks.timeline import EpisodeDurations
+from pace_twin.tasks.timeline import EpisodeDurations, draw_episode
+from pace_twin.twin.body import HumanBody
 from pace_twin.twin.events import EpisodeLog
 from pace_twin.twin.faults import Faults, streams
 from pace_twin.twin.hand import (
@@ -58,12 +73,16 @@ from pace_twin.twin.hand import (
     rail_placing_logic,
     screw_placing_logic,
 )
-from pace_twin.twin.robot_side import HANDOVER_DWELL_S, ActionResult, Feeder, RobotController
+from pace_twin.twin.robot_side import HANDOVER_DWELL_S, PALM_GRASP_DISTANCE, ActionResult, Feeder, RobotController
+from pace_twin.twin.safety import SeparationMonitor
 from pace_twin.twin.scene import CHAIR_PARTS, CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
+from pace_twin.twin.sensor import HandSensor
 from pace_twin.twin.skills import GRIP_OPEN_S, SIDE_MEET_OFFSET, SkillLibrary
 from pace_twin.twin.states import HumanState, RobotState
 
-__all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "nominal_joint_durations"]
+__all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "MAX_STOP_S", "SENSORS",
+           "HANDOVER_WAIT_BACK",
+           "nominal_joint_durations"]
 
 _COLOUR_INDEX = {a.colour: a.index for a in ROBOT_TASK_ACTIONS}
 #: Nominal hand motions of the joint actions, s: its move on to the start of its next action after the
@@ -72,8 +91,19 @@ JOINT_SCRIPT = {"after_s": 1.5, "key_after_s": 1.3}
 #: The hand's mean speed on a reach (minimum-jerk timing), m/s, and the shortest reach, s.
 HAND_SPEED = 0.5
 _MIN_REACH_S = 0.6
+#: The hand sensor's error models by name (``sensor=``): Xsens MVN's published accuracy, or none.
+SENSORS = {"xsens": XSENS_MVN, "ideal": SensorModel.ideal()}
 #: The watchdog: an episode still running after this much simulated time ends (``end_reason``), s.
 MAX_SIM_TIME_S = 1800.0
+#: An episode whose robot has stood in a protective stop this long without a break ends (``end_reason``), s.
+MAX_STOP_S = 120.0
+#: At a key hand-over the hand waits this far back (towards the human, -y) from where it takes the key,
+#: and reaches in once the robot holds the key there, m (a choice: clear of the separation monitor's
+#: protective distance of the approaching arm; nearer, the robot stops short of the hand-over point).
+HANDOVER_WAIT_BACK = 0.15
+#: Half the length of an Allen key's long arm, m (the chair fragment's ``allen_key_*_long`` box): the
+#: hand takes the key by its free end, this far from where the gripper holds it.
+_KEY_HALF = 0.05
 _STEPS_PER_SAMPLE = 50  # 0.1 s demonstrations at a 2 ms physics step
 _CHECK = 5  # the human side's conditions are checked every 10 ms
 
@@ -117,6 +147,10 @@ class Twin:
         faults: :class:`~pace_twin.twin.faults.Faults` or a mapping of its keys (None: none).
         handover_point: (3,) m where the robot offers a key (default ``workcell.HANDOVER_POINT``).
         max_sim_time_s: the watchdog on simulated time.
+        unstretched: replay each drawn demonstration at its recorded duration instead of time-warping it to
+            the duration the POMDP draws on the same seed (:func:`pace_twin.tasks.timeline.draw_episode`).
+        sensor: the hand sensor the estimator reads (:class:`pace_twin.twin.sensor.HandSensor`): ``"xsens"``
+            (Xsens MVN's errors and latency, the default) or ``"ideal"`` (the physical hand position).
         part_welds: the chair parts whose grasp by the robot engages a weld once the grasp holds (default:
             all); the others are carried by friction alone (the test that the weld moves no event uses it;
             the side needs its weld: friction alone lets it turn about 50 deg in the grip).
@@ -126,8 +160,13 @@ class Twin:
                  estimator_params: dict | None = None, phase: bool = True, lam: float = 3.0,
                  max_decisions: int = 100, demonstrations: dict | None = None, robot_xml=None,
                  press_button: bool = False, faults=None, handover_point=None,
-                 max_sim_time_s: float = MAX_SIM_TIME_S, part_welds=CHAIR_PARTS):
+                 max_sim_time_s: float = MAX_SIM_TIME_S, part_welds=CHAIR_PARTS, unstretched: bool = False,
+                 sensor: str = "xsens"):
         self.part_welds = tuple(part_welds)
+        self.unstretched = bool(unstretched)
+        if sensor not in SENSORS:
+            raise ValueError(f"sensor: expected one of {', '.join(SENSORS)}, got {sensor!r}")
+        self.sensor_name = sensor
         self.press_button = bool(press_button)
         self.faults = Faults.of(faults)
         if not (isinstance(max_sim_time_s, (int, float)) and max_sim_time_s > 0):
@@ -147,19 +186,26 @@ class Twin:
         self.max_decisions = max_decisions
         self.lam = float(lam)
         self._override = dict(demonstrations or {})
-        self.demos = {}
+        self._n_demos = {}
         for a in HUMAN_ACTIONS:
-            if a.is_joint or a.name in self._override:
+            if a.is_joint:
                 continue
             demos = dataset.split(a.name, split)
-            if not demos:
+            if not demos and a.name not in self._override:
                 raise ValueError(f"split {split!r}: no demonstrations of action {a.name!r}")
-            self.demos[a.name] = demos
+            self._n_demos[a.name] = max(1, len(demos))
+        # the POMDP's duration model on this split: the human timings the twin samples (matched draws)
+        self._durations = default_durations(dataset, split)
         self.scene: Scene = build_scene(robot_xml=robot_xml)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
         self.skills = SkillLibrary(self.scene.robot, robot_xml=robot_xml, handover_point=handover_point)
         self.feeder = Feeder(self.scene)
+        self.monitor = SeparationMonitor(self.model)  # speed and separation monitoring (pace_twin.twin.safety)
+        self.sensor = HandSensor(self.model, np.random.default_rng(0), SENSORS[sensor],
+                                 **({"latency_s": 0.0} if sensor == "ideal" else {}))
+        self._bodies: list[HumanBody] = []  # this episode's, one per replayed demonstration
+        self.body = self._body_for(None)
         self._sleep_policy = self.model.tree_sleep_policy.copy()  # a falling part changes its own for a while
         self._rest_relpose = {p: self.model.eq_data[self.scene.eq[f"{p}_rest"], 3:10].copy()
                               for p in ("left_side", "allen_key_0", "allen_key_1")}
@@ -168,8 +214,8 @@ class Twin:
         self._key_sites = [m.site(f"allen_key_{k}_grasp").id for k in range(2)]
         # where the hand meets the robot: the side's far end as the robot offers it, the key at the hand-over
         handle_local = m.site_pos[self._handle_site]
-        self._meet_points = [wc.LEFT_SIDE_SEAT + SIDE_MEET_OFFSET + handle_local + [0.0, 0.0, HAND_UP]]
-        self._meet_points += [self.skills.handover_point + [0.0, -0.03, HAND_UP]] * 2
+        self._side_meet = wc.LEFT_SIDE_SEAT + SIDE_MEET_OFFSET + handle_local + [0.0, 0.0, HAND_UP]
+        self._key_bodies = [self.scene.body[f"allen_key_{k}"] for k in range(2)]
         self._estimators = {}
         if self.use_phase:
             for a in HUMAN_ACTIONS:
@@ -198,19 +244,19 @@ class Twin:
         robot.set_gripper(d, 0.06)
         d.qpos[m.jnt_qposadr[robot.finger_ids]] = 0.03
         self.feeder.reset(d, rng["tray"], rng["feeder"])
+        self.monitor.reset()
+        self.sensor.reset(rng["sensor"])
+        self._rate = 1.0
+        self._stopped = 0  # physics steps the robot has stood in a protective stop without a break
         self._misplace(d, rng["part_offset"])
         moves = self.feeder.nominal_moves(rng["tray"], self.max_decisions + 2)
         self._nominal_slots = [slot for slot, _ in moves]
-        # human: one demonstration per human-only action
-        self.trajectories = {}
-        for a in HUMAN_ACTIONS:
-            if a.is_joint:
-                continue
-            if a.name in self._override:
-                self.trajectories[a.name] = self._override[a.name]
-            else:
-                demos = self.demos[a.name]
-                self.trajectories[a.name] = demos[int(rng["demonstrations"].integers(len(demos)))]
+        # human: the POMDP's draws on this seed (demonstrations, durations), warped to its durations
+        self.draw = draw_episode(self.seed, self._durations, self._n_demos, self.max_decisions + 1)
+        drawn = {a: n for a, n in self.draw.demonstrations.items() if a not in self._override}
+        self.trajectories = {**self.dataset.episode_trajectories(self.draw._replace(demonstrations=drawn), self.split,
+                                                                 unstretched=self.unstretched),
+                             **self._override}
         # the nominal timeline: the drawn human, the robot's planned motions
         sk = self.skills
         sorts = [sk.sort(slot, self.feeder.colour[cube], cube) for slot, cube in moves]
@@ -256,7 +302,9 @@ class Twin:
         self._placing = None
         self._phase = 0.0
         self._samples = 0
-        d.mocap_pos[self.scene.hand_mocap] = self._hand_path.p
+        self._bodies = []
+        self.body = self._body_for(self.trajectories["rail_placing"])
+        self._move_hand(self._hand_path.p)
         mujoco.mj_forward(m, d)
         self._begin_robot(RobotState.SORTING, self.robot.sort(self._nominal_slots[0]))
         self._advance(self._origin)
@@ -297,6 +345,18 @@ class Twin:
     def _hand(self) -> np.ndarray:
         return self.data.mocap_pos[self.scene.hand_mocap]
 
+    def _body_for(self, trajectory) -> HumanBody:
+        """The body of the subject who recorded ``trajectory`` (None: the default body), bound to the model."""
+        body = HumanBody() if trajectory is None else HumanBody.for_trajectory(trajectory)
+        self._bodies.append(body)
+        return body.bind(self.model)
+
+    def _move_hand(self, target) -> None:
+        """The hand to ``target`` (3,) m and the body around it (the arm solved for it; a target out of the
+        arm's reach is clamped onto it, :attr:`HumanBody.clamped`)."""
+        body = self.body
+        body.apply(self.data, body.pose(target))
+
     def _start_human_action(self, j: int) -> None:
         action = HUMAN_ACTIONS[j]
         self._human_j = j
@@ -311,9 +371,12 @@ class Twin:
                 paths = [MinJerkPath(here, press, now, 1.0), HoldPath(press, now + 1.0, now + 1.3)]
                 self._press_at = self._n + _steps(1.0)  # logged when the hand is on the button
                 here, now = press, now + 1.3
-            self._paths = paths + _reach(here, self._meet_points[l], now, self.faults.hand_late)
+            meet = self._side_meet if l == 0 else self._take_point(self._offered_key_end(), HANDOVER_WAIT_BACK)
+            self._paths = paths + _reach(here, meet, now, self.faults.hand_late)
             return
         self._human_state = HumanState.REPLAY
+        if action.name in self.trajectories:
+            self.body = self._body_for(self.trajectories[action.name])
         self._hand_path, self._replay_end, meta = self._human_motion(action.name)
         self._placing = {"rail_placing": rail_placing_logic, "screw_placing": screw_placing_logic}.get(
             action.name, lambda: None)()
@@ -326,9 +389,12 @@ class Twin:
 
     def _human_motion(self, action: str):
         """The hand's path for human-only ``action`` starting now, the physics step it ends at, and the
-        demonstration's ``meta`` (its blunders): the drawn demonstration, replayed."""
+        demonstration's ``meta`` (its blunders): the drawn demonstration, replayed: its clean positions
+        (the motion before the recording's sensor errors; the sensor adds its own), or the recorded ones
+        for data without them (recordings)."""
         traj = self.trajectories[action]
-        path = ReplayPath(traj.positions, traj.dt, self._n * TIMESTEP, TIMESTEP)
+        positions = traj.positions if traj.clean_positions is None else traj.clean_positions
+        path = ReplayPath(positions, traj.dt, self._n * TIMESTEP, TIMESTEP)
         return path, self._n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE, traj.meta
 
     def _next_start(self, j: int) -> np.ndarray:
@@ -340,10 +406,10 @@ class Twin:
         action = HUMAN_ACTIONS[j]
         start = self._t(self._human_start)
         self.log.action("human", action.name, start, self.time)
-        if self._placing is not None:
-            forced = self._placing.finish(self.scene, self.data)
-            if forced:
-                self.log.event(self.time, f"{forced} part(s) of {action.name} seated at the action's end")
+        if self._placing is not None:  # nothing is seated by force: a part not in its seat is reported
+            self._placing.finish(self.scene, self.data)
+            for part in self._placing.unseated:
+                self.log.event(self.time, f"{part} not seated at the end of {action.name}")
             self._placing = None
         if action.name == "screwing":  # the key is put down, flat on the assembly table, where the hand is
             key = "allen_key_0"
@@ -360,6 +426,26 @@ class Twin:
         if self.robot.state == RobotState.PREPARED and self._l == l:
             self._start_joint(l)
 
+    def _offered_key_end(self) -> np.ndarray:
+        """(3,) m: where the free end of a key offered at the hand-over point is (its long axis along y)."""
+        return self.skills.handover_point + [0.0, -_KEY_HALF, 0.0]
+
+    def _key_end(self, k: int) -> np.ndarray:
+        """(3,) m: the end of key ``k`` nearer the human (smaller y), as it is now."""
+        b = self._key_bodies[k]
+        axis = self.data.xmat[b].reshape(3, 3)[:, 0] * _KEY_HALF
+        centre = self.data.xpos[b]
+        return centre - axis if (centre - axis)[1] < (centre + axis)[1] else centre + axis
+
+    def _take_point(self, end, back: float = 0.0) -> np.ndarray:
+        """The wrist (3,) m when the fingertips (``hand_length`` ahead of it, +y) are at a key's free ``end``;
+        ``back`` m further towards the human."""
+        return np.asarray(end, float) + [0.0, -self.body.body.hand_length - back, HAND_UP]
+
+    def _palm(self, data) -> np.ndarray:
+        """(3,) m: the palm, what holds a part: ``HAND_UP`` below the wrist, 4 cm short of the fingertips."""
+        return data.mocap_pos[self.scene.hand_mocap] + [0.0, self.body.body.hand_length - 0.04, -HAND_UP]
+
     def _path_position(self, now: float) -> np.ndarray:
         for path in self._paths:
             if now < path.end - 1e-9:
@@ -372,7 +458,7 @@ class Twin:
         state = self._human_state
         if state == HumanState.REPLAY:
             hand = self._hand_path.position(n * TIMESTEP)
-            d.mocap_pos[self.scene.hand_mocap] = hand
+            self._move_hand(hand)
             if (n - self._human_start) % _STEPS_PER_SAMPLE == 0:
                 self._sample_hand()
             if n >= self._replay_end:  # the last sample: the action is over, the next starts now
@@ -385,7 +471,7 @@ class Twin:
                     self._log_blunder(placing.events[seen:])
         elif state in (HumanState.REACHING, HumanState.JOINT) and self._paths:
             now = n * TIMESTEP
-            d.mocap_pos[self.scene.hand_mocap] = self._path_position(now)
+            self._move_hand(self._path_position(now))
             if n == self._press_at:
                 self.log.event(self._t(n), "button pressed")
             if n % _CHECK == 0 and now >= self._paths[-1].end - 1e-9:
@@ -414,15 +500,17 @@ class Twin:
         """Episode events for a part that fell: its fall, its pick-up where it lies, its seating again."""
         words = {"fall": "falls out of its seat", "pick": "picked up again", "seat": "seated again in slot"}
         for kind, part, seat in events:
-            if part in self._placing.fallen:
+            if part in self._placing.fallen and kind in words:
                 self.log.event(self.time, f"{part} {words[kind]}" + (f" {seat}" if kind == "seat" else ""))
 
     def _sample_hand(self) -> None:
-        """The estimator's 10 Hz reading of the hand position from physics (the mocap body's position)."""
+        """The estimator's 10 Hz reading of the hand: what the hand sensor delivers by now
+        (:meth:`pace_twin.twin.sensor.HandSensor.reading`)."""
         self._samples += 1
         if self.use_phase:
-            sample = self.data.mocap_pos[self.scene.hand_mocap]
-            self._phase = float(self._estimators[HUMAN_ACTIONS[self._human_j].name].update(sample))
+            sample = self.sensor.reading(float(self.data.time))
+            if sample is not None:
+                self._phase = float(self._estimators[HUMAN_ACTIONS[self._human_j].name].update(sample))
 
     # --- robot -----------------------------------------------------------------------------------------
     def _begin_robot(self, state: RobotState, script) -> None:
@@ -483,10 +571,12 @@ class Twin:
         if l == 0:  # the hand holds the side's far end and follows it down
             self._paths = [FollowPath(self._handle_site, now, now)]
             script = self.robot.co_transport(lambda d: self._human_done)
-        else:  # the hand takes the key where the robot offers it
-            self._paths = [HoldPath(hand, now, now)]
-            script = self.robot.hand_over(l - 1, lambda d: d.mocap_pos[self.scene.hand_mocap],
-                                          lambda d: self._human_done)
+        else:  # the hand reaches in and takes the key by its free end, where the robot holds it
+            k = l - 1
+            self._paths = _reach(hand, self._take_point(self._key_end(k)), now)
+            script = self.robot.hand_over(
+                k, lambda d: np.linalg.norm(self._key_end(k) - self._palm(d)) < PALM_GRASP_DISTANCE,
+                lambda d: self._human_done)
         self.log.event(t, f"joint action {JOINT_ACTIONS[l].id} starts")
         self._begin_robot(RobotState.JOINT, script)
 
@@ -511,22 +601,31 @@ class Twin:
         m, d = self.model, self.data
         robot = self.robot
         limit = self._origin + _steps(self.max_sim_time_s)
+        stop_limit = _steps(MAX_STOP_S)
         unstable = d.warning[mujoco.mjtWarning.mjWARN_BADQACC]
+        monitor, sensor = self.monitor, self.sensor
         for _ in range(n_steps):
             if self._decision_pending or self.done:
                 return
             n = self._n
             if self._human_state != HumanState.PENDING:
                 self._human_step(n)
-            result = robot.step(d)
+            # in a joint action the robot works with the human on purpose (contact by design, power and force
+            # limiting, not separation monitoring): the monitor measures but does not slow it
+            result = robot.step(d, self._rate if robot.state != RobotState.JOINT else 1.0)
             mujoco.mj_step(m, d)
             self._n = n + 1
+            self._rate = rate = monitor.update(d, TIMESTEP)  # the speed the separation allows for the next step
+            sensor.sample(d, d.time)
+            self._stopped = self._stopped + 1 if rate == 0.0 else 0
             if result is not None:
                 self._robot_action_ended(result)
             if unstable.number:  # MuJoCo has reset the state: nothing after this would mean anything
                 self._end(f"physics unstable (MuJoCo reset the state) at {self.time:.3f} s")
             elif self._n >= limit and not self.done:
                 self._end(f"watchdog: the episode ran {self.max_sim_time_s:g} s of simulated time")
+            elif self._stopped >= stop_limit and not self.done:
+                self._end(f"watchdog: the robot stood in a protective stop for {MAX_STOP_S:g} s")
 
     def run_until(self, t: float) -> bool:
         """Advance to episode time ``t`` s, or less: to the next decision point or the end (True then)."""
@@ -698,6 +797,10 @@ class Twin:
             "events": [{"time": t, "event": e} for t, e in self.log.events],
             "grasps": [{"time": t - self.robot_offset, "object": o, "held": ok} for t, o, ok in grasps],
             "retries": self.robot.retries,
+            "safety": self.monitor.stats(),
+            "sensor": self.sensor.describe(),
+            "human_timings": "unstretched" if self.unstretched else "warped to the POMDP's draw",
+            "body_clamped": sum(b.clamped for b in self._bodies),
             "feeder_drops": [{"time": t - self.robot_offset, "cube": c, "slot": s} for t, c, s in self.feeder.drops],
             "robot_durations": self.log.robot_durations(),
             "faults": self.faults.to_dict(),

@@ -79,7 +79,9 @@ BIN_DROP_HEIGHT = 0.20  # TCP above a bin's floor when the cube is dropped, m
 KEY_GRASP_UP = 0.0075  # TCP above the key's centre: the pads close on the key just above the table, m
 #: The co-transport is slower than the robot's own motions: a human holds the other end.
 CO_TRANSPORT_SCALING = 0.08
-_YAWS = (0.0, np.pi / 2, np.pi, -np.pi / 2)
+#: The key is offered with its long axis towards the human (-y), so that its free end sticks out of the
+#: gripper towards the hand: a quarter turn either way from how it was picked.
+_KEY_TOWARDS_HUMAN = (-np.pi / 2, np.pi / 2)
 #: Where the robot waits with the side for the human: above the seat and a little towards the robot.
 SIDE_MEET_OFFSET = np.array([0.0, 0.06, 0.08])
 
@@ -213,10 +215,10 @@ class SkillLibrary:
         p = wc.ALLEN_KEY_STARTS[k]
         grasp = self.goal(f"key{k}_grasp", p + [0, 0, KEY_GRASP_UP])
         above = self.goal(f"key{k}_above", p + [0, 0, ABOVE], near=f"key{k}_grasp")
-        # the key may be offered at any yaw: the one needing the least wrist travel from key 0's pick
+        # the quarter turn needing the least wrist travel from key 0's pick
         self.goal("key0_grasp", wc.ALLEN_KEY_STARTS[0] + [0, 0, KEY_GRASP_UP])
         self.goal("key0_above", wc.ALLEN_KEY_STARTS[0] + [0, 0, ABOVE], near="key0_grasp")
-        handover = self.goal("handover", self.handover_point, yaw=_YAWS, near="key0_above")
+        handover = self.goal("handover", self.handover_point, yaw=_KEY_TOWARDS_HUMAN, near="key0_above")
         return {"above": above, "grasp": grasp, "handover": handover}
 
     # --- segments ----------------------------------------------------------------------------------------
@@ -413,7 +415,8 @@ class SkillExecutor:
 
     def step(self, data: mujoco.MjData, rate: float = 1.0) -> bool:
         """Command the arm for the coming physics step, advancing the skill by ``rate`` in [0, 1] table rows
-        (1: as planned, 0: stopped); True when the skill has just ended."""
+        (1: as planned, 0: stopped); True when the skill has just ended. ``rate`` scales motions only: a
+        hold (the arm still, the gripper opening or closing, a wait on a condition) runs at its own pace."""
         if self.skill is None:
             return False
         seg = self.skill.segments[self._seg]
@@ -437,7 +440,7 @@ class SkillExecutor:
                 ended = True
         if check and seg.until is not None and seg.until(data):
             ended = True
-        self._k = k + rate
+        self._k = k + (rate if seg.feedforward is not None else 1.0)  # holding still is not slowed
         if self._k >= seg.steps and not ended:
             if self._grasp_pending is not None:  # closed without both pads on it: nothing held
                 self.grasps.append((float(data.time), self._grasp_pending, False))
