@@ -417,9 +417,11 @@ class RobotController:
             self.library.goal("side_seat"))
         return ActionResult(True)
 
-    def hand_over(self, k: int, in_hand, human_done):
+    def hand_over(self, k: int, in_hand, hand_clear, human_done, on_clear):
         """Joint action A2/A3: hold key ``k`` until the hand has held it (``in_hand(data)``: the key within
-        grasp distance of the palm) for ``HANDOVER_DWELL_S``, then let go to the hand; hold until it moved on."""
+        grasp distance of the hand) for ``HANDOVER_DWELL_S``, then let go to the hand; once the hand has
+        pulled back with it (``hand_clear(data)``) withdraw (``on_clear()`` then), and hold until the hand
+        has moved on (``human_done(data)``)."""
         key = f"allen_key_{k}"
         since = [None]
 
@@ -440,8 +442,13 @@ class RobotController:
         yield Skill(f"joint_A{k + 2}", [
             self.library.hold("handover", GRIP_OPEN_S, gripper=PART_OPEN_WIDTH, handoff=(key, "human"),
                               label="let go"),
-            self.library.hold("handover", WAIT_LIMIT_S, until=human_done, label="the hand moves on")],
-            self.library.goal("handover"))
+            self.library.hold("handover", WAIT_LIMIT_S, until=hand_clear, label="the hand pulls back"),
+            self.library.move_to("handover", "handover_retreat")], self.library.goal("handover_retreat"))
+        self._at = "handover_retreat"
+        on_clear()
+        yield Skill(f"joint_A{k + 2}", [self.library.hold("handover_retreat", WAIT_LIMIT_S, until=human_done,
+                                                          label="the hand moves on")],
+                    self.library.goal("handover_retreat"))
         return ActionResult(True)
 
     def homing(self, l: int):

@@ -78,7 +78,7 @@ from pace_twin.twin.safety import SeparationMonitor
 from pace_twin.twin.scene import CHAIR_PARTS, CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
 from pace_twin.twin.sensor import HandSensor
 from pace_twin.twin.skills import GRIP_OPEN_S, SIDE_MEET_OFFSET, SkillLibrary
-from pace_twin.twin.states import HumanState, RobotState
+from pace_twin.twin.states import HumanState, JointStage, RobotState
 
 __all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "MAX_STOP_S", "SENSORS",
            "HANDOVER_WAIT_BACK",
@@ -104,6 +104,9 @@ HANDOVER_WAIT_BACK = 0.15
 #: Half the length of an Allen key's long arm, m (the chair fragment's ``allen_key_*_long`` box): the
 #: hand takes the key by its free end, this far from where the gripper holds it.
 _KEY_HALF = 0.05
+#: The fingertips take the key's end this far short of it, m: the hand's collision capsule (a closed hand)
+#: then stays 5 cm clear of the gripper instead of reaching through it (a choice).
+_TAKE_SHORT = 0.03
 _STEPS_PER_SAMPLE = 50  # 0.1 s demonstrations at a 2 ms physics step
 _CHECK = 5  # the human side's conditions are checked every 10 ms
 
@@ -298,7 +301,8 @@ class Twin:
         self._hand_path = HoldPath(self.trajectories["rail_placing"].positions[0], 0.0, 0.0)
         self._paths: list = []
         self._press_at = -1
-        self._human_done = False
+        self._stage = JointStage.DONE
+        self._robot_clear = False
         self._placing = None
         self._phase = 0.0
         self._samples = 0
@@ -438,13 +442,13 @@ class Twin:
         return centre - axis if (centre - axis)[1] < (centre + axis)[1] else centre + axis
 
     def _take_point(self, end, back: float = 0.0) -> np.ndarray:
-        """The wrist (3,) m when the fingertips (``hand_length`` ahead of it, +y) are at a key's free ``end``;
-        ``back`` m further towards the human."""
-        return np.asarray(end, float) + [0.0, -self.body.body.hand_length - back, HAND_UP]
+        """The wrist (3,) m when the fingertips (``hand_length`` ahead of it, +y) take a key's free ``end``,
+        ``_TAKE_SHORT`` short of it (the hand's capsule stays clear of the gripper); ``back`` m further."""
+        return np.asarray(end, float) + [0.0, -self.body.body.hand_length - _TAKE_SHORT - back, HAND_UP]
 
-    def _palm(self, data) -> np.ndarray:
-        """(3,) m: the palm, what holds a part: ``HAND_UP`` below the wrist, 4 cm short of the fingertips."""
-        return data.mocap_pos[self.scene.hand_mocap] + [0.0, self.body.body.hand_length - 0.04, -HAND_UP]
+    def _fingertips(self, data) -> np.ndarray:
+        """(3,) m: where the hand holds a key it takes: its fingertips, ``HAND_UP`` below the wrist's height."""
+        return data.mocap_pos[self.scene.hand_mocap] + [0.0, self.body.body.hand_length, -HAND_UP]
 
     def _path_position(self, now: float) -> np.ndarray:
         for path in self._paths:
@@ -477,10 +481,25 @@ class Twin:
             if n % _CHECK == 0 and now >= self._paths[-1].end - 1e-9:
                 if state == HumanState.REACHING:
                     self._human_reached()
-                elif self._after_started:
-                    self._human_done = True
-                elif self._released():
-                    self._move_on(now)
+                else:
+                    self._joint_step(now)
+
+    def _joint_step(self, now: float) -> None:
+        """The hand's next stage in the joint action, its current path done (:class:`JointStage`)."""
+        stage = self._stage
+        if stage == JointStage.WITH_ROBOT and self._released():
+            if self._l == 0:
+                self._move_on(now)
+            else:  # back with the key to where it waited, clear of the gripper
+                back = self._take_point(self._key_end(self._l - 1), HANDOVER_WAIT_BACK - _TAKE_SHORT)
+                self._paths = _reach(self._hand().copy(), back, now)
+                self._stage = JointStage.PULLING_BACK
+        elif stage == JointStage.PULLING_BACK:
+            self._stage = JointStage.WAITING_CLEAR
+        elif stage == JointStage.WAITING_CLEAR and self._robot_clear:
+            self._move_on(now)
+        elif stage == JointStage.MOVING_ON:
+            self._stage = JointStage.DONE
 
     def _released(self) -> bool:
         """The robot has let go of the joint action's part (to the seat or to the hand) and opened."""
@@ -494,7 +513,7 @@ class Twin:
         next_j = JOINT_HUMAN_INDEX[self._l] + 1
         target = self._next_start(next_j) if next_j < len(HUMAN_ACTIONS) else wc.HUMAN_REST
         self._paths = _reach(self._hand().copy(), target, now)
-        self._after_started = True
+        self._stage = JointStage.MOVING_ON
 
     def _log_blunder(self, events) -> None:
         """Episode events for a part that fell: its fall, its pick-up where it lies, its seating again."""
@@ -564,19 +583,20 @@ class Twin:
         self.ledger.joint_started(l, t)
         self._joint_start = self._n
         self._human_state = HumanState.JOINT
-        self._human_done = False
-        self._after_started = False
+        self._stage = JointStage.WITH_ROBOT
+        self._robot_clear = False
         now = self._n * TIMESTEP
         hand = self._hand().copy()
         if l == 0:  # the hand holds the side's far end and follows it down
             self._paths = [FollowPath(self._handle_site, now, now)]
-            script = self.robot.co_transport(lambda d: self._human_done)
+            script = self.robot.co_transport(lambda d: self._stage == JointStage.DONE)
         else:  # the hand reaches in and takes the key by its free end, where the robot holds it
             k = l - 1
             self._paths = _reach(hand, self._take_point(self._key_end(k)), now)
             script = self.robot.hand_over(
-                k, lambda d: np.linalg.norm(self._key_end(k) - self._palm(d)) < PALM_GRASP_DISTANCE,
-                lambda d: self._human_done)
+                k, lambda d: np.linalg.norm(self._key_end(k) - self._fingertips(d)) < PALM_GRASP_DISTANCE,
+                lambda d: self._stage == JointStage.WAITING_CLEAR, lambda d: self._stage == JointStage.DONE,
+                lambda: setattr(self, "_robot_clear", True))
         self.log.event(t, f"joint action {JOINT_ACTIONS[l].id} starts")
         self._begin_robot(RobotState.JOINT, script)
 

@@ -82,6 +82,8 @@ CO_TRANSPORT_SCALING = 0.08
 #: The key is offered with its long axis towards the human (-y), so that its free end sticks out of the
 #: gripper towards the hand: a quarter turn either way from how it was picked.
 _KEY_TOWARDS_HUMAN = (-np.pi / 2, np.pi / 2)
+#: Where the gripper withdraws to after a key hand-over: up and towards the robot, m.
+HANDOVER_RETREAT = np.array([0.0, 0.15, 0.10])
 #: Where the robot waits with the side for the human: above the seat and a little towards the robot.
 SIDE_MEET_OFFSET = np.array([0.0, 0.06, 0.08])
 
@@ -219,7 +221,10 @@ class SkillLibrary:
         self.goal("key0_grasp", wc.ALLEN_KEY_STARTS[0] + [0, 0, KEY_GRASP_UP])
         self.goal("key0_above", wc.ALLEN_KEY_STARTS[0] + [0, 0, ABOVE], near="key0_grasp")
         handover = self.goal("handover", self.handover_point, yaw=_KEY_TOWARDS_HUMAN, near="key0_above")
-        return {"above": above, "grasp": grasp, "handover": handover}
+        # after the hand-over the gripper withdraws up and away from the hand before the hand moves on
+        retreat = self.goal("handover_retreat", self.handover_point + HANDOVER_RETREAT, yaw=_KEY_TOWARDS_HUMAN,
+                            near="handover")
+        return {"above": above, "grasp": grasp, "handover": handover, "retreat": retreat}
 
     # --- segments ----------------------------------------------------------------------------------------
     def _motion(self, names: tuple[str, ...], scaling: float | None = None) -> Segment:
@@ -317,7 +322,7 @@ class SkillLibrary:
     def home_from_handover(self, k: int) -> Skill:
         """Homing after A2/A3."""
         self.key_goals(k)
-        return Skill(f"homing_A{k + 2}", [self.home("handover")], self._goals["home"])
+        return Skill(f"homing_A{k + 2}", [self.home("handover_retreat")], self._goals["home"])
 
 
 @dataclass

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from enum import Enum
 
-__all__ = ["RobotState", "HumanState"]
+__all__ = ["RobotState", "HumanState", "JointStage"]
 
 
 class RobotState(Enum):
@@ -31,3 +31,13 @@ class HumanState(Enum):
     WAITING = "waiting"  #: the hand at the hand-over point, waiting for the robot
     JOINT = "joint"  #: the joint action with the robot
     DONE = "done"  #: the assembly is done
+
+
+class JointStage(Enum):
+    """Where the human's hand is in a joint action (:class:`HumanState` ``JOINT``)."""
+
+    WITH_ROBOT = "with the robot"  #: following the side down, or taking the key, until the robot lets go
+    PULLING_BACK = "pulling back"  #: the key in hand, back to where it waited, clear of the gripper
+    WAITING_CLEAR = "waiting for the arm"  #: until the robot has withdrawn from the hand-over point
+    MOVING_ON = "moving on"  #: to the start of its next action (or its rest)
+    DONE = "done"  #: there: the joint action ends
