@@ -150,7 +150,8 @@ def test_fit_durations_writes_a_model_the_abstract_env_loads(short, tmp_path):
     runner = twin_runner("explicit", seed=0, demonstrations=short)
     assert loaded.prepare[0][0] == pytest.approx(np.mean(samples["prepare_A1"]), abs=1e-4)  # measured in physics
     assert loaded.prepare[0][0] == pytest.approx(runner.twin.timeline.prepare[0], rel=0.2)  # near the plan
-    assert loaded.homing[1][0] == pytest.approx(runner.twin.timeline.homing[1], abs=1e-3)  # a pure motion
+    # homing is a planned motion that the separation monitor can only slow down (the human is near)
+    assert runner.twin.timeline.homing[1] - 1e-3 <= loaded.homing[1][0] < 2 * runner.twin.timeline.homing[1]
     assert all(5.0 < m < 12.0 for m, _ in loaded.robot_task)
     env = gym.make("pace_twin/PaceAssembly-v0", disable_env_checker=True, durations=loaded, phase=False)
     obs, info = env.reset(seed=0)

@@ -61,6 +61,9 @@ class PaceTwinEnv(gym.Env):
         max_sim_time_s: the watchdog: an episode still running after this much simulated time ends.
         part_welds: the chair parts whose robot grasp engages a weld once it holds (None: all; the others are
             carried by friction alone).
+        unstretched: replay the drawn demonstrations at their recorded durations (default: time-warped to
+            the durations ``PaceAssembly-v0`` draws on the same seed).
+        sensor: the hand sensor the estimator reads: ``"xsens"`` (default) or ``"ideal"``.
         twin_factory: builds the :class:`pace_twin.twin.Twin` (default: the class itself); the live twin
             passes one whose human follows a stream.
         render_mode: ``"rgb_array"`` or None.
@@ -74,7 +77,8 @@ class PaceTwinEnv(gym.Env):
                  lam: float = 3.0, split: str = "test", dataset=None, durations=None,
                  max_decisions: int = MAX_DECISIONS, demonstrations: dict | None = None, robot_xml=None,
                  press_button: bool = False, faults: dict | None = None, handover_point=None,
-                 max_sim_time_s: float | None = None, part_welds=None, twin_factory=None,
+                 max_sim_time_s: float | None = None, part_welds=None, unstretched: bool = False,
+                 sensor: str = "xsens", twin_factory=None,
                  render_mode: str | None = None, camera: str = "overview", width: int = 640, height: int = 480):
         super().__init__()
         if split not in REPLAY_SPLITS:
@@ -101,7 +105,7 @@ class PaceTwinEnv(gym.Env):
         self.twin = factory(dataset=dataset, split=split, estimator=estimator, estimator_params=estimator_params,
                             phase=phase, lam=lam, max_decisions=max_decisions, demonstrations=demonstrations,
                             robot_xml=robot_xml, press_button=press_button, faults=faults,
-                            handover_point=handover_point,
+                            handover_point=handover_point, unstretched=unstretched, sensor=sensor,
                             **({} if part_welds is None else {"part_welds": part_welds}),
                             max_sim_time_s=MAX_SIM_TIME_S if max_sim_time_s is None else max_sim_time_s)
         if render_mode is not None and camera not in self.twin.scene.camera_names:

@@ -87,6 +87,7 @@ class StreamTwin(Twin):
         self.stream = stream
         self.end_phase = float(end_phase)
         self.policy_phase = bool(phase)
+        kwargs["sensor"] = "ideal"  # the stream is the sensor: the estimator reads it as it comes
         super().__init__(phase=True, **kwargs)
 
     def _human_motion(self, action: str):

@@ -35,6 +35,11 @@ def add_commands(subparsers) -> None:
                    help="inject faults: grasp_slip (probability a robot grasp slips), part_offset (metres of "
                         "random misplacement of the side and keys on the warehouse table), hand_late (seconds "
                         "the hand arrives late at each hand-over); e.g. grasp_slip=0.2,hand_late=1.5")
+    r.add_argument("--unstretched", action="store_true",
+                   help="replay the drawn demonstrations at their recorded durations (default: time-warped to the "
+                        "human durations PaceAssembly-v0 draws on the same seed)")
+    r.add_argument("--sensor", choices=("xsens", "ideal"), default="xsens",
+                   help="the hand sensor the estimator reads: Xsens MVN's errors and latency (default) or ideal")
     add_json(r, "write the episode summary as JSON to PATH ('-': stdout)")
     r.set_defaults(func=_run)
 
@@ -66,7 +71,8 @@ def _run(args) -> int:
     if args.json and args.json != "-":
         check_output_folder(Path(args.json).parent, "--json")
     summary = run_twin_episode(args.policy, args.seed, split=args.split, estimator=args.estimator, lam=args.lam,
-                               max_decisions=args.max_decisions, faults=faults, **dataset_kwargs(args))
+                               max_decisions=args.max_decisions, faults=faults, unstretched=args.unstretched,
+                               sensor=args.sensor, **dataset_kwargs(args))
     write_json(args.json, summary)
     if args.json == "-":
         return 0
