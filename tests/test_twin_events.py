@@ -140,6 +140,36 @@ def test_a_watchdog_ends_an_episode_that_runs_too_long(short):
     assert summary["sim_time_s"] == pytest.approx(12.0, abs=0.01)  # episode time, from the human's start
 
 
+def test_no_contact_over_seeds_and_a_scripted_intrusion_makes_a_protective_stop(short):
+    """Over a few seeds no robot geom touches the human's; then the hand, moved into the robot's path
+    during a sorting move, makes the separation monitor stop the robot (a protective stop, reported), and
+    that move takes longer by the time it stood."""
+    for seed in (0, 1):
+        summary = _runner(make("explicit"), seed, demonstrations=short).run()
+        assert summary["done"] and summary["safety"]["robot_human_contacts"] == 0, seed
+
+    def sorting_move(intrude):
+        runner = _runner(make("explicit"), 2, demonstrations=short, max_decisions=1)
+        twin = runner.twin
+        runner.advance(1.0)  # into the first sorting move after reset (the robot is on its way)
+        before = twin.monitor.stats()
+        move = twin._move_hand
+        if intrude:  # the hand, and the body with it, held next to where the TCP is
+            target = twin.robot.tcp(twin.data) + [0.0, 0.0, 0.10]
+            twin._move_hand = lambda _: move(target)
+        runner.advance(1.5)
+        twin._move_hand = move
+        during = twin.monitor.stats()
+        runner.run()
+        return runner.summary(), during["protective_stops"] - before["protective_stops"]
+
+    (clean, clean_stops), (intruded, stops) = sorting_move(False), sorting_move(True)
+    assert stops >= 1 and stops > clean_stops
+    first = [next(a for a in s["actions"] if a["actor"] == "robot" and a["start"] < 1.0 < a["end"])
+             for s in (clean, intruded)]
+    assert first[1]["duration"] > first[0]["duration"] + 0.5  # the time it stood is robot time
+
+
 def test_same_seed_same_episode_with_faults(short):
     kwargs = {"demonstrations": short, "faults": {"grasp_slip": 0.3, "hand_late": 0.5}}
     first = _runner(make("explicit"), 11, **kwargs)

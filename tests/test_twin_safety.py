@@ -167,9 +167,10 @@ def test_contacts_between_the_groups_are_counted_per_onset():
     assert monitor.stats()["robot_human_contacts"] == 0 and monitor.stats()["min_separation_m"] < 0
 
 
-def test_the_monitor_on_todays_twin_sees_the_gripper_inside_the_hand_at_a_key_handover(short):
-    """The monitor only watching a twin that does not slow for it: at the key handovers the gripper
-    reaches into the human's hand; the monitor reads a negative separation and protective stops."""
+def test_the_twin_keeps_the_gripper_out_of_the_hand_at_the_key_handovers(short):
+    """A second monitor watching the twin (which is slowed by its own): the hand takes each key by its free
+    end and the arm withdraws before the hand moves on, so no robot geom touches the human's. (Before issue
+    12's event-driven driver this test showed the gripper 2 cm inside the hand at both key hand-overs.)"""
     from pace_twin.policies import twin_runner
     from pace_twin.twin.body import collision_geoms
     from pace_twin.twin.scene import TIMESTEP
@@ -177,14 +178,10 @@ def test_the_monitor_on_todays_twin_sees_the_gripper_inside_the_hand_at_a_key_ha
     runner = twin_runner("explicit", seed=0, demonstrations=short)
     monitor = SeparationMonitor(runner.model)
     assert sorted(monitor.human_geoms) == sorted(collision_geoms(runner.model))  # the default: the human body
-    closest = (np.inf, None)
     while not runner.done:
         runner.advance(TIMESTEP)
         monitor.update(runner.data, TIMESTEP)
-        if monitor.last.distance_m < closest[0]:
-            closest = (monitor.last.distance_m, runner.twin.robot_state)
     stats = monitor.stats()
-    assert stats["min_separation_m"] == closest[0] < 0.0
-    assert stats["protective_stops"] >= 1 and stats["time_below_protective_s"] > 0.0
-    assert stats["robot_human_contacts"] >= 1  # the body's geoms collide with the robot's
-    print("twin seed 0 (explicit, short demonstrations):", stats, "closest while", closest[1])
+    assert runner.twin.end_reason == "assembly done"
+    assert stats["robot_human_contacts"] == 0 and stats["min_separation_m"] > 0.0
+    assert runner.summary()["safety"]["robot_human_contacts"] == 0  # nor did the twin's own monitor
