@@ -291,3 +291,48 @@ def test_faults_parse_and_validate():
         Faults.of({"nope": 1})
     with pytest.raises(ValueError, match="hand_late"):
         Faults(hand_late=-1)
+
+
+@pytest.mark.slow
+def test_the_twin_agrees_with_the_pomdp_on_matched_seeds():
+    """Faults off, the ideal sensor, the explicit query, seeds 0..7: the twin draws the POMDP's human
+    timings on each seed (the same demonstrations, warped to the same durations); the POMDP gets the robot
+    durations measured in these very episodes (``duration_model_from``). Compared per joint action: the
+    time from the end of the human's part to the joint action's start (in the twin its wait plus the hand's
+    travel to the hand-over point, which the POMDP does not model: there the human waits from the end of
+    its part). Tolerance: the paired 95 % t-interval of the per-seed differences must contain 0; it is as
+    wide as the robot's timing differences per seed make it (the POMDP draws its robot durations from
+    Gaussians, the twin's come from physics, its separation monitor included), about +-3 s with 8 seeds.
+    The robot never waits under the explicit query, in either."""
+    from pace_twin.data import builtin_dataset
+    from pace_twin.data.durations import fit_human_durations
+    from pace_twin.envs.assembly import PaceAssemblyEnv
+    from pace_twin.policies.twin import run_twin_episode
+    from pace_twin.stats import t_interval
+    from pace_twin.twin.cli import duration_model_from
+
+    seeds = range(8)
+    twins = [run_twin_episode("explicit", s, sensor="ideal") for s in seeds]
+    model, _ = duration_model_from(twins, "the twin episodes of this test")
+    model = model.with_human(fit_human_durations(builtin_dataset(), split="test"), source="split test")
+    env = PaceAssemblyEnv(phase=False, split="test", durations=model)
+    diffs = {j: [] for j in ("A1", "A2", "A3")}
+    for seed, twin in zip(seeds, twins):
+        policy = make("explicit")
+        obs, info = env.reset(seed=seed)
+        policy.reset(seed)
+        human = info["timeline"]["human"]
+        assert human[::2] == pytest.approx(twin["timeline"]["human"][::2], abs=0.051)  # matched (warp: dt / 2)
+        terminated = truncated = False
+        while not (terminated or truncated):
+            obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        events = {e["event"]: e["time"] for e in twin["events"]}
+        parts = [a for a in twin["actions"] if a["actor"] == "human"]
+        for jid, part in zip(diffs, parts):
+            assert twin["waits"][jid]["robot_wait"] == info["waits"][jid]["robot_wait"] == 0.0
+            twin_span = events[f"joint action {jid} starts"] - part["end"]
+            diffs[jid].append(twin_span - info["waits"][jid]["human_wait"])
+    for jid, d in diffs.items():
+        interval = t_interval(d)
+        print(jid, interval)
+        assert interval.lo <= 0.0 <= interval.hi, (jid, interval)

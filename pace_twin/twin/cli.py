@@ -12,7 +12,7 @@ log = logging.getLogger(__name__)
 #: Fewer measured durations of an action than this and its fitted standard deviation means little.
 MIN_SPREAD_SAMPLES = 3
 
-__all__ = ["add_commands", "fit_durations"]
+__all__ = ["add_commands", "fit_durations", "duration_model_from"]
 
 
 def add_commands(subparsers) -> None:
@@ -85,30 +85,42 @@ def _run(args) -> int:
 
 def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test", progress: bool = True, **kwargs):
     """Run ``seeds`` episodes of ``policy`` (a name or a policy object) and fit the robot's Gaussians from
-    their actions (physics time).
+    their actions (physics time): :func:`duration_model_from` of their summaries.
 
     Returns ``(DurationModel, samples)``: the current model (``DurationModel.load()``) with ``robot_task``
     (per colour), ``prepare``, ``joint`` and ``homing`` (per joint action) replaced by the measured mean
-    and standard deviation, and the raw durations per key. The homing after the last joint action never
-    runs (the episode ends with that joint action): its duration is the planned skill's.
+    and standard deviation, and the raw durations per key.
     """
-    import numpy as np
     from tqdm.auto import tqdm
+
+    from pace_twin.policies.twin import run_twin_episode
+
+    if seeds < 1:
+        raise ValueError(f"--seeds: expected at least 1 episode, got {seeds}")
+    summaries = []
+    for seed in tqdm(range(seeds), desc="twin episodes", unit="ep", disable=not progress):
+        summaries.append(run_twin_episode(policy, seed, split=split, **kwargs))
+        log.info("fit-durations: seed %d: %.1f s simulated, %d actions", seed, summaries[-1]["sim_time_s"],
+                 len(summaries[-1]["actions"]))
+    return duration_model_from(summaries, f"pace-twin twin fit-durations --seeds {seeds} --policy "
+                                          f"{getattr(policy, 'name', policy)} --split {split}")
+
+
+def duration_model_from(summaries: list[dict], source: str):
+    """``(DurationModel, samples)`` fitted from twin episode summaries (``pace-twin twin run`` JSON): the
+    robot's Gaussians from their actions, the human's kept from ``DurationModel.load()``. The homing after
+    the last joint action never runs (the episode ends with that joint action): its duration is the
+    planned skill's."""
+    import numpy as np
 
     from pace_twin.tasks.chair_assembly import JOINT_ACTIONS
     from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
     from pace_twin.tasks.durations import DurationModel
     from pace_twin.twin.motion import DEFAULT_ACCELERATION_SCALING, DEFAULT_VELOCITY_SCALING
-    from pace_twin.policies.twin import run_twin_episode
 
-    if seeds < 1:
-        raise ValueError(f"--seeds: expected at least 1 episode, got {seeds}")
     samples: dict[str, list[float]] = {}
     planned: dict[str, float] = {}
-    for seed in tqdm(range(seeds), desc="twin episodes", unit="ep", disable=not progress):
-        summary = run_twin_episode(policy, seed, split=split, **kwargs)
-        log.info("fit-durations: seed %d: %.1f s simulated, %d actions", seed, summary["sim_time_s"],
-                 len(summary["actions"]))
+    for summary in summaries:
         for j, h in zip(JOINT_ACTIONS, summary["timeline"]["homing"]):
             planned[f"homing_{j.id}"] = h
         for a in summary["actions"]:
@@ -126,7 +138,7 @@ def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test",
         elif x and len(x) < MIN_SPREAD_SAMPLES:
             few[key] = len(x)
         if not x:
-            raise ValueError(f"fit-durations: no {key} action in {seeds} episode(s); run more seeds")
+            raise ValueError(f"fit-durations: no {key} action in {len(summaries)} episode(s); run more seeds")
         std = float(np.std(x, ddof=1)) if len(x) > 1 else 0.0
         return round(float(np.mean(x)), 4), round(std, 4)  # physics time comes in 2 ms steps
 
@@ -140,12 +152,11 @@ def fit_durations(seeds: int = 5, policy: str = "explicit", split: str = "test",
     if few:
         log.warning("fit-durations: %s measured fewer than %d times in %d episode(s): their standard deviations "
                     "are not meaningful (a single sample gives 0); run more seeds",
-                    ", ".join(f"{k} ({n}x)" for k, n in sorted(few.items())), MIN_SPREAD_SAMPLES, seeds)
+                    ", ".join(f"{k} ({n}x)" for k, n in sorted(few.items())), MIN_SPREAD_SAMPLES, len(summaries))
     model = DurationModel(
         human=dict(base.human),
         **fitted,
-        source=f"pace-twin twin fit-durations --seeds {seeds} --policy {getattr(policy, 'name', policy)} "
-               f"--split {split}",
+        source=source,
         extra={"samples": {k: len(v) for k, v in sorted(samples.items())},
                "few_samples": dict(sorted(few.items())),
                "human_source": base.source,
