@@ -190,7 +190,7 @@ def test_a_rail_that_falls_in_the_demonstration_falls_in_the_twin_and_is_placed_
     logged = [e for _, e in runner.twin.log.events]
     assert [e for e in logged if e.startswith(rail)] == [
         f"{rail} falls out of its seat", f"{rail} picked up again", f"{rail} seated again in slot {rail[-1]}"]
-    assert not any("seated at the action's end" in e for e in logged)  # the hand placed it again itself
+    assert not any("not seated" in e for e in logged)  # the hand placed it again itself
 
 
 @pytest.mark.slow
@@ -207,7 +207,9 @@ def test_a_full_episode_headless_from_the_command_line(tmp_path):
     assert s["cubes_sorted"] >= 5 and s["cubes_missed"] == 0
     humans = [a for a in s["actions"] if a["actor"] == "human"]
     assert [a["action"] for a in humans] == list(HUMAN_ONLY_ACTIONS)
-    assert not any("seated at the action's end" in e["event"] for e in s["events"])  # the hand placed them
+    assert not any("not seated" in e["event"] for e in s["events"])  # the hand placed them
+    assert s["end_reason"] == "assembly done" and s["safety"]["robot_human_contacts"] == 0
+    assert s["sensor"]["model"] == "xsens-mvn" and s["robot_durations"]["sort"]["std_s"] > 0
 
 
 def test_the_command_line_and_the_twin_package_import_without_mujoco():
