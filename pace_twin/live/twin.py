@@ -13,7 +13,8 @@ hand moves on to where the stream is.
 Time: episode time 0 is the first stream sample; :meth:`LiveTwinRunner.advance` pulls stream samples
 until the stream is ahead of the target time, then steps physics to it, so the twin runs at the stream's
 pace (real time on a live stream, as fast as it can on ``--replay``) and lags it by at most one stream
-sample. The robot's decisions come from the policy at its decision points, on the live observation.
+sample. The robot's decisions come from the policy at its decision points, on the live observation. A
+joint action under way when the stream ends is finished (its hand motion is the twin's own).
 Renderers (:func:`pace_twin.render.episode.render_runners`) drive it like any runner.
 """
 
@@ -168,7 +169,12 @@ class LiveTwinRunner(TwinRunner):
 
     @property
     def done(self) -> bool:
-        return super().done or (self.stream_ended and self.twin.time >= self._stream_time() - 1e-9)
+        return super().done or (self.stream_ended and self.twin.time >= self._stream_time() - 1e-9
+                                and not self._scripted())
+
+    def _scripted(self) -> bool:
+        """The human is in a joint action, whose hand motion the twin scripts: it goes on without the stream."""
+        return self.twin.human_activity in (HumanState.REACHING, HumanState.WAITING, HumanState.JOINT)
 
     def _stream_time(self) -> float:
         """Episode time of the newest stream sample."""
@@ -179,7 +185,8 @@ class LiveTwinRunner(TwinRunner):
         target = self.twin.time + max(0.0, float(seconds))
         while not self.stream_ended and self._stream_time() < target:
             self._pull()
-        super().advance(max(0.0, min(target, self._stream_time()) - self.twin.time))
+        end = target if (self.stream_ended and self._scripted()) else min(target, self._stream_time())
+        super().advance(max(0.0, end - self.twin.time))
 
     def run(self, seconds: float | None = None) -> dict:
         """Follow the stream to its end (or ``seconds`` of it); returns :meth:`summary`."""

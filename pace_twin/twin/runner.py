@@ -332,6 +332,11 @@ class Twin:
         return (self._n - self._origin) * TIMESTEP
 
     @property
+    def human_activity(self) -> HumanState:
+        """What the human is doing (:class:`HumanState`)."""
+        return self._human_state
+
+    @property
     def robot_offset(self) -> float:
         """How long the robot's first move had run when the human started, s."""
         return self._origin * TIMESTEP
