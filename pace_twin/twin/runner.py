@@ -32,7 +32,7 @@ face the same human timings. The hand replays the demonstration's clean motion (
 data without one) and carries a kinematic upper body (:class:`pace_twin.twin.body.HumanBody`, the arm
 solved for the hand every step, collision capsules the robot can touch); the estimator reads the hand
 through a simulated Xsens sensor (:class:`pace_twin.twin.sensor.HandSensor`, ``sensor="xsens"`` or
-``"ideal"``). Every physics step a separation monitor (:class:`pace_twin.twin.safety.SeparationMonitor`,
+``"ideal"``). Every other physics step (250 Hz) a separation monitor (:class:`pace_twin.twin.safety.SeparationMonitor`,
 speed and separation monitoring after ISO/TS 15066) measures the robot-human distance and sets the rate at
 which the robot's skill advances (slowed, or a protective stop): time lost to safety is robot time.
 
@@ -81,6 +81,7 @@ from pace_twin.twin.skills import GRIP_OPEN_S, SIDE_MEET_OFFSET, SkillLibrary
 from pace_twin.twin.states import HumanState, JointStage, RobotState
 
 __all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "MAX_STOP_S", "SENSORS",
+           "SAFETY_EVERY",
            "HANDOVER_WAIT_BACK",
            "nominal_joint_durations"]
 
@@ -97,6 +98,9 @@ SENSORS = {"xsens": XSENS_MVN, "ideal": SensorModel.ideal()}
 MAX_SIM_TIME_S = 1800.0
 #: An episode whose robot has stood in a protective stop this long without a break ends (``end_reason``), s.
 MAX_STOP_S = 120.0
+#: The separation monitor runs every this many physics steps: a 250 Hz safety cycle, well inside the
+#: 0.1 s reaction time its protective distance assumes (every step would cost a third of an episode).
+SAFETY_EVERY = 2
 #: At a key hand-over the hand waits this far back (towards the human, -y) from where it takes the key,
 #: and reaches in once the robot holds the key there, m (a choice: clear of the separation monitor's
 #: protective distance of the approaching arm; nearer, the robot stops short of the hand-over point).
@@ -640,9 +644,10 @@ class Twin:
             result = robot.step(d, self._rate if robot.state != RobotState.JOINT else 1.0)
             mujoco.mj_step(m, d)
             self._n = n + 1
-            self._rate = rate = monitor.update(d, TIMESTEP)  # the speed the separation allows for the next step
+            if self._n % SAFETY_EVERY == 0:  # the speed the separation allows for the next steps
+                self._rate = monitor.update(d, SAFETY_EVERY * TIMESTEP)
+                self._stopped = self._stopped + SAFETY_EVERY if self._rate == 0.0 else 0
             sensor.sample(d, d.time)
-            self._stopped = self._stopped + 1 if rate == 0.0 else 0
             if result is not None:
                 self._robot_action_ended(result)
             if unstable.number:  # MuJoCo has reset the state: nothing after this would mean anything
