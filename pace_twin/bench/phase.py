@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -151,7 +152,7 @@ def aggregate(config, run: CellRun, report: Report) -> dict:
                    f"min(1, t / t_bar). Estimators: {', '.join(config.estimators)}.")
     report.raw("phase", [rec for r in results for truth in TRUTHS for rec in r["records"].get(truth, [])])
     plt = matplotlib_agg()
-    summary = {}
+    summary: dict[str, Any] = {}
     for truth in TRUTHS:
         table = _table(config, results, truth)
         if not table.rows:

@@ -1,4 +1,5 @@
-"""Input validation at the public boundary of `pace_twin.dtw` (the kernels trust their inputs)."""
+"""Input validation at the public boundary of `pace_twin.dtw` (the kernels trust their inputs). Imports no
+numba: naming a metric or checking an input never loads the kernels."""
 
 from __future__ import annotations
 
@@ -6,11 +7,17 @@ import math
 from numbers import Real
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from ._kernels import MAX_ABS
+#: Largest accepted |value| of a sample or reference coordinate. With |a|, |b| <= 1e100 a squared distance
+#: is at most 4e200 d and a windowed-Pearson co-moment at most 4e200 w, so distances, rebased
+#: accumulated-cost rows (each entry grows by at most one distance per step) and soft minima stay finite
+#: for any stream shorter than ~1e100 steps; larger values would overflow (|x| = 1.35e154 already
+#: squares to inf in three dimensions).
+MAX_ABS = 1e100
 
 
-def as_series(x, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:
+def as_series(x: ArrayLike, name: str, *, min_length: int = 1, dim: int | None = None) -> np.ndarray:
     """A finite float64 C-contiguous (m, d) array; 1-D input is a univariate series (m,) -> (m, 1)."""
     try:
         a = np.asarray(x, dtype=np.float64)
@@ -43,7 +50,7 @@ def magnitude_error(name: str, x: np.ndarray) -> ValueError:
                       f"got {x.tolist()}")
 
 
-def check_gamma(gamma) -> float:
+def check_gamma(gamma: object) -> float:
     """gamma as a float >= 0 (0 is classic DTW)."""
     if isinstance(gamma, bool) or not isinstance(gamma, Real):
         raise ValueError(f"gamma: expected a real number >= 0, got {gamma!r}")

@@ -1,8 +1,8 @@
 """numba kernels of the alignment core (private: validate at the NumPy-facing functions, not here).
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
-(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows`` and
-``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
+(cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows``,
+``_soft_row`` and ``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
 on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_update``), so every distance,
@@ -35,11 +35,14 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 from llvmlite import ir
 from numba import njit, prange, types
 from numba.extending import intrinsic
+
+from ._checks import MAX_ABS
 
 SQEUCLIDEAN = 0
 EUCLIDEAN = 1
@@ -47,21 +50,18 @@ WINDOWED_PEARSON = 2
 
 VAR_EPS = 1e-12
 INF = np.inf
-#: Largest accepted |value| of a sample or reference coordinate. With |a|, |b| <= 1e100 a squared distance
-#: is at most 4e200 d and a windowed-Pearson co-moment at most 4e200 w, so distances, rebased
-#: accumulated-cost rows (each entry grows by at most one distance per step) and soft minima stay finite
-#: for any stream shorter than ~1e100 steps; larger values would overflow (|x| = 1.35e154 already
-#: squares to inf in three dimensions).
-MAX_ABS = 1e100
 
 
 # --------------------------------------------------------------------------------------------------
 # branch-free exp / log (inlined, so LLVM vectorises the loops that call them)
 # --------------------------------------------------------------------------------------------------
-jit = functools.partial(njit, cache=True, error_model="numpy")
-_inline = functools.partial(njit, cache=True, error_model="numpy", inline="always")
+# Typed ``Any``: a type checker cannot see through numba's compilation, so the kernels are untyped to it
+# (their shapes and dtypes are in the docstrings; the NumPy-facing modules above them are typed).
+jit: Any = functools.partial(njit, cache=True, error_model="numpy")
+_inline: Any = functools.partial(njit, cache=True, error_model="numpy", inline="always")
 # offline sweeps: fused multiply-adds and reciprocals (no flag that assumes away inf / nan)
-_jit_fma = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+_jit_fma: Any = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+_jit_parallel: Any = njit(cache=True, error_model="numpy", parallel=True)
 
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
@@ -71,6 +71,8 @@ _MANTISSA = 0x000FFFFFFFFFFFFF
 _ONE_BITS = 0x3FF0000000000000
 E_FLUSH = 1e-250
 EXP_CLAMP = 60.0  # exp(-60) = 8.8e-27: below it, terms are negligible next to the 1 every sum holds
+#: exp(-38) = 3.1e-17: two such terms added to 1 round to exactly 1 (half an ulp of 1 is 1.1e-16)
+SOFT_SKIP = 38.0
 
 
 @intrinsic
@@ -129,13 +131,15 @@ def _log_reduced(y, k):
 
 @_inline
 def log_small(y):
-    """log(y) for y in [1, 4)."""
-    c = 1.0 * (y >= 2.0)
-    y = y * (1.0 - 0.5 * c)
-    k = c
-    c = 1.0 * (y > _SQRT2)
-    y = y * (1.0 - 0.5 * c)
-    k = k + c
+    """log(y) for y in [1, 4). The range reduction is written as selects: a float made from a comparison
+    (``1.0 * (y >= 2.0)``) kept LLVM from vectorising the loops that call this (2.4 against 1.0 ns per value
+    here)."""
+    big = y >= 2.0
+    y = y * 0.5 if big else y
+    k = 1.0 if big else 0.0
+    high = y > _SQRT2
+    y = y * 0.5 if high else y
+    k = k + 1.0 if high else k
     return _log_reduced(y, k)
 
 
@@ -153,7 +157,7 @@ def _linear_scan(alpha, beta):
         alpha[j] = a
 
 
-@jit
+@_jit_fma
 def _soft_row(dist, row, gamma, center, work):
     """Next row of R for gamma > 0, in place, as a prefix soft-minimum (vectorisable passes).
 
@@ -212,8 +216,10 @@ def _soft_row(dist, row, gamma, center, work):
         mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
     for j in range(n):
         y = dz[j]  # in [1, 2)
-        c = 1.0 * (y > _SQRT2)
-        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y * (1.0 - 0.5 * c), fac[j] + c)
+        high = y > _SQRT2
+        y = y * 0.5 if high else y
+        k = fac[j] + 1.0 if high else fac[j]
+        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
 
 
 @_inline
@@ -315,6 +321,93 @@ def _skewed_distances(query, i0, kb, pack, metric, w, hist, qstat, comom, dblk, 
             dsk[q + j, q] = dq[j]
 
 
+@_inline
+def block_lanes(kb):
+    """Lanes swept for a block of kb <= BLOCK query rows: kb rounded up to a multiple of 8 (a lane depends
+    only on itself and its neighbour on one side, so lanes beyond the block's rows never reach its cells)."""
+    return min(BLOCK, (kb + 7) // 8 * 8)
+
+
+@_inline
+def _far_apart(old2, old1, inv, lanes):
+    """Whether in every lane of a step both non-minimal predecessors lie at least ``SOFT_SKIP`` gamma above
+    the minimum (then their terms, <= exp(-38) = 3.1e-17 each, vanish: 1 + e1 + e2 rounds to exactly 1,
+    whose logarithm is exactly 0). Lanes 0 .. lanes-1 are checked."""
+    near = 0  # lanes with a term above 3.1e-17 (an integer sum vectorises; a floating-point minimum does not)
+    for q in range(lanes):
+        a = old2[q]
+        b = old1[q]
+        c = old1[q + 1]
+        lo_ab = min(a, b)
+        lo = min(lo_ab, c)
+        gap = min(max(a, b), max(lo_ab, c)) - (lo if lo < INF else 0.0)
+        near += 1 if gap * inv < SOFT_SKIP else 0
+    return near == 0
+
+
+@_inline
+def _soft_terms(a, b, c, inv):
+    """(min, e1, e2) of the soft minimum of a (diag), b (up), c (left): the minimum's own term is exactly 1,
+    e1 = exp(-(max(a, b) - min) / gamma) and e2 = exp(-(max(min(a, b), c) - min) / gamma) are the other two
+    (0 for an infinite predecessor). ``exp_neg`` is evaluated unconditionally (clamped: finite) and masked
+    afterwards, so the loops that call this have no branches."""
+    lo_ab = min(a, b)
+    hi_ab = max(a, b)
+    lo = min(lo_ab, c)
+    hi = max(lo_ab, c)
+    base = lo if lo < INF else 0.0
+    e1 = exp_neg((hi_ab - base) * inv)
+    e2 = exp_neg((hi - base) * inv)
+    return lo, (e1 if hi_ab < INF else 0.0), (e2 if hi < INF else 0.0)
+
+
+@_jit_fma
+def _soft_step(old2, old1, new, dv, gamma, inv, lanes):
+    """One anti-diagonal step of the value sweep (``_skewed_rows`` without stores): lane q's soft minimum of
+    diag ``old2[q]``, up ``old1[q]`` and left ``old1[q + 1]`` plus ``dv[q]`` into ``new[q + 1]``. A function of its
+    own: inside ``_skewed_rows`` LLVM vectorised this loop badly (7.4 against 4.9 ns per cell here).
+
+    A step whose lanes are all ``_far_apart`` is ``dv + min`` bit for bit, without the exponentials and the
+    logarithm (most steps on unit-step walks at small gamma). Lanes 0 .. lanes-1 are computed (a lane
+    depends only on itself and the lane before it).
+    """
+    if _far_apart(old2, old1, inv, lanes):
+        for q in range(lanes):
+            new[q + 1] = dv[q] + min(min(old2[q], old1[q]), old1[q + 1])
+        return
+    for q in range(lanes):
+        lo, e1, e2 = _soft_terms(old2[q], old1[q], old1[q + 1], inv)
+        soft = dv[q] + (lo - gamma * log_small(1.0 + (e1 + e2)))  # the sum is in [1, 3]
+        new[q + 1] = soft if lo < INF else INF
+
+
+@_jit_fma
+def _soft_step_store(old2, old1, new, dv, gamma, inv, pd, pu, lanes):
+    """``_soft_step`` that also gives the two stored values of each lane (``pd``, ``pu`` (BLOCK,): see
+    ``_skewed_rows``), lanes 0 .. lanes-1. A step whose lanes are all ``_far_apart`` stores the hard choice (terms 0 instead of
+    <= 3.1e-17, which changes the alignment by less than 1e-16 relative; the value is the same bit for bit)."""
+    if _far_apart(old2, old1, inv, lanes):
+        for q in range(lanes):
+            a = old2[q]
+            b = old1[q]
+            c = old1[q + 1]
+            lo_ab = min(a, b)
+            new[q + 1] = dv[q] + min(lo_ab, c)
+            pd[q] = -0.0 if a <= b else 0.0
+            pu[q] = -0.0 if c < lo_ab else 0.0
+        return
+    for q in range(lanes):
+        a = old2[q]
+        b = old1[q]
+        c = old1[q + 1]
+        lo, e1, e2 = _soft_terms(a, b, c, inv)
+        soft = dv[q] + (lo - gamma * log_small(1.0 + (e1 + e2)))
+        new[q + 1] = soft if lo < INF else INF
+        # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
+        pd[q] = -e1 if a <= b else e1
+        pu[q] = -e2 if c < min(a, b) else e2
+
+
 @_jit_fma
 def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     """Rows i0 .. i0+kb-1 of R (kb <= BLOCK) in one skewed sweep: lane q handles cell (i0+q, t-q) at step
@@ -328,7 +421,6 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     under the soft minimum (gamma = 0: the hard choice; ties: diag, up, left; a missing predecessor has
     probability 0): the two non-minimal terms, encoded as ``_decode_probs`` reads them.
     """
-    T = dsk.shape[0]
     n = above.shape[0] - 1
     inv = 1.0 / gamma if gamma > 0.0 else 0.0
     new = np.full(BLOCK + 1, INF)
@@ -337,61 +429,18 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
     old2[0] = above[0]
     old1[0] = above[1]
     below[0] = INF
-    pd = np.zeros(BLOCK)  # the two stored values of a step (written to psk in a separate loop, which
-    pu = np.zeros(BLOCK)  # keeps the soft-minimum loop vectorised)
-    for t in range(T):
+    # a partial block (the last one) sweeps only its kb lanes (rounded up to 8) and the n + kb - 1 steps
+    # that hold its cells; the backward pass of the alignment reads no other stored value
+    lanes = block_lanes(kb)
+    for t in range(n + kb - 1):
         dv = dsk[t]
         if gamma > 0.0 and store:
-            for q in range(BLOCK):
-                a = old2[q]
-                b = old1[q]
-                c = old1[q + 1]
-                lo_ab = min(a, b)
-                hi_ab = max(a, b)
-                lo = min(lo_ab, c)
-                fin = lo < INF
-                base = lo if fin else 0.0
-                # two exponentials: the minimum's own term is exp_neg(0) = 1 exactly; exp_neg is evaluated
-                # unconditionally (clamped: finite) and masked afterwards, so the loop has no branches
-                e1 = exp_neg((hi_ab - base) * inv)
-                e2 = exp_neg((max(lo_ab, c) - base) * inv)
-                c_low = c < lo_ab
-                e_lo_ab = e2 if c_low else 1.0
-                ec = 1.0 if c_low else e2
-                a_low = a <= b
-                ea = e_lo_ab if a_low else e1
-                eb = e1 if a_low else e_lo_ab
-                ea = ea if a < INF else 0.0
-                eb = eb if b < INF else 0.0
-                ec = ec if c < INF else 0.0
-                tot = ea + eb + ec  # in [1, 3]: the minimum's own term is exp(0) = 1
-                soft = dv[q] + (lo - gamma * log_small(tot))
-                new[q + 1] = soft if fin else INF
-                # stored: the two non-minimal terms, signs = the order bits (see _decode_probs)
-                e1m = e1 if hi_ab < INF else 0.0
-                e2m = e2 if max(lo_ab, c) < INF else 0.0
-                pd[q] = -e1m if a_low else e1m
-                pu[q] = -e2m if c_low else e2m
             pt = psk[t]
-            for q in range(BLOCK):
-                pt[0, q] = pd[q]
-                pt[1, q] = pu[q]
+            _soft_step_store(old2, old1, new, dv, gamma, inv, pt[0], pt[1], lanes)
         elif gamma > 0.0:
-            for q in range(BLOCK):
-                a = old2[q]
-                b = old1[q]
-                c = old1[q + 1]
-                lo_ab = min(a, b)
-                hi_ab = max(a, b)
-                lo = min(lo_ab, c)
-                hi = max(lo_ab, c)
-                fin = lo < INF
-                base = lo if fin else 0.0
-                e = exp_neg((hi_ab - base) * inv) + exp_neg((hi - base) * inv)
-                soft = dv[q] + (lo - gamma * log_small(1.0 + e))
-                new[q + 1] = soft if fin else INF
+            _soft_step(old2, old1, new, dv, gamma, inv, lanes)
         else:
-            for q in range(BLOCK):
+            for q in range(lanes):
                 a = old2[q]
                 b = old1[q]
                 c = old1[q + 1]
@@ -399,7 +448,7 @@ def _skewed_rows(dsk, kb, above, below, gamma, psk, store):
                 new[q + 1] = dv[q] + lo
             if store:
                 pt = psk[t]
-                for q in range(BLOCK):
+                for q in range(lanes):
                     # both terms 0: the order bits alone give the hard choice (ties: diag, up, left)
                     pt[0, q] = -0.0 if old2[q] <= old1[q] else 0.0
                     pt[1, q] = -0.0 if old1[q + 1] < min(old2[q], old1[q]) else 0.0
@@ -758,7 +807,7 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
         out[i] = center
 
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@_jit_parallel
 def batch_open_end(queries, offsets, pack, metric, w, gamma):
     """Open-end argmins of many streams (concatenated in ``queries``, stream s = rows offsets[s]:offsets[s+1])
     against one reference, in parallel across streams."""
@@ -787,6 +836,23 @@ def soft_dtw_value(query, pack, metric, w, gamma):
     """R[m-1, n-1] with O(n) memory (skewed BLOCK-row sweeps)."""
     last = _skewed_sweep(query, pack, metric, w, gamma, np.empty((1, 0, 3, BLOCK)), False)
     return last[pack.shape[2]]
+
+
+@jit
+def _backward_step(s1, s2, wu1, wd2, wl1, wu0, wd0, wl0, esk_t, sq, lanes):
+    """One step of the alignment's backward sweep (see ``soft_dtw_alignment``) over lanes 0 .. lanes-1: each
+    cell's E into ``esk_t`` and its outgoing weights E P_x into ``wu0 / wd0 / wl0``; lane ``sq`` is the seed
+    E[m-1, n-1] = 1 (-1: none). A function of its own, like ``_soft_step``: LLVM vectorises it better."""
+    for q in range(lanes):
+        v = (wu1[q + 1] + wd2[q + 1]) + wl1[q]
+        # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
+        v = v if v > E_FLUSH else 0.0
+        v = 1.0 if q == sq else v
+        esk_t[q] = v
+        p_diag, p_up, p_left = _decode_probs(s1[q], s2[q])
+        wu0[q] = v * p_up
+        wd0[q] = v * p_diag
+        wl0[q] = v * p_left
 
 
 @jit
@@ -829,21 +895,13 @@ def soft_dtw_alignment(query, pack, metric, w, gamma, prob, e):
         wu1[BLOCK] = bu[T]
         wd1[BLOCK] = bd[T]
         wd2[BLOCK] = bd[T + 1]
-        seed = T - 1 - (BLOCK - kb) if b == nb - 1 else -1  # step of cell (m-1, n-1)
-        for t in range(T - 1, -1, -1):
+        seed = n + kb - 2 if b == nb - 1 else -1  # step of cell (m-1, n-1)
+        lanes = block_lanes(kb)  # lanes and steps the forward sweep stored (lanes >= kb hold no cell)
+        for t in range(n + kb - 2, -1, -1):
             pt = pb[t]
             esk_t = esk[t]
             sq = kb - 1 if t == seed else -1
-            for q in range(BLOCK):
-                v = (wu1[q + 1] + wd2[q + 1]) + wl1[q]
-                # weights below 1e-250 are flushed to 0 so no product ever goes subnormal (slow on x86)
-                v = v if v > E_FLUSH else 0.0
-                v = 1.0 if q == sq else v
-                esk_t[q] = v
-                p_diag, p_up, p_left = _decode_probs(pt[0, q], pt[1, q])
-                wu0[q] = v * p_up
-                wd0[q] = v * p_diag
-                wl0[q] = v * p_left
+            _backward_step(pt[0], pt[1], wu1, wd2, wl1, wu0, wd0, wl0, esk_t, sq, lanes)
             wu0[BLOCK] = bu[t]
             wd0[BLOCK] = bd[t]
             nu[BLOCK + t] = wu0[0]

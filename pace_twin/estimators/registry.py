@@ -21,15 +21,14 @@ import functools
 import hashlib
 import inspect
 import json
-import sys
-from pathlib import Path
 from importlib import metadata
-from typing import Callable
+from pathlib import Path
+from typing import Any, Callable
 
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
 from pace_twin.exceptions import EstimatorError
-from pace_twin.plugins import load_attr
+from pace_twin.plugins import code_digest, entry_points, load_attr, load_entry_point, register_factory
 
 __all__ = ["DEFAULT_ESTIMATOR", "ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
            "fingerprint"]
@@ -43,17 +42,11 @@ _REGISTRY: dict[str, Callable[..., ProgressEstimator]] = {}
 
 def register(name: str, factory: Callable[..., ProgressEstimator], *, overwrite: bool = False) -> None:
     """Make ``factory`` (class or function taking keyword parameters) available as ``name``."""
-    if not isinstance(name, str) or not name or ":" in name:
-        raise EstimatorError(f"name: expected a non-empty estimator name without ':', got {name!r}")
-    if not callable(factory):
-        raise EstimatorError(f"factory for {name!r}: expected a class or function, got {type(factory).__name__}")
-    if name in _REGISTRY and not overwrite and _REGISTRY[name] is not factory:
-        raise EstimatorError(f"name: estimator {name!r} is already registered (pass overwrite=True to replace it)")
-    _REGISTRY[name] = factory
+    register_factory(_REGISTRY, name, factory, what="estimator", error=EstimatorError, overwrite=overwrite)
 
 
 def _entry_points() -> dict[str, metadata.EntryPoint]:
-    return {ep.name: ep for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    return entry_points(ENTRY_POINT_GROUP)
 
 
 def available() -> list[str]:
@@ -64,14 +57,14 @@ def available() -> list[str]:
     return sorted(set(_REGISTRY) | set(_entry_points()))
 
 
-def _value(text: str):
+def _value(text: str) -> Any:
     try:
         return json.loads(text)
     except json.JSONDecodeError:
         return text
 
 
-def _params_file(path: Path, spec: str) -> dict:
+def _params_file(path: Path, spec: str) -> dict[str, Any]:
     try:
         if path.suffix == ".toml":
             import tomllib
@@ -86,7 +79,7 @@ def _params_file(path: Path, spec: str) -> dict:
     return doc
 
 
-def parse_spec(spec: str) -> tuple[str, dict]:
+def parse_spec(spec: str) -> tuple[str, dict[str, Any]]:
     """Split an estimator spec into (name, parameters); nothing is imported.
 
     ``"name"`` and ``"module:attr"`` have no parameters; ``"NAME:key=value,key=value"`` gives them inline
@@ -122,14 +115,7 @@ def fingerprint(spec: str) -> str:
     name, params = parse_spec(spec)
     factory = resolve(name)
     h = hashlib.sha256(json.dumps([name, params], sort_keys=True, default=repr).encode())
-    module = sys.modules.get(getattr(factory, "__module__", ""), None) or inspect.getmodule(factory)
-    files = [getattr(module, "__file__", None), *getattr(factory, "fingerprint_files", ())]
-    for file in files:
-        if file and Path(file).is_file():
-            h.update(Path(file).read_bytes())
-    ep = _entry_points().get(name)
-    if ep is not None and ep.dist is not None:
-        h.update(f"{ep.dist.name}=={ep.dist.version}".encode())
+    code_digest(h, factory, _entry_points().get(name), tuple(getattr(factory, "fingerprint_files", ())))
     return h.hexdigest()[:16]
 
 
@@ -141,22 +127,20 @@ def resolve(name: str) -> Callable[..., ProgressEstimator]:
         return _REGISTRY[name]
     eps = _entry_points()
     if name in eps:
-        try:
-            obj = eps[name].load()
-        except Exception as exc:
-            raise EstimatorError(f"estimator {name!r}: entry point {eps[name].value!r} of group "
-                                 f"{ENTRY_POINT_GROUP!r} failed to load: {exc}") from exc
+        obj = load_entry_point(eps[name], what="estimator", error=EstimatorError)
         check_factory(obj, name)
-        return obj
+        factory: Callable[..., ProgressEstimator] = obj
+        return factory
     if ":" in name:
         obj = load_attr(name, what="estimator", error=EstimatorError)
         check_factory(obj, name)
-        return obj
+        factory = obj
+        return factory
     raise EstimatorError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
                          "or a 'module:attr' path")
 
 
-def check_factory(obj, name: str) -> None:
+def check_factory(obj: object, name: str) -> None:
     """Check, without calling it, that ``obj`` can be an estimator factory: a class with ``prepare``,
     ``start`` and ``update``, or a Python function (built-ins such as ``print`` are refused).
 
@@ -178,7 +162,7 @@ def check_factory(obj, name: str) -> None:
     raise EstimatorError(f"estimator {name!r}: is {kind}, not an estimator class or factory function")
 
 
-def make(name: str, *, action: str | None = None, **params) -> ProgressEstimator:
+def make(name: str, *, action: str | None = None, **params: Any) -> ProgressEstimator:
     """A new estimator ``name`` with the tuned parameters for ``action``; parameters in the spec
     (``"name:key=value,..."``, see :func:`parse_spec`) override them, and keyword ``params`` override both.
 

@@ -6,8 +6,7 @@ import argparse
 import json
 import sys
 
-from pace_twin.cli_options import (add_data, add_json, add_no_progress, add_out, add_seed, dataset_kwargs,
-                                   write_json)
+from pace_twin.cli_options import add_data, add_json, add_no_progress, add_out, add_seed, dataset_kwargs, write_json
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -16,7 +15,7 @@ def parse_size(text: str) -> tuple[int, int]:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise ValueError(f"--size {text!r}: expected WIDTHxHEIGHT in pixels, e.g. 640x480") from None
-    from pace_twin.render.renderer import MAX_SIZE
+    from pace_twin.view.renderer import MAX_SIZE
 
     if not (16 <= width <= MAX_SIZE and 16 <= height <= MAX_SIZE):
         raise ValueError(f"--size {text!r}: expected 16 to {MAX_SIZE} pixels a side")
@@ -31,7 +30,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "progress HUD; writes a contact sheet (.png) and a manifest (.json) beside it.",
     )
     p.add_argument("--policy", required=True,
-                   help="policy name (explicit, no-phase, pace-eu, pace, oracle) or a trained policy folder")
+                   help="policy name (explicit, no-phase, pace-eu, pace, oracle, an entry point), module:attr or a "
+                        "trained policy folder")
     p.add_argument("--estimator", default=None, metavar="NAME",
                    help="the progress estimator the policy is fed (name, entry point or module:attr, optionally "
                         "NAME:key=value,...; default: the policy's own); the HUD names it")
@@ -61,12 +61,12 @@ def _handle(args: argparse.Namespace) -> int:
 
     size = parse_size(args.size)
     check_output_folder(Path(args.out).parent)
-    from pace_twin.render.gl import GLUnavailableError, configure
+    from pace_twin.view.gl import GLUnavailableError, configure
 
     try:
         configure(args.gl)
         from pace_twin.render.episode import render_episode
-        from pace_twin.render.renderer import RenderSettings
+        from pace_twin.view.renderer import RenderSettings
 
         result = render_episode(
             args.policy,

@@ -33,7 +33,7 @@ class EpisodeLog:
         self.actions.append(record)
         return record
 
-    def waits(self, t: float) -> dict[str, dict[str, float]]:
+    def waits(self, t: float) -> dict:
         return self.ledger.waits(t)
 
     def cost(self, t: float) -> float:

@@ -207,8 +207,10 @@ class RobotController:
         return None
 
     def _next(self, data) -> ActionResult | None:
+        script = self._script
+        assert script is not None, "RobotController: no action running"
         try:
-            skill = next(self._script)
+            skill = next(script)
         except StopIteration as stop:
             self._script = None
             return stop.value
@@ -347,8 +349,9 @@ class RobotController:
             self.log(f"{cube} missed the {colour} bin: picked up again where it lies")
             self.retries += 1
             lay_z = self._position(data, cube)[2]
-            ok, why = yield from self._pick(cube, *goals, CUBE_OPEN_WIDTH, lambda d: self._cube_held(d, cube, lay_z),
-                                            relocate)
+            above, at = goals
+            ok, why = yield from self._pick(cube, above, at, CUBE_OPEN_WIDTH,
+                                            lambda d: self._cube_held(d, cube, lay_z), relocate)
         if self._at != "home":
             yield Skill("home", [self.library.home(self._at)], self.library.goal("home"))
             self._at = "home"
@@ -377,6 +380,7 @@ class RobotController:
         key = f"allen_key_{k}"
         pos = self._position(data, key)
         self.library.key_goals(k)
+        goals: tuple[str, str] | None
         if np.allclose(pos, wc.ALLEN_KEY_STARTS[k], atol=5e-4):
             goals = (f"key{k}_above", f"key{k}_grasp")
         else:
@@ -390,7 +394,8 @@ class RobotController:
             return ActionResult(False, f"{part} unreachable at {np.round(self._position(self._data, part), 3).tolist()}",
                                 ends_episode=True)
         retries0 = self.retries
-        ok, why = yield from self._pick(part, *goals, PART_OPEN_WIDTH, lambda d: self._part_held(d, part, lay_z),
+        above, at = goals
+        ok, why = yield from self._pick(part, above, at, PART_OPEN_WIDTH, lambda d: self._part_held(d, part, lay_z),
                                         lambda d: goals)
         if not ok:
             yield Skill("home", [self.library.home(self._at)], self.library.goal("home"))
