@@ -9,9 +9,9 @@ import pytest
 import pace_twin.envs  # noqa: F401  (registers the environments)
 from pace_twin.envs.spaces import observation_space
 from pace_twin.policies import evaluate, make, twin_runner
+from pace_twin.policies.twin import TwinRunner
 from pace_twin.tasks.chair_assembly import HUMAN_ONLY_ACTIONS
 from pace_twin.tasks.durations import DurationModel
-from pace_twin.policies.twin import TwinRunner
 
 TWIN = "pace_twin/PaceTwin-v0"
 

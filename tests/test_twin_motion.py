@@ -255,6 +255,7 @@ def test_a_planned_pick_lifts_a_cube_by_friction(ik):
 def test_ik_drives_a_user_panda_without_a_tcp_site(tmp_path, panda):
     """A Menagerie-style model (no TCP site: the TCP is 0.103 m along the hand body) by path."""
     from pace_twin.assets import asset_path
+
     from pace_twin.twin.robot import PANDA_XML
 
     text = PANDA_XML.read_text().replace('meshdir="."', f'meshdir="{asset_path("panda")}"')

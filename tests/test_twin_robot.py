@@ -7,8 +7,8 @@ import importlib.util
 import mujoco
 import numpy as np
 import pytest
-
 from pace_twin.assets import asset_path
+
 from pace_twin.tasks.workcell import ROBOT_BASE
 from pace_twin.twin import _panda_facts as facts
 from pace_twin.twin.robot import HOME_Q, PANDA_XML, RobotModel, attach_panda, load_panda, panda_spec

@@ -5,13 +5,21 @@ import importlib.util
 import mujoco
 import numpy as np
 import pytest
-
 from pace_twin.assets import asset_path
+
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.hand import ReplayPath, rail_placing_logic
 from pace_twin.twin.robot import HOME_Q
-from pace_twin.twin.scene import (CAMERAS, CUBES_PER_COLOUR, MAGAZINE, TIMESTEP, TRAY_CUBES, TRAY_SLOTS,
-                                  build_scene, seat_poses)
+from pace_twin.twin.scene import (
+    CAMERAS,
+    CUBES_PER_COLOUR,
+    MAGAZINE,
+    TIMESTEP,
+    TRAY_CUBES,
+    TRAY_SLOTS,
+    build_scene,
+    seat_poses,
+)
 from pace_twin.twin.skills import SkillExecutor, SkillLibrary
 
 

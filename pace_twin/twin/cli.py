@@ -4,8 +4,16 @@ from __future__ import annotations
 
 import logging
 
-from pace_twin.cli_options import (add_data, add_json, add_no_progress, add_out, add_seed, add_seeds,
-                                   dataset_kwargs, write_json)
+from pace_twin.cli_options import (
+    add_data,
+    add_json,
+    add_no_progress,
+    add_out,
+    add_seed,
+    add_seeds,
+    dataset_kwargs,
+    write_json,
+)
 
 log = logging.getLogger(__name__)
 
