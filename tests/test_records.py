@@ -39,9 +39,9 @@ def test_an_evaluation_record_is_an_episode_record():
 def test_the_twin_env_info_is_a_step_info():
     env = gym.make("pace_twin/PaceTwin-v0", disable_env_checker=True, phase=False, max_decisions=2)
     _, info = env.reset(seed=0)
-    _check_info(info, {"timeline", "demonstrations", "episode_seed", "cubes_sorted", "robot_state"})
+    _check_info(info, {"timeline", "demonstrations", "episode_seed", "cubes_sorted", "robot_state", "end_reason"})
     _, _, _, _, info = env.step(1)
-    _check_info(info, {"robot_idle", "human_idle", "cubes_sorted", "robot_state"})
+    _check_info(info, {"robot_idle", "human_idle", "cubes_sorted", "robot_state", "end_reason"})
     env.close()
 
 

@@ -1,6 +1,6 @@
 """The MuJoCo twin mirroring the live stream: the mocap hand follows it, the robot acts on live decisions.
 
-:class:`LiveTwinRunner` is a :class:`pace_twin.twin.TwinRunner` whose human is the stream instead of a
+:class:`LiveTwinRunner` is a :class:`pace_twin.policies.twin.TwinRunner` whose human is the stream instead of a
 drawn demonstration (:class:`StreamTwin`, a :class:`pace_twin.twin.Twin`): during a human-only action
 the mocap hand follows the stream's positions (linear between samples, :class:`StreamPath`), the
 estimator reads the hand from physics every 0.1 s as in every twin episode, and the action ends by the
@@ -13,7 +13,8 @@ hand moves on to where the stream is.
 Time: episode time 0 is the first stream sample; :meth:`LiveTwinRunner.advance` pulls stream samples
 until the stream is ahead of the target time, then steps physics to it, so the twin runs at the stream's
 pace (real time on a live stream, as fast as it can on ``--replay``) and lags it by at most one stream
-sample. The robot's decisions come from the policy at its decision points, on the live observation.
+sample. The robot's decisions come from the policy at its decision points, on the live observation. A
+joint action under way when the stream ends is finished (its hand motion is the twin's own).
 Renderers (:func:`pace_twin.render.episode.render_runners`) drive it like any runner.
 """
 
@@ -29,11 +30,10 @@ import numpy as np
 
 from pace_twin.live.pipeline import DEFAULT_END_PHASE
 from pace_twin.live.receiver import StreamSample
-from pace_twin.policies.twin import resolve, twin_options
+from pace_twin.policies.twin import TwinRunner, resolve, twin_options
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS
 from pace_twin.twin.hand import HandPath
-from pace_twin.twin.runner import Twin, TwinRunner
-from pace_twin.twin.scene import TIMESTEP
+from pace_twin.twin.runner import Twin
 from pace_twin.twin.states import HumanState
 
 __all__ = ["StreamPath", "StreamTwin", "LiveTwinRunner"]
@@ -88,6 +88,7 @@ class StreamTwin(Twin):
         self.stream = stream
         self.end_phase = float(end_phase)
         self.policy_phase = bool(phase)
+        kwargs["sensor"] = "ideal"  # the stream is the sensor: the estimator reads it as it comes
         super().__init__(phase=True, **kwargs)
 
     def _human_motion(self, action: str):
@@ -144,7 +145,7 @@ class LiveTwinRunner(TwinRunner):
         policy = resolve(policy)
         options = twin_options(policy, kwargs.pop("estimator", None), kwargs.pop("estimator_params", None))
         super().__init__(policy, seed, **options, **kwargs)
-        self._origin_s = self.twin._origin * TIMESTEP
+        self._origin_s = self.twin.robot_offset
         first = self._pull()
         if first is None:
             raise ValueError("live twin: the stream ended before its first sample (check --port / --timeout)")
@@ -168,7 +169,12 @@ class LiveTwinRunner(TwinRunner):
 
     @property
     def done(self) -> bool:
-        return super().done or (self.stream_ended and self.twin.time >= self._stream_time() - 1e-9)
+        return super().done or (self.stream_ended and self.twin.time >= self._stream_time() - 1e-9
+                                and not self._scripted())
+
+    def _scripted(self) -> bool:
+        """The human is in a joint action, whose hand motion the twin scripts: it goes on without the stream."""
+        return self.twin.human_activity in (HumanState.REACHING, HumanState.WAITING, HumanState.JOINT)
 
     def _stream_time(self) -> float:
         """Episode time of the newest stream sample."""
@@ -179,7 +185,8 @@ class LiveTwinRunner(TwinRunner):
         target = self.twin.time + max(0.0, float(seconds))
         while not self.stream_ended and self._stream_time() < target:
             self._pull()
-        super().advance(max(0.0, min(target, self._stream_time()) - self.twin.time))
+        end = target if (self.stream_ended and self._scripted()) else min(target, self._stream_time())
+        super().advance(max(0.0, end - self.twin.time))
 
     def run(self, seconds: float | None = None) -> dict:
         """Follow the stream to its end (or ``seconds`` of it); returns :meth:`summary`."""

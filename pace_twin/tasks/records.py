@@ -47,7 +47,8 @@ class StepInfo(TypedDict):
     After a step: ``robot_idle`` and ``human_idle`` (s idle in that transition). At reset: ``timeline`` (the
     episode's durations, :meth:`~pace_twin.tasks.timeline.EpisodeDurations.to_dict`), ``demonstrations``
     (which demonstration each human-only action replays) and ``episode_seed``. The physics twin adds
-    ``cubes_sorted`` and ``robot_state`` (what the robot does, in words).
+    ``cubes_sorted``, ``robot_state`` (what the robot does, in words) and ``end_reason`` (why the episode
+    ended: ``"assembly done"``, a lost or unreachable part, a watchdog; None while it runs).
     """
 
     waits: Waits
@@ -67,6 +68,7 @@ class StepInfo(TypedDict):
     episode_seed: NotRequired[int]
     cubes_sorted: NotRequired[int]
     robot_state: NotRequired[str]
+    end_reason: NotRequired[str | None]
 
 
 #: Who carried out an action: the human alone, the robot alone (sorting moves, homing), or both.
@@ -77,7 +79,7 @@ class ActionRecord(TypedDict):
     """One action carried out: who, which (the action's name), its ``start`` and ``end`` (s) and ``duration``.
 
     A joint action adds its ``id`` (``"A1"`` ..); a robot sorting move its ``cube`` and whether it
-    ``landed`` in its bin.
+    ``landed`` in its bin; a robot action of the physics twin the grasp ``retries`` it took.
     """
 
     actor: Actor
@@ -88,6 +90,7 @@ class ActionRecord(TypedDict):
     id: NotRequired[str]
     cube: NotRequired[str]
     landed: NotRequired[bool]
+    retries: NotRequired[int]
 
 
 class EventRecord(TypedDict):
@@ -128,7 +131,13 @@ class TwinEpisodeSummary(TypedDict):
     simulated over wall time (None before any wall time passed); ``waits`` and ``cost`` as in
     :class:`StepInfo`; ``actions``, ``events`` and ``grasps`` in time order; ``ik_residuals`` the inverse
     kinematics' residuals per goal; ``robot_offset_s`` how far the robot was into its first move when the
-    human started.
+    human started. ``end_reason`` why the episode ended (None: cut off by ``max_decisions``, then
+    ``"truncated: ..."``); ``retries`` the robot's grasp retries; ``feeder_drops`` (time, cube, slot) of
+    every cube the feeder dropped into the tray; ``robot_durations`` the spread (n, mean, std, min, max,
+    s) of the robot's action durations per kind; ``faults`` the injected faults; ``handover_point`` (m);
+    ``safety`` the separation monitor's figures (``min_separation_m``, ``time_below_protective_s``,
+    ``protective_stops``, ``robot_human_contacts``); ``sensor`` the hand sensor's error model;
+    ``human_timings`` warped or unstretched; ``body_clamped`` hand targets beyond the arm's reach.
     """
 
     policy: str
@@ -156,3 +165,13 @@ class TwinEpisodeSummary(TypedDict):
     robot_offset_s: float
     pace_twin_version: str
     cubes_per_colour: int
+    end_reason: str | None
+    retries: int
+    feeder_drops: list[dict[str, Any]]
+    robot_durations: dict[str, dict[str, float]]
+    faults: dict[str, float]
+    handover_point: list[float]
+    safety: dict[str, float]
+    sensor: dict[str, Any]
+    human_timings: str
+    body_clamped: int
