@@ -16,6 +16,34 @@ os.environ["PACE_TWIN_CACHE"] = tempfile.mkdtemp(prefix="pace-twin-tests-cache-"
 import pytest  # noqa: E402
 
 
+def pytest_sessionstart(session):
+    """Compile the DTW kernels into numba's on-disk cache once, before anything else imports them.
+
+    Runs in the main process only (before pytest-xdist starts its workers: its own hook runs last), so
+    that the test workers, the suites' cell workers and the CLI subprocesses load the kernels from the
+    cache instead of each compiling them at the same time (about 20 s of CPU a process on a fresh clone;
+    under a second when the cache is warm). Calls only the public API, so it covers whatever kernels
+    the API uses; it checks nothing (the tests do)."""
+    if hasattr(session.config, "workerinput"):  # an xdist worker: the controller warmed the cache
+        return
+    import numpy as np
+
+    from pace_twin.dtw import (OnlineOSDTW, WindowedPearson, batch_open_end_phases, distance_matrix,
+                               open_end_phases, soft_dtw, soft_dtw_alignment)
+
+    rng = np.random.default_rng(0)
+    ref, query = np.cumsum(rng.normal(size=(30, 3)), 0), np.cumsum(rng.normal(size=(20, 3)), 0)
+    for metric in ("sqeuclidean", WindowedPearson(3)):
+        est = OnlineOSDTW(ref, 0.1, metric)
+        est.update(query[0])
+        est.update_many(query)
+        open_end_phases(query, ref, 0.1, metric)
+        batch_open_end_phases([query, query[:5]], ref, 0.1, metric)
+        soft_dtw(query, ref, 0.1, metric)
+        soft_dtw_alignment(query, ref, 0.1, metric)
+        distance_matrix(query, ref, metric)
+
+
 @pytest.fixture(autouse=True)
 def _phase_cache_in_tmp(tmp_path, monkeypatch):
     """Every test gets its own empty phase-stream cache: PACE_TWIN_CACHE in its tmp_path."""

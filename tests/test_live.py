@@ -370,24 +370,26 @@ def test_live_assist_messages_follow_the_versioned_schema(tmp_path):
 
 @pytest.mark.slow
 def test_live_estimate_on_the_network_matches_replay(tmp_path):
-    """The commands end to end: ``live estimate`` listening, ``live send`` replaying, vs ``--replay``."""
+    """The commands end to end: ``live estimate`` listening in its own process, ``live send`` replaying to
+    it, vs ``--replay``. The sender and the replay run in this process: a sender that first had to start
+    an interpreter could miss the listener's 2 s of patience on a loaded machine."""
     import os
     import subprocess
     import sys
+
+    from pace_twin.cli import main
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
         port = str(s.getsockname()[1])
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    base = [sys.executable, "-m", "pace_twin", "live", "estimate", "--action", "screw_placing"]
-    rx = subprocess.Popen(base + ["--port", port, "--timeout", "2", "--out", str(tmp_path / "net.jsonl")],
-                          stderr=subprocess.PIPE, text=True, env=env)
+    estimate = ["live", "estimate", "--action", "screw_placing"]
+    rx = subprocess.Popen([sys.executable, "-m", "pace_twin", *estimate, "--port", port, "--timeout", "2",
+                           "--out", str(tmp_path / "net.jsonl")], stderr=subprocess.PIPE, text=True, env=env)
     assert "listening on 127.0.0.1:" + port in rx.stderr.readline()
-    subprocess.run([sys.executable, "-m", "pace_twin", "live", "send", "demo:screw_placing", "--port", port,
-                    "--speed", "50"], check=True, env=env, capture_output=True)
+    assert main(["live", "send", "demo:screw_placing", "--port", port, "--speed", "50"]) == 0
     assert rx.wait(timeout=60) == 0
-    subprocess.run(base + ["--replay", "demo:screw_placing", "--out", str(tmp_path / "file.jsonl")], check=True,
-                   env=env, capture_output=True)
+    assert main([*estimate, "--replay", "demo:screw_placing", "--out", str(tmp_path / "file.jsonl")]) == 0
     net = (tmp_path / "net.jsonl").read_text()
     assert net == (tmp_path / "file.jsonl").read_text() and len(net.splitlines()) > 100
 
