@@ -23,6 +23,7 @@ import os
 import platform
 import re
 import shlex
+import signal
 import subprocess
 import sys
 import tempfile
@@ -79,6 +80,9 @@ def main() -> int:
     parser.add_argument("--cold", action="store_true", help="an empty numba cache for every run (fresh clone)")
     parser.add_argument("--json", help="write the records here too")
     args = parser.parse_args()
+    # the runs get the default Ctrl-C even when this script was started in the background (where SIGINT
+    # is ignored, and an ignored signal stays ignored across exec: the tests that interrupt a suite would fail)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     variants = []
     for spec in args.variant:
         name, _, make_vars = spec.partition("=")
