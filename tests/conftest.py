@@ -17,15 +17,16 @@ import pytest  # noqa: E402
 
 
 def pytest_sessionstart(session):
-    """Compile the DTW kernels into numba's on-disk cache once, before anything else imports them.
+    """With pytest-xdist workers (`make test`), compile the DTW kernels into numba's on-disk cache once,
+    in the controller, before the workers start (xdist's own hook runs last).
 
-    Runs in the main process only (before pytest-xdist starts its workers: its own hook runs last), so
-    that the test workers, the suites' cell workers and the CLI subprocesses load the kernels from the
+    The test workers, the suites' cell workers and the CLI subprocesses then load the kernels from the
     cache instead of each compiling them at the same time (about 20 s of CPU a process on a fresh clone;
-    under a second when the cache is warm). Calls only the public API, so it covers whatever kernels
-    the API uses; it checks nothing (the tests do)."""
-    if hasattr(session.config, "workerinput"):  # an xdist worker: the controller warmed the cache
-        return
+    under a second when the cache is warm). A run in one process skips this: it compiles what its tests
+    use, when they use it. Calls only the public API, so it covers whatever kernels the API uses; it
+    checks nothing (the tests do)."""
+    if hasattr(session.config, "workerinput") or not getattr(session.config.option, "numprocesses", None):
+        return  # an xdist worker (the controller warmed the cache), or no workers at all
     import numpy as np
 
     from pace_twin.dtw import (OnlineOSDTW, WindowedPearson, batch_open_end_phases, distance_matrix,
