@@ -8,9 +8,9 @@ commands are the Makefile's own, with this interpreter as ``PY``), once per vari
 a variant is a name and make variables, e.g. ``serial=TEST_WORKERS=0`` (one process, as `make test` ran
 before pytest-xdist) beside ``xdist=`` (the Makefile's defaults). ``--cold`` gives every run an empty
 numba cache folder (``NUMBA_CACHE_DIR``), as on a fresh clone; without it the cache is whatever is warm.
-Prints, per run: wall seconds, pytest's summary line (tests passed, failed, ...) and the 1-minute load
-average before and after (other processes on a shared machine slow every run: compare runs of one
-invocation, not across invocations). The set-up step itself (scripts/setup.sh) is not timed: on a
+Prints, per run: wall seconds, CPU seconds of its processes, pytest's summary line (passed, failed,
+...) and the 1-minute load average before and after (other processes on a shared machine slow every
+run: compare runs of one invocation, not across invocations). The set-up step itself (scripts/setup.sh) is not timed: on a
 prepared checkout it costs seconds, on a fresh one minutes of installing.
 """
 
@@ -22,6 +22,7 @@ import json
 import os
 import platform
 import re
+import resource
 import shlex
 import signal
 import subprocess
@@ -57,14 +58,19 @@ def run(target: str, name: str, make_vars: list[str], cold: bool) -> dict:
         if target == "bench":  # the suite writes results/quick: keep a checkout's own results untouched
             lines = [line.replace("results/quick", str(Path(tmp) / "quick")) for line in lines]
         load_before = os.getloadavg()[0]
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t0 = time.perf_counter()
         proc = subprocess.run(" && ".join(lines), shell=True, cwd=ROOT, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t0
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU seconds of the run's processes that were waited for (not a Ray instance's own processes): on a
+    # quiet machine with C cores the wall time is at least cpu_s / C
+    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     record = {"target": target, "variant": name, "make_vars": make_vars, "commands": lines, "cold": cold,
-              "wall_s": round(wall, 1), "returncode": proc.returncode, "summary": summary_line(proc.stdout),
+              "wall_s": round(wall, 1), "cpu_s": round(cpu, 1), "returncode": proc.returncode, "summary": summary_line(proc.stdout),
               "load_before": round(load_before, 2), "load_after": round(os.getloadavg()[0], 2)}
     print(f"make {target} [{name}{' ' + ' '.join(make_vars) if make_vars else ''}]{' cold' if cold else ''}: "
-          f"{record['wall_s']:.1f} s, rc {proc.returncode}, {record['summary']}, load {record['load_before']:.2f}"
+          f"{record['wall_s']:.1f} s ({record['cpu_s']:.0f} CPU s), rc {proc.returncode}, {record['summary']}, load {record['load_before']:.2f}"
           f" -> {record['load_after']:.2f}", flush=True)
     if proc.returncode:
         print(proc.stdout[-3000:] + proc.stderr[-3000:], file=sys.stderr)
