@@ -98,8 +98,9 @@ def main() -> int:
     print(f"{platform.node()}: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"Python {platform.python_version()}, {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
           flush=True)
-    records = [run(target, name, make_vars, args.cold) for target in args.target for name, make_vars in variants
-               if target == "test" or name == variants[0][0]]  # the variants are test settings: bench once
+    # the variants are `make test` settings: `make bench` runs once, as the Makefile has it
+    runs = [(t, name, make_vars) for t in args.target for name, make_vars in (variants if t == "test" else [("-", [])])]
+    records = [run(target, name, make_vars, args.cold) for target, name, make_vars in runs]
     if args.json:
         Path(args.json).write_text(json.dumps({"machine": platform.platform(), "cpus": os.cpu_count(),
                                                "python": platform.python_version(), "runs": records}, indent=1))
