@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 # pytest-xdist workers for `make test`: 0 runs in one process (the default: with workers,
-# tests/test_bench_suites.py::test_ray_and_the_local_pool_give_identical_tables failed in 2 of 3 runs, cause not
+# tests/test_bench_suites.py::test_ray_and_the_local_pool_give_identical_tables failed in 3 of 4 runs, cause not
 # found; benchmarks/RESULTS.md); `make test TEST_WORKERS=auto` uses one a CPU core. Whole files go to one worker
 # (--dist loadfile), so each module-scoped fixture is built once.
 TEST_WORKERS ?= 0
