@@ -29,8 +29,15 @@ def pytest_sessionstart(session):
         return  # an xdist worker (the controller warmed the cache), or no workers at all
     import numpy as np
 
-    from pace_twin.dtw import (OnlineOSDTW, WindowedPearson, batch_open_end_phases, distance_matrix,
-                               open_end_phases, soft_dtw, soft_dtw_alignment)
+    from pace_twin.dtw import (
+        OnlineOSDTW,
+        WindowedPearson,
+        batch_open_end_phases,
+        distance_matrix,
+        open_end_phases,
+        soft_dtw,
+        soft_dtw_alignment,
+    )
 
     rng = np.random.default_rng(0)
     ref, query = np.cumsum(rng.normal(size=(30, 3)), 0), np.cumsum(rng.normal(size=(20, 3)), 0)
