@@ -57,10 +57,11 @@ def _h264(path: Path, frames: int = 45, size=(96, 64), fps: int = 15) -> Path:
 
 def _timeline() -> dict:
     return {"policy": "pace", "seed": 0, "cost": 4.0,
-            "actions": [{"actor": "robot", "action": "sort_red", "start": -1.0, "end": 4.0},
-                        {"actor": "human", "action": "rail_placing", "start": 0.0, "end": 6.0},
-                        {"actor": "robot", "action": "prepare_A1", "start": 4.0, "end": 7.0},
-                        {"actor": "joint", "action": "co_transport", "id": "A1", "start": 7.0, "end": 9.0}],
+            "actions": [{"actor": "robot", "action": "sort_red", "start": -1.0, "end": 4.0, "kind": "sort"},
+                        {"actor": "human", "action": "rail_placing", "start": 0.0, "end": 6.0, "kind": "human"},
+                        {"actor": "robot", "action": "prepare_A1", "start": 4.0, "end": 7.0, "kind": "prepare"},
+                        {"actor": "joint", "action": "co_transport", "id": "A1", "start": 7.0, "end": 9.0,
+                         "kind": "joint"}],
             "events": [{"time": 4.0, "event": "decision 1"}, {"time": 6.0, "event": "human reached A1"},
                        {"time": 7.0, "event": "robot prepared A1"}, {"time": 7.0, "event": "joint action A1 starts"}],
             "phases": {"time": [0.0, 3.0, 6.0, 9.0], "action": ["rail_placing"] * 3 + ["co_transport"],

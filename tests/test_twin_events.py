@@ -222,7 +222,7 @@ def test_a_sorted_cube_is_replaced_by_the_feeder(short):
 
     runner = _runner(Sort(), 2, demonstrations=short, max_decisions=3)
     summary = runner.run()
-    sorts = [a for a in summary["actions"] if a["action"].startswith("sort_")]
+    sorts = [a for a in summary["actions"] if a["kind"] == "sort"]
     assert len(sorts) == 4 and all(a["landed"] for a in sorts)  # the move running at reset, then 3 decisions
     for a in sorts:
         assert f"{a['cube']} at rest in the {a['action'][5:]} bin" in [e["event"] for e in summary["events"]]

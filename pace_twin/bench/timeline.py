@@ -2,7 +2,8 @@
 and how the estimated phase of the human's action followed the true one.
 
 Input: the ``timeline`` record of a twin cell (:mod:`pace_twin.bench.twin`): ``actions`` (``actor``
-human / robot / joint, ``action``, ``start``, ``end`` in s of simulated time), ``events`` (``time``,
+human / robot / joint, ``action``, ``start``, ``end`` in s of simulated time, ``kind``
+(:class:`~pace_twin.tasks.records.ActionKind`)), ``events`` (``time``,
 ``event``: ``decision 0|1``, ``human reached A1``, ``robot prepared A1``, ``joint action A1 starts``, ...)
 and ``phases`` (``time``, ``action``, ``estimate`` in [0, 1] or None, ``true`` in [0, 1]).
 """
@@ -11,12 +12,24 @@ from __future__ import annotations
 
 import re
 
+from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
+from pace_twin.tasks.records import ActionKind
+
 __all__ = ["timeline_figure", "wait_intervals"]
 
 ROWS = ("human", "joint", "robot")
 _REACHED = re.compile(r"human reached (A\d+)$")
 _PREPARED = re.compile(r"robot prepared (A\d+)$")
 _STARTS = re.compile(r"joint action (A\d+) starts$")
+_COLOUR = {a.name: a.colour for a in ROBOT_TASK_ACTIONS}  # a sorting move's name: its cube's colour
+
+
+def _label(action: dict) -> str:
+    """A bar's label: a joint action's id, a sorting move's colour, otherwise the action's name."""
+    kind = ActionKind(action["kind"])
+    if kind == ActionKind.JOINT:
+        return str(action.get("id"))
+    return _COLOUR[action["action"]] if kind == ActionKind.SORT else str(action["action"])
 
 
 def wait_intervals(events: list[dict]) -> list[tuple[str, str, float, float]]:
@@ -49,7 +62,7 @@ def timeline_figure(plt, timeline: dict):
         start = max(0.0, float(a["start"]))  # the robot's first move began before the human's clock
         ax.broken_barh([(start, float(a["end"]) - start)], (row - 0.35, 0.7), facecolors=colours[a["actor"]],
                        edgecolors="white", linewidth=0.5, alpha=0.85)
-        label = a.get("id") if a["actor"] == "joint" else str(a["action"]).replace("sort_", "")
+        label = _label(a)
         if float(a["end"]) - start > 0.06 * end:
             ax.text(start + (float(a["end"]) - start) / 2, row, label, ha="center", va="center", fontsize=6)
     for who, jid, t0, t1 in wait_intervals(timeline["events"]):

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["resolve", "twin_options", "twin_runner", "run_twin_episode", "TwinRunner", "run_episode"]
+__all__ = ["resolve", "twin_options", "twin_runner", "run_twin_episode", "TwinRunner"]
 
 
 def resolve(policy):
@@ -153,8 +153,3 @@ class TwinRunner:
         out["real_time_factor"] = (twin.time + twin.robot_offset) / self._wall if self._wall > 0 else None
         return out
 
-
-def run_episode(policy, seed: int, **kwargs) -> dict:
-    """One seed of ``policy`` (an object) headless, to the end: the summary dict (``kwargs`` as for
-    :class:`TwinRunner`); :func:`run_twin_episode` takes names too."""
-    return TwinRunner(policy, seed, **kwargs).run()

@@ -22,6 +22,7 @@ from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS, ROBOT_TASK_ACTION
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import Decision, decision, encode_observation
 from pace_twin.tasks.records import (
+    ActionKind,
     ActionRecord,
     EpisodeRecord,
     EventRecord,
@@ -64,6 +65,7 @@ __all__ = [
     "StepInfo",
     "JointWaits",
     "Waits",
+    "ActionKind",
     "ActionRecord",
     "EventRecord",
     "GraspRecord",

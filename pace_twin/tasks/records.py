@@ -8,7 +8,8 @@ one, and the records go to JSON as they are) while a type checker and the reader
 * :class:`JointWaits`: one joint action's running human and robot waits (s), the values of
   ``info["waits"]`` and of the summaries' ``waits``, keyed by joint action id (``"A1"`` ..).
 * :class:`ActionRecord`: one action the twin carried out (a human action, a robot move or homing, a joint
-  action), an entry of the twin summary's ``actions``; :class:`EventRecord`, :class:`GraspRecord` likewise.
+  action), an entry of the twin summary's ``actions``, its :class:`ActionKind` in ``kind``;
+  :class:`EventRecord`, :class:`GraspRecord` likewise.
 * :class:`EpisodeRecord`: one policy's episode on one seed in evaluation (a row of ``episodes.csv``).
 * :class:`TwinEpisodeSummary`: one episode in the twin (what ``pace-twin twin run --json`` writes).
 
@@ -17,10 +18,11 @@ Times are seconds from the moment the human starts its first action; waits and c
 
 # No ``from __future__ import annotations`` here: TypedDict reads NotRequired[...] from evaluated annotations
 # (on Python 3.11 string annotations would make every key required).
+from enum import StrEnum
 from typing import Any, Literal, NotRequired, TypedDict
 
-__all__ = ["JointWaits", "Waits", "StepInfo", "Actor", "ActionRecord", "EventRecord", "GraspRecord", "EpisodeRecord",
-           "TwinEpisodeSummary"]
+__all__ = ["JointWaits", "Waits", "StepInfo", "Actor", "ActionKind", "ActionRecord", "EventRecord", "GraspRecord",
+           "EpisodeRecord", "TwinEpisodeSummary"]
 
 
 class JointWaits(TypedDict):
@@ -75,8 +77,25 @@ class StepInfo(TypedDict):
 Actor = Literal["human", "robot", "joint"]
 
 
+class ActionKind(StrEnum):
+    """What kind of action a record is (its ``kind``, the value in words): a human-only action, one of the
+    robot's sorting moves, its preparatory action or homing for a joint action, or a joint action."""
+
+    HUMAN = "human"
+    SORT = "sort"
+    PREPARE = "prepare"
+    HOMING = "homing"
+    JOINT = "joint"
+
+    @property
+    def actor(self) -> Actor:
+        """Who carries out an action of this kind: the human, the robot or both (``"joint"``)."""
+        return "human" if self == ActionKind.HUMAN else "joint" if self == ActionKind.JOINT else "robot"
+
+
 class ActionRecord(TypedDict):
-    """One action carried out: who, which (the action's name), its ``start`` and ``end`` (s) and ``duration``.
+    """One action carried out: who, which (the action's name), its ``start`` and ``end`` (s), ``duration``
+    and ``kind`` (an :class:`ActionKind`'s value).
 
     A joint action adds its ``id`` (``"A1"`` ..); a robot sorting move its ``cube`` and whether it
     ``landed`` in its bin; a robot action of the physics twin the grasp ``retries`` it took.
@@ -91,6 +110,7 @@ class ActionRecord(TypedDict):
     cube: NotRequired[str]
     landed: NotRequired[bool]
     retries: NotRequired[int]
+    kind: str
 
 
 class EventRecord(TypedDict):

@@ -1,8 +1,9 @@
 """The record of one twin episode: its events, its actions, and the waits between events.
 
 :class:`EpisodeLog` keeps ``events`` ((time s, what happened) in order), ``actions`` (one dict per finished
-action: ``actor`` (robot, human, joint), ``action``, ``start``, ``end``, ``duration`` and what the action
-adds, e.g. a sorting move's ``cube``, ``landed``, ``retries``), and the
+action: ``actor`` (robot, human, joint), ``action``, ``start``, ``end``, ``duration``, what the action
+adds, e.g. a sorting move's ``cube``, ``landed``, ``retries``, and its ``kind``
+(:class:`~pace_twin.tasks.records.ActionKind`)), and the
 :class:`~pace_twin.tasks.timeline.WaitLedger` into which the twin reports, as they happen in physics,
 when the human reached a joint action, when the robot was prepared and when the joint action started.
 """
@@ -12,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from pace_twin.tasks.chair_assembly import N_JOINT_ACTIONS
+from pace_twin.tasks.records import ActionKind
 from pace_twin.tasks.timeline import WaitLedger
 
 __all__ = ["EpisodeLog", "robot_kind", "robot_duration_spread"]
@@ -28,8 +30,10 @@ class EpisodeLog:
     def event(self, t: float, what: str) -> None:
         self.events.append((float(t), what))
 
-    def action(self, actor: str, name: str, start: float, end: float, **extra) -> dict:
-        record = {"actor": actor, "action": name, "start": start, "end": end, "duration": end - start, **extra}
+    def action(self, kind: ActionKind, name: str, start: float, end: float, **extra) -> dict:
+        """Record the finished action ``name`` of ``kind`` from ``start`` to ``end`` (s); ``extra``: what it adds."""
+        record = {"actor": kind.actor, "action": name, "start": start, "end": end, "duration": end - start,
+                  **extra, "kind": kind.value}
         self.actions.append(record)
         return record
 
@@ -46,13 +50,16 @@ class EpisodeLog:
 
 
 def robot_kind(action: dict) -> str | None:
-    """The kind of a robot action record: ``sort`` (every sorting move), ``prepare A1``, ``joint A1``,
-    ``homing A1``, ...; None for the human's."""
-    name = str(action.get("action", ""))
-    if action.get("actor") == "robot":
-        return "sort" if name.startswith("sort_") else name.replace("_", " ", 1)
-    if action.get("actor") == "joint":
+    """The group of a robot action record by its ``kind``: ``sort`` (every sorting move), ``prepare A1``,
+    ``joint A1``, ``homing A1``, ... (a preparatory action's or homing's joint action id ends its name,
+    ``prepare_A1``); None for the human's."""
+    kind = ActionKind(action["kind"])
+    if kind == ActionKind.SORT:
+        return "sort"
+    if kind == ActionKind.JOINT:
         return f"joint {action.get('id')}"
+    if kind in (ActionKind.PREPARE, ActionKind.HOMING):
+        return f"{kind} {str(action['action']).removeprefix(f'{kind}_')}"
     return None
 
 

@@ -60,6 +60,7 @@ from pace_twin.tasks import workcell as wc
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS, JOINT_ACTIONS, JOINT_HUMAN_INDEX, N_JOINT_ACTIONS, joint_index
 from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.observation import Decision, encode_observation
+from pace_twin.tasks.records import ActionKind
 from pace_twin.tasks.timeline import EpisodeDurations, draw_episode
 from pace_twin.twin.body import HumanBody
 from pace_twin.twin.events import EpisodeLog
@@ -418,7 +419,7 @@ class Twin:
         j = self._human_j
         action = HUMAN_ACTIONS[j]
         start = self._t(self._human_start)
-        self.log.action("human", action.name, start, self.time)
+        self.log.action(ActionKind.HUMAN, action.name, start, self.time)
         if self._placing is not None:  # nothing is seated by force: a part not in its seat is reported
             self._placing.finish(self.scene, self.data)
             for part in self._placing.unseated:
@@ -547,15 +548,15 @@ class Twin:
         if result is not None:
             self._robot_action_ended(result)
 
-    def _log_robot(self, name: str, **extra) -> None:
-        self.log.action("robot", name, self._t(self._robot_action_start), self.time, **extra)
+    def _log_robot(self, kind: ActionKind, name: str, **extra) -> None:
+        self.log.action(kind, name, self._t(self._robot_action_start), self.time, **extra)
 
     def _robot_action_ended(self, result: ActionResult) -> None:
         state = self.robot.state
         if state == RobotState.SORTING:
             colour = self.feeder.colour[result.cube] if result.cube else None
             if colour is not None:
-                self._log_robot(f"sort_{colour}", cube=result.cube, landed=bool(result.landed),
+                self._log_robot(ActionKind.SORT, f"sort_{colour}", cube=result.cube, landed=bool(result.landed),
                                 retries=result.retries)
                 self._last_robot_action = _COLOUR_INDEX[colour]
                 if result.landed:
@@ -567,7 +568,7 @@ class Twin:
             self._decision_pending = True
         elif state == RobotState.PREPARING:
             l = self._l
-            self._log_robot(f"prepare_{JOINT_ACTIONS[l].id}", retries=result.retries)
+            self._log_robot(ActionKind.PREPARE, f"prepare_{JOINT_ACTIONS[l].id}", retries=result.retries)
             if not result.ok:
                 self._end(result.reason)
                 return
@@ -582,7 +583,7 @@ class Twin:
                 return
             self._end_joint()
         elif state == RobotState.HOMING:
-            self._log_robot(f"homing_{JOINT_ACTIONS[self._l - 1].id}")
+            self._log_robot(ActionKind.HOMING, f"homing_{JOINT_ACTIONS[self._l - 1].id}")
             self.robot.state = RobotState.IDLE
             self._decision_pending = True
 
@@ -613,7 +614,7 @@ class Twin:
         l = self._l
         jid = JOINT_ACTIONS[l].id
         start = self._t(self._joint_start)
-        self.log.action("joint", HUMAN_ACTIONS[JOINT_HUMAN_INDEX[l]].name, start, self.time, id=jid)
+        self.log.action(ActionKind.JOINT, HUMAN_ACTIONS[JOINT_HUMAN_INDEX[l]].name, start, self.time, id=jid)
         self.joint_done += 1
         self._l += 1
         if self._l >= N_JOINT_ACTIONS:
