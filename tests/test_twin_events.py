@@ -153,12 +153,12 @@ def test_no_contact_over_seeds_and_a_scripted_intrusion_makes_a_protective_stop(
         twin = runner.twin
         runner.advance(1.0)  # into the first sorting move after reset (the robot is on its way)
         before = twin.monitor.stats()
-        move = twin._move_hand
+        move = twin.human.move_hand
         if intrude:  # the hand, and the body with it, held next to where the TCP is
             target = twin.robot.tcp(twin.data) + [0.0, 0.0, 0.10]
-            twin._move_hand = lambda _: move(target)
+            twin.human.move_hand = lambda _: move(target)
         runner.advance(1.5)
-        twin._move_hand = move
+        twin.human.move_hand = move
         during = twin.monitor.stats()
         runner.run()
         return runner.summary(), during["protective_stops"] - before["protective_stops"]

@@ -33,10 +33,11 @@ from pace_twin.live.receiver import StreamSample
 from pace_twin.policies.twin import TwinRunner, resolve, twin_options
 from pace_twin.tasks.chair_assembly import HUMAN_ACTIONS
 from pace_twin.twin.hand import HandPath
+from pace_twin.twin.human_side import HumanSide
 from pace_twin.twin.runner import Twin
 from pace_twin.twin.states import HumanState
 
-__all__ = ["StreamPath", "StreamTwin", "LiveTwinRunner"]
+__all__ = ["StreamPath", "StreamHuman", "StreamTwin", "LiveTwinRunner"]
 
 _NEVER = 1 << 62
 
@@ -75,6 +76,27 @@ class StreamPath(HandPath):
         return ps[i - 1] * (1.0 - w) + ps[i] * w
 
 
+class StreamHuman(HumanSide):
+    """A :class:`~pace_twin.twin.human_side.HumanSide` whose hand follows ``stream`` in the human-only actions
+    and whose action ends when the estimated phase reaches ``end_phase``."""
+
+    def __init__(self, stream: StreamPath, end_phase: float, **kwargs):
+        self.stream = stream
+        self.end_phase = end_phase
+        super().__init__(**kwargs)
+
+    def motion(self, action: str, n: int):
+        return self.stream, _NEVER, {}
+
+    def next_start(self, j: int) -> np.ndarray:
+        return self.stream.latest[1]
+
+    def sample_hand(self, n: int) -> None:
+        super().sample_hand(n)
+        if self.phase >= self.end_phase:  # the human's part is done: the action ends at this step
+            self.replay_end = n
+
+
 class StreamTwin(Twin):
     """A :class:`Twin` whose human follows ``stream`` (see the module docstring).
 
@@ -91,26 +113,18 @@ class StreamTwin(Twin):
         kwargs["sensor"] = "ideal"  # the stream is the sensor: the estimator reads it as it comes
         super().__init__(phase=True, **kwargs)
 
-    def _human_motion(self, action: str):
-        return self.stream, _NEVER, {}
-
-    def _next_start(self, j: int) -> np.ndarray:
-        return self.stream.latest[1]
-
-    def _sample_hand(self) -> None:
-        super()._sample_hand()
-        if self._phase >= self.end_phase:  # the human's part is done: the action ends at this step
-            self._replay_end = self._n
+    def _human_side(self, **kwargs) -> HumanSide:
+        return StreamHuman(self.stream, self.end_phase, **kwargs)
 
     def human_state(self):
         j, elapsed, end = super().human_state()
-        return j, elapsed, (end if self._human_state != HumanState.REPLAY else None)
+        return j, elapsed, (end if self.human.state != HumanState.REPLAY else None)
 
     def phase_true(self):
         return None  # a live human has no ground-truth phase
 
     def phase_estimate(self) -> float:
-        return super().phase_estimate() if self.policy_phase or HUMAN_ACTIONS[self._human_j].is_joint else 0.0
+        return super().phase_estimate() if self.policy_phase or HUMAN_ACTIONS[self.human.j].is_joint else 0.0
 
     def observation(self) -> np.ndarray:
         from pace_twin.tasks.observation import encode_observation
