@@ -14,7 +14,8 @@ Modules: ``robot`` (the Panda model and its name adapter), ``motion`` (mink IK, 
 ``scene`` (the workcell composed with MjSpec), ``body`` (the human's kinematic upper body), ``hand`` (the
 mocap hand and the parts it places), ``safety`` (speed and separation monitoring), ``sensor`` (the
 simulated Xsens hand sensor), ``skills`` (robot skills), ``robot_side`` (the robot's actions checked in
-physics, retries, the feeder), ``faults`` (fault injection), ``events`` (the episode's record), ``states``
+physics, retries, the feeder), ``human_side`` (the replayed human: hand paths, body, sensor,
+estimators), ``faults`` (fault injection), ``events`` (the episode's record), ``states``
 (the robot's and human's states), ``runner`` (the episode, :class:`Twin`), ``cli`` (``pace-twin twin run |
 fit-durations``). A policy runs in the twin through ``PaceTwin-v0`` (:mod:`pace_twin.envs.twin_env`), which
 :class:`pace_twin.policies.twin.TwinRunner` wraps.
@@ -41,7 +42,7 @@ __all__ = [
     "HumanBody", "BodyPose", "add_human_body",
     "Skill", "SkillExecutor", "SkillLibrary",
     "Twin", "RobotState", "HumanState",
-    "ActionResult", "Feeder", "RobotController", "Faults", "parse_faults", "EpisodeLog", "robot_duration_spread",
+    "ActionResult", "Feeder", "RobotController", "HumanSide", "Faults", "parse_faults", "EpisodeLog", "robot_duration_spread",
 ]
 
 #: Public name -> the submodule of ``pace_twin.twin`` that defines it.
@@ -60,6 +61,7 @@ _LAZY = {
     "Twin": "runner",
     **dict.fromkeys(("RobotState", "HumanState"), "states"),
     **dict.fromkeys(("ActionResult", "Feeder", "RobotController"), "robot_side"),
+    "HumanSide": "human_side",
     **dict.fromkeys(("Faults", "parse_faults"), "faults"),
     **dict.fromkeys(("EpisodeLog", "robot_duration_spread"), "events"),
 }

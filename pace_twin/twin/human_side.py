@@ -27,7 +27,7 @@ actions and events into the episode's :class:`~pace_twin.twin.events.EpisodeLog`
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable, cast
 
 import mujoco
 import numpy as np
@@ -57,6 +57,9 @@ from pace_twin.twin.scene import TIMESTEP, Scene
 from pace_twin.twin.sensor import HandSensor
 from pace_twin.twin.skills import SIDE_MEET_OFFSET
 from pace_twin.twin.states import HumanState, JointStage
+
+if TYPE_CHECKING:
+    from pace_twin.twin.robot import RobotModel
 
 __all__ = ["HumanSide", "HAND_SPEED", "SENSORS", "HANDOVER_WAIT_BACK"]
 
@@ -133,8 +136,9 @@ class HumanSide:
         # the POMDP's duration model on this split: the human timings the twin samples (matched draws)
         self._durations = default_durations(dataset, split)
         m = self.model
-        self.sensor = HandSensor(m, np.random.default_rng(0), SENSORS[sensor],
-                                 **({"latency_s": 0.0} if sensor == "ideal" else {}))
+        rng = np.random.default_rng(0)
+        self.sensor = HandSensor(m, rng, SENSORS[sensor], latency_s=0.0) if sensor == "ideal" else \
+            HandSensor(m, rng, SENSORS[sensor])
         self._bodies: list[HumanBody] = []  # this episode's, one per replayed demonstration
         self.body = self._body_for(None)
         self._handle_site = m.site("left_side_handle").id
@@ -178,6 +182,7 @@ class HumanSide:
         self._paths: list[HandPath] = []
         self._press_at = -1
         self.stage = JointStage.DONE
+        self.joint = 0
         self._robot_clear = False
         self._placing: PlacingLogic | None = None
         self.phase = 0.0
@@ -276,6 +281,7 @@ class HumanSide:
         """Joint action ``l`` starts at physics step ``n``: the hand holds the side's far end and follows it
         down (A1), or reaches in to take the key by its free end, where the robot holds it (A2, A3)."""
         self.state = HumanState.JOINT
+        self.joint = l  # the joint action under way
         self.stage = JointStage.WITH_ROBOT
         self._robot_clear = False
         now = n * TIMESTEP
@@ -354,7 +360,7 @@ class HumanSide:
     def _joint_step(self, now: float) -> None:
         """The hand's next stage in the joint action, its current path done (:class:`JointStage`)."""
         stage = self.stage
-        l = joint_index(self.j)
+        l = self.joint
         if stage == JointStage.WITH_ROBOT and self._released(l):
             if l == 0:
                 self._move_on(l, now)
@@ -373,7 +379,7 @@ class HumanSide:
         """The robot has let go of joint action ``l``'s part (to the seat or to the hand) and opened."""
         part = "left_side" if l == 0 else f"allen_key_{l - 1}"
         return self.scene.holder(self.data, part) in ("seat", "human") and \
-            self.scene.robot.gripper_width(self.data) > 0.02
+            cast("RobotModel", self.scene.robot).gripper_width(self.data) > 0.02
 
     def _move_on(self, l: int, now: float) -> None:
         """After the robot let go: the hand moves on to the start of its next action (or its rest)."""

@@ -11,7 +11,8 @@ does the accounting, :class:`pace_twin.twin.events.EpisodeLog` keeps the record)
   (docs/methods.md section 3): 0 one more sorting move, 1 assist: the preparatory action (fetch the left
   side or a key from wherever it lies on the warehouse table), the joint action with the human as soon as
   both are ready, then homing.
-- the human replays one demonstration per human-only action (:mod:`pace_twin.twin.hand`: parts are
+- the human (:class:`pace_twin.twin.human_side.HumanSide`) replays one demonstration per human-only action
+  (:mod:`pace_twin.twin.hand`: parts are
   picked up when the hand is at them and seated within tolerance, never by force); at the end of
   its part it presses the button (explicit query, ``press_button``), moves the hand to the joint action's
   hand-over point (the side's far end as the robot offers it, or the key at ``handover_point``) and
