@@ -23,7 +23,7 @@ from __future__ import annotations
 import collections
 import functools
 import time
-from typing import Iterator
+from typing import Iterator, cast
 
 import mujoco
 import numpy as np
@@ -61,6 +61,11 @@ class StreamPath(HandPath):
     def latest(self) -> tuple[float, np.ndarray] | None:
         return (self._t[-1], self._p[-1]) if self._t else None
 
+    @property
+    def newest(self) -> tuple[float, np.ndarray]:
+        """:attr:`latest` where the stream has a sample already (after the runner's first pull)."""
+        return cast("tuple[float, np.ndarray]", self.latest)
+
     def position(self, t: float, data=None) -> np.ndarray:
         ts, ps = self._t, self._p
         if not ts:
@@ -89,7 +94,7 @@ class StreamHuman(HumanSide):
         return self.stream, _NEVER, {}
 
     def next_start(self, j: int) -> np.ndarray:
-        return self.stream.latest[1]
+        return self.stream.newest[1]
 
     def sample_hand(self, n: int) -> None:
         super().sample_hand(n)
@@ -192,7 +197,7 @@ class LiveTwinRunner(TwinRunner):
 
     def _stream_time(self) -> float:
         """Episode time of the newest stream sample."""
-        return self.stream.latest[0] - self._origin_s
+        return self.stream.newest[0] - self._origin_s
 
     def advance(self, seconds: float) -> None:
         """Take in the stream up to ``seconds`` ahead, then step the twin there (less at its end)."""

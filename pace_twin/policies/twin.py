@@ -11,7 +11,7 @@ and the explicit query's button).
 from __future__ import annotations
 
 import time as _time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:
     import mujoco
@@ -78,7 +78,7 @@ class TwinRunner:
     live stream).
     """
 
-    twin_factory = None  # PaceTwinEnv's default: pace_twin.twin.Twin
+    twin_factory: Callable[..., Any] | None = None  # PaceTwinEnv's default: pace_twin.twin.Twin
 
     def __init__(self, policy, seed: int, **env_kwargs):
         if isinstance(policy, str):

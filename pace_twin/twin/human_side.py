@@ -220,7 +220,7 @@ class HumanSide:
         self.j = j
         self.start = n
         if action.is_joint:
-            l = joint_index(j)
+            l = self.joint = cast(int, joint_index(j))  # the joint action it goes to
             self.state = HumanState.REACHING
             here, now = self.hand().copy(), n * TIMESTEP
             paths: list[HandPath] = []
@@ -281,7 +281,6 @@ class HumanSide:
         """Joint action ``l`` starts at physics step ``n``: the hand holds the side's far end and follows it
         down (A1), or reaches in to take the key by its free end, where the robot holds it (A2, A3)."""
         self.state = HumanState.JOINT
-        self.joint = l  # the joint action under way
         self.stage = JointStage.WITH_ROBOT
         self._robot_clear = False
         now = n * TIMESTEP

@@ -50,6 +50,8 @@ physics decides what really happens.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, cast
+
 import mujoco
 import numpy as np
 
@@ -67,6 +69,9 @@ from pace_twin.twin.safety import SeparationMonitor
 from pace_twin.twin.scene import CHAIR_PARTS, CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
 from pace_twin.twin.skills import GRIP_OPEN_S, SkillLibrary
 from pace_twin.twin.states import HumanState, JointStage, RobotState
+
+if TYPE_CHECKING:
+    from pace_twin.twin.robot import RobotModel
 
 __all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "MAX_STOP_S", "SENSORS",
            "SAFETY_EVERY",
@@ -181,7 +186,7 @@ class Twin:
         m, d = self.model, self.data
         m.tree_sleep_policy[:] = self._sleep_policy
         self.scene.reset(d)
-        robot = self.scene.robot
+        robot = cast("RobotModel", self.scene.robot)  # the twin's scene has the Panda
         robot.set_q(d, self.skills.goal("home"))
         robot.set_gripper(d, 0.06)
         d.qpos[m.jnt_qposadr[robot.finger_ids]] = 0.03
@@ -197,7 +202,7 @@ class Twin:
         sk = self.skills
         sorts = [sk.sort(slot, self.feeder.colour[cube], cube) for slot, cube in moves]
         joint = nominal_joint_durations(sk)
-        human = [joint[joint_index(a.index)] if a.is_joint else self.trajectories[a.name].duration
+        human = [joint[cast(int, joint_index(a.index))] if a.is_joint else self.trajectories[a.name].duration
                  for a in HUMAN_ACTIONS]
         offset_steps = int(rng["offset"].integers(0, sorts[0].steps))
         self.timeline = EpisodeDurations(
@@ -278,7 +283,7 @@ class Twin:
 
     def _human_reached(self) -> None:
         """The hand has reached where it meets the robot: the human waits, or the joint action starts."""
-        l = joint_index(self.human.j)
+        l = self.human.joint
         self.ledger.human_reached(l, self.time)
         self.log.event(self.time, f"human reached {JOINT_ACTIONS[l].id}")
         if self.robot.state == RobotState.PREPARED and self._l == l:
