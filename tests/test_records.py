@@ -5,7 +5,7 @@ import gymnasium as gym
 
 import pace_twin.envs  # noqa: F401  (registers the environments)
 from pace_twin.policies import ExplicitQuery, make, run_episode, run_twin_episode
-from pace_twin.tasks import ActionRecord, EpisodeRecord, JointWaits, StepInfo, TwinEpisodeSummary
+from pace_twin.tasks import ActionKind, ActionRecord, EpisodeRecord, JointWaits, StepInfo, TwinEpisodeSummary
 from pace_twin.tasks.chair_assembly import JOINT_IDS
 
 
@@ -52,3 +52,4 @@ def test_the_twin_summary_and_its_actions_are_typed_records():
     for action in summary["actions"]:
         assert ActionRecord.__required_keys__ <= set(action) <= set(ActionRecord.__annotations__), action
         assert action["actor"] in ("human", "robot", "joint")
+        assert ActionKind(action["kind"]).actor == action["actor"], action  # the explicit kind, not the name
