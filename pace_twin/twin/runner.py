@@ -63,7 +63,7 @@ from pace_twin.tasks.records import ActionKind
 from pace_twin.tasks.timeline import EpisodeDurations
 from pace_twin.twin.events import EpisodeLog
 from pace_twin.twin.faults import Faults, streams
-from pace_twin.twin.human_side import HAND_SPEED, HANDOVER_WAIT_BACK, SENSORS, HumanSide
+from pace_twin.twin.human_side import SENSORS, HumanSide
 from pace_twin.twin.robot_side import HANDOVER_DWELL_S, ActionResult, Feeder, RobotController
 from pace_twin.twin.safety import SeparationMonitor
 from pace_twin.twin.scene import CHAIR_PARTS, CUBES_PER_COLOUR, TIMESTEP, Scene, build_scene
@@ -73,9 +73,7 @@ from pace_twin.twin.states import HumanState, JointStage, RobotState
 if TYPE_CHECKING:
     from pace_twin.twin.robot import RobotModel
 
-__all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "HAND_SPEED", "MAX_SIM_TIME_S", "MAX_STOP_S", "SENSORS",
-           "SAFETY_EVERY",
-           "HANDOVER_WAIT_BACK",
+__all__ = ["Twin", "JOINT_SCRIPT", "DEFAULT_ESTIMATOR", "MAX_SIM_TIME_S", "MAX_STOP_S", "SAFETY_EVERY",
            "nominal_joint_durations"]
 
 _COLOUR_INDEX = {a.colour: a.index for a in ROBOT_TASK_ACTIONS}
@@ -104,6 +102,11 @@ def nominal_joint_durations(library: SkillLibrary) -> tuple[float, float, float]
 
 class Twin:
     """The physics episode (see the module docstring).
+
+    It composes the robot side (``robot``, :class:`~pace_twin.twin.robot_side.RobotController`, rebuilt at
+    each reset), the human side (``human``, :class:`~pace_twin.twin.human_side.HumanSide`), the episode's
+    record (``log``, :class:`~pace_twin.twin.events.EpisodeLog`) and its wait accounting (``ledger``); it
+    steps physics, applies decisions and starts and ends the joint actions, where the two sides meet.
 
     Args:
         dataset: demonstrations (default: ``pace_twin.data.builtin_dataset()``).
