@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -246,7 +247,7 @@ class PlacingLogic:
         self.events.append(("fall", part, -1))
 
     def _fall_step(self, scene, data: mujoco.MjData) -> None:
-        f = self._falling
+        f = cast(dict, self._falling)  # a part is falling
         u = min(1.0, (float(data.time) - f["start"]) / self.fall_s)
         w = u * u  # it accelerates as it tips, until it lies
         q = _mul(_mul(_axis_angle(f["axis"], w * f["tip"]), f["from"]), _slerp([1.0, 0.0, 0.0, 0.0], f["roll"], w))

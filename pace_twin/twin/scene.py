@@ -26,6 +26,7 @@ where the feeder drops one into a free tray slot when the robot has taken a cube
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, cast
 
 import mujoco
 import numpy as np
@@ -34,6 +35,9 @@ from pace_twin.assets import asset_path
 from pace_twin.tasks import workcell as wc
 from pace_twin.twin.body import add_human_body
 from pace_twin.twin.sensor import add_hand_sensor
+
+if TYPE_CHECKING:
+    from pace_twin.twin.robot import RobotModel
 
 __all__ = [
     "ROBOT_PREFIX",
@@ -149,14 +153,14 @@ def _add_statics(spec: mujoco.MjSpec) -> None:
     wall = 0.006
     sx, sy, sz = wc.BIN_SIZE
     for colour, centre in wc.BINS.items():
-        rgba = tuple(0.55 + 0.45 * c for c in wc.CUBE_RGBA[colour][:3]) + (1.0,)
+        bin_rgba = tuple(0.55 + 0.45 * c for c in wc.CUBE_RGBA[colour][:3]) + (1.0,)
         body = world.add_body(name=f"bin_{colour}", pos=list(centre))
-        _box(body, f"bin_{colour}_floor", (0, 0, wall / 2), (sx, sy, wall), rgba)
+        _box(body, f"bin_{colour}_floor", (0, 0, wall / 2), (sx, sy, wall), bin_rgba)
         for k, (c, s) in enumerate((((sx / 2 - wall / 2, 0, sz / 2), (wall, sy, sz)),
                                     ((-sx / 2 + wall / 2, 0, sz / 2), (wall, sy, sz)),
                                     ((0, sy / 2 - wall / 2, sz / 2), (sx, wall, sz)),
                                     ((0, -sy / 2 + wall / 2, sz / 2), (sx, wall, sz)))):
-            _box(body, f"bin_{colour}_wall{k}", c, s, rgba)
+            _box(body, f"bin_{colour}_wall{k}", c, s, bin_rgba)
 
 
 def _add_cubes(spec: mujoco.MjSpec) -> list[tuple[str, str]]:
@@ -179,7 +183,8 @@ def _add_cubes(spec: mujoco.MjSpec) -> list[tuple[str, str]]:
 
 def _chair_poses() -> dict[str, tuple[np.ndarray, tuple]]:
     """Start pose (pos, quat) of every chair body, from the workcell."""
-    poses = {"right_side": (wc.RIGHT_SIDE_ORIGIN, (1, 0, 0, 0)), "left_side": (wc.LEFT_SIDE_START, (1, 0, 0, 0))}
+    poses: dict[str, tuple[np.ndarray, tuple]] = {"right_side": (wc.RIGHT_SIDE_ORIGIN, (1, 0, 0, 0)),
+                                                  "left_side": (wc.LEFT_SIDE_START, (1, 0, 0, 0))}
     for k in range(4):
         poses[f"rail_{k}"] = (wc.RAIL_STARTS[k], _QUAT_Z_TO_Y)
     for k in range(3):
@@ -441,5 +446,5 @@ def build_scene(*, robot=True, robot_xml=None) -> Scene:
     spec, cubes, adapter = build_spec(robot=robot, robot_xml=robot_xml)
     model = spec.compile()
     if adapter is not None:
-        adapter.bind(model)
+        cast("RobotModel", adapter).bind(model)
     return Scene(model, cubes, adapter)

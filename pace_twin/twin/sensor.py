@@ -30,6 +30,7 @@ numbers). The drift is evaluated at the frames' time stamps.
 from __future__ import annotations
 
 from bisect import bisect_right
+from typing import cast
 
 import mujoco
 import numpy as np
@@ -153,7 +154,8 @@ class HandSensor:
         if e.noise_std:
             error += e.noise_std * noise
         if e.drift_std:
-            error += e.drift_at(self._waves, self._t0 + (k + np.arange(BLOCK_FRAMES)) / self.rate_hz)
+            t0 = cast(float, self._t0)  # set by the stream's first frame
+            error += e.drift_at(self._waves, t0 + (k + np.arange(BLOCK_FRAMES)) / self.rate_hz)
         self._error = error
 
     def reading(self, t: float) -> np.ndarray | None:
