@@ -153,12 +153,12 @@ def test_no_contact_over_seeds_and_a_scripted_intrusion_makes_a_protective_stop(
         twin = runner.twin
         runner.advance(1.0)  # into the first sorting move after reset (the robot is on its way)
         before = twin.monitor.stats()
-        move = twin._move_hand
+        move = twin.human.move_hand
         if intrude:  # the hand, and the body with it, held next to where the TCP is
             target = twin.robot.tcp(twin.data) + [0.0, 0.0, 0.10]
-            twin._move_hand = lambda _: move(target)
+            twin.human.move_hand = lambda _: move(target)
         runner.advance(1.5)
-        twin._move_hand = move
+        twin.human.move_hand = move
         during = twin.monitor.stats()
         runner.run()
         return runner.summary(), during["protective_stops"] - before["protective_stops"]
@@ -222,7 +222,7 @@ def test_a_sorted_cube_is_replaced_by_the_feeder(short):
 
     runner = _runner(Sort(), 2, demonstrations=short, max_decisions=3)
     summary = runner.run()
-    sorts = [a for a in summary["actions"] if a["action"].startswith("sort_")]
+    sorts = [a for a in summary["actions"] if a["kind"] == "sort"]
     assert len(sorts) == 4 and all(a["landed"] for a in sorts)  # the move running at reset, then 3 decisions
     for a in sorts:
         assert f"{a['cube']} at rest in the {a['action'][5:]} bin" in [e["event"] for e in summary["events"]]

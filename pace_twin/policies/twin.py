@@ -11,12 +11,12 @@ and the explicit query's button).
 from __future__ import annotations
 
 import time as _time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 if TYPE_CHECKING:
     import mujoco
 
-__all__ = ["resolve", "twin_options", "twin_runner", "run_twin_episode", "TwinRunner", "run_episode"]
+__all__ = ["resolve", "twin_options", "twin_runner", "run_twin_episode", "TwinRunner"]
 
 
 def resolve(policy):
@@ -78,7 +78,7 @@ class TwinRunner:
     live stream).
     """
 
-    twin_factory = None  # PaceTwinEnv's default: pace_twin.twin.Twin
+    twin_factory: Callable[..., Any] | None = None  # PaceTwinEnv's default: pace_twin.twin.Twin
 
     def __init__(self, policy, seed: int, **env_kwargs):
         if isinstance(policy, str):
@@ -153,8 +153,3 @@ class TwinRunner:
         out["real_time_factor"] = (twin.time + twin.robot_offset) / self._wall if self._wall > 0 else None
         return out
 
-
-def run_episode(policy, seed: int, **kwargs) -> dict:
-    """One seed of ``policy`` (an object) headless, to the end: the summary dict (``kwargs`` as for
-    :class:`TwinRunner`); :func:`run_twin_episode` takes names too."""
-    return TwinRunner(policy, seed, **kwargs).run()
