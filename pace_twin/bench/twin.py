@@ -98,19 +98,16 @@ def plan(config) -> list[Cell]:
 
 
 def robot_durations(actions: list[dict]) -> dict[str, list[float]]:
-    """Durations (s) of the robot's completed actions from a twin summary's ``actions``, by kind:
-    ``sort`` (every cube-sorting move), ``prepare A1``, ``joint A1``, ``homing A1``, ... (an action name
-    the driver adds keeps its own name, ``_`` read as a space)."""
+    """Durations (s) of the robot's completed actions from a twin summary's ``actions``, by kind
+    (:func:`pace_twin.twin.events.robot_kind`: ``sort`` for every cube-sorting move, ``prepare A1``,
+    ``joint A1``, ``homing A1``, ...)."""
+    from pace_twin.twin.events import robot_kind
+
     out: dict[str, list[float]] = {}
     for a in actions:
-        name = str(a.get("action", ""))
-        if a.get("actor") == "robot":
-            kind = "sort" if name.startswith("sort_") else name.replace("_", " ", 1)
-        elif a.get("actor") == "joint":
-            kind = f"joint {a.get('id')}"
-        else:
-            continue
-        out.setdefault(kind, []).append(float(a["duration"]))
+        kind = robot_kind(a)
+        if kind is not None:
+            out.setdefault(kind, []).append(float(a["duration"]))
     return out
 
 
