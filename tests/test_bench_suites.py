@@ -186,6 +186,24 @@ def test_cells_are_recomputed_when_the_estimator_parameters_change(tmp_path, mon
     assert before and before.isdisjoint(after)
 
 
+def test_source_digest_follows_every_source_file(tmp_path):
+    """A change of the code (any ``.py`` file, its content or name) changes the cells' input fingerprint."""
+    from pace_twin.bench._common import source_digest
+
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "a.py").write_text("x = 1\n")
+    (tmp_path / "sub" / "b.py").write_text("y = 2\n")
+    (tmp_path / "notes.txt").write_text("not code")
+    first = source_digest(tmp_path)
+    (tmp_path / "notes.txt").write_text("edited")
+    assert source_digest(tmp_path) == first
+    (tmp_path / "sub" / "b.py").write_text("y = 3\n")
+    second = source_digest(tmp_path)
+    assert second != first
+    (tmp_path / "sub" / "b.py").rename(tmp_path / "sub" / "c.py")
+    assert source_digest(tmp_path) not in (first, second)
+
+
 def _inputs():
     from pace_twin.bench._common import inputs_fingerprint
 

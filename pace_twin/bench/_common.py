@@ -34,11 +34,24 @@ def load_data(path: str | None):
     return builtin_dataset() if path is None else load_dataset(path)
 
 
+def source_digest(root) -> str:
+    """sha256 (hex) of the ``*.py`` files under ``root`` (a folder): their relative paths and contents."""
+    from pathlib import Path
+
+    root = Path(root)
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root).as_posix()).encode() + b"\0")
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
 def inputs_fingerprint() -> str:
     """sha256 (16 hex digits) of what decides the numbers besides the data and the cell's own parameters:
-    the pace-twin version, the estimator parameter files (packaged + ``$PACE_TWIN_PARAMS``), the duration
-    model and the shipped trained policies. Part of every cell's id, so a re-run after any of them changed
-    recomputes instead of reusing stale cells."""
+    the pace-twin version and the digest of its source files (``pace_twin/**/*.py``: the code that computes
+    the numbers, which changes between releases too), the estimator parameter files (packaged +
+    ``$PACE_TWIN_PARAMS``), the duration model and the shipped trained policies. Part of every cell's id,
+    so a re-run after any of them changed recomputes instead of reusing stale cells."""
     import json
     from pathlib import Path
 
@@ -47,6 +60,7 @@ def inputs_fingerprint() -> str:
     from pace_twin.tasks import DurationModel
 
     h = hashlib.sha256(pace_twin.__version__.encode())
+    h.update(source_digest(Path(pace_twin.__file__).parent).encode())
     h.update(json.dumps(load_params(), sort_keys=True, default=str).encode())
     h.update(json.dumps(DurationModel.load().to_dict(), sort_keys=True, default=str).encode())
     trained = Path(pace_twin.__file__).parent / "policies" / "trained"
