@@ -2,6 +2,7 @@
 time-warp of a demonstration (``Trajectory.warped``), which the twin uses to replay the POMDP's timings."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +16,10 @@ from pace_twin.tasks import HUMAN_ACTIONS, HUMAN_ONLY_ACTIONS, EpisodeDraw, draw
 # Recorded with the code before draw_episode existed (main at f40d671): PaceAssemblyEnv() (split train),
 # reset(seed), then decisions from default_rng(seed).integers(2) to the end. Per seed: episode_seed,
 # demonstrations, human[0], prepare[2], robot_task[-1], first_robot_action, robot_offset, the final cost.
+# They hold for the robot duration model packaged then (a copy in DURATIONS_F40D671), which the test loads
+# explicitly: a refactor-equivalence check of the draws and costs, independent of later refits of the
+# packaged model.
+DURATIONS_F40D671 = Path(__file__).parent / "data" / "duration_model_f40d671.json"
 BEFORE = {
     0: (5874934615388537134, {"rail_placing": 12, "screw_placing": 5, "screwing": 6}, 24.48123522857757, 7.342,
         7.575168077370948, 2, 6.428094203209778, 44.81020747057308),
@@ -35,8 +40,14 @@ def env():
     return PaceAssemblyEnv(phase=False)
 
 
+@pytest.fixture(scope="module")
+def env_f40d671(dataset):
+    return PaceAssemblyEnv(phase=False, durations=default_durations(dataset, "train", DURATIONS_F40D671))
+
+
 @pytest.mark.parametrize("seed", sorted(BEFORE))
-def test_pace_assembly_draws_and_costs_are_unchanged(env, seed):
+def test_pace_assembly_draws_and_costs_are_unchanged(env_f40d671, seed):
+    env = env_f40d671
     episode_seed, demos, human0, prepare2, last_move, first, offset, cost = BEFORE[seed]
     _, info = env.reset(seed=seed)
     t = info["timeline"]

@@ -6,6 +6,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from pace_twin.data.trajectory import SPLITS, Dataset
@@ -44,8 +46,10 @@ def fit_human_durations(dataset: Dataset, split: str = "training", *, include_re
     return fits
 
 
-def default_durations(dataset: Dataset, split: str) -> DurationModel:
-    """``DurationModel.load()`` with the human-only durations fitted from ``split`` of ``dataset``: the
-    model ``PaceAssembly-v0`` samples its episodes from (and the twin, to sample the same human timings)."""
+def default_durations(dataset: Dataset, split: str, path: str | os.PathLike[str] | None = None) -> DurationModel:
+    """``DurationModel.load(path)`` with the human-only durations fitted from ``split`` of ``dataset``: the
+    model ``PaceAssembly-v0`` samples its episodes from (and the twin, to sample the same human timings).
+    ``path`` None: the file :func:`~pace_twin.tasks.durations.duration_model_path` names."""
     human = fit_human_durations(dataset, split=split)
-    return DurationModel.load().with_human(human, source=f"DurationModel.load() + human fitted on split {split!r}")
+    where = "DurationModel.load()" if path is None else f"DurationModel.load({str(path)!r})"
+    return DurationModel.load(path).with_human(human, source=f"{where} + human fitted on split {split!r}")
