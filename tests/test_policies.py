@@ -7,7 +7,7 @@ import pytest
 
 from pace_twin.cli import main
 from pace_twin.policies import Policy, available, evaluate, make, run_episode
-from pace_twin.policies.ppo import TRAINED_DIR
+from pace_twin.policies.ppo import TRAINED_DIR, duration_model_provenance
 
 
 class RandomPolicy:
@@ -42,6 +42,8 @@ def test_make_builds_every_named_policy():
     for name in ("no-phase", "pace-eu", "pace"):
         config = json.loads((TRAINED_DIR / name / "config.json").read_text())
         assert config["command"].startswith("pace-twin train") and "seed" in config
+        # trained on the packaged duration model as it is now: refitting it means retraining them
+        assert config["duration_model"] == duration_model_provenance()
     assert make("pace").env_kwargs == {"estimator": "os-dtw-wp", "phase": True}
     assert make("pace-eu").env_kwargs == {"estimator": "os-dtw-eu", "phase": True}
     assert make("no-phase").env_kwargs["phase"] is False

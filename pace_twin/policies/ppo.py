@@ -221,6 +221,21 @@ def training_env(**env_kwargs):
     return WithoutInfo(gym.make("pace_twin/PaceAssembly-v0", disable_env_checker=True, **env_kwargs))
 
 
+def duration_model_provenance() -> dict:
+    """The robot duration model the training environments sampled from (``DurationModel.load()``'s file):
+    ``file`` (``packaged``, an absolute path, or ``task definitions``), its ``source`` and the first 16 hex
+    digits of its SHA-256, so a policy trained on an older model can be told from one trained on today's."""
+    import hashlib
+
+    from pace_twin.tasks.durations import DEFAULT_DURATION_FILE, DurationModel, duration_model_path
+
+    path = duration_model_path()
+    if path is None:
+        return {"file": "task definitions", "source": DurationModel.from_task().source}
+    return {"file": "packaged" if path.resolve() == DEFAULT_DURATION_FILE.resolve() else str(path.resolve()),
+            "source": DurationModel.load(path).source, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()[:16]}
+
+
 def train(out: str | Path, *, estimator: str = "os-dtw-wp", phase: bool = True, timesteps: int = 200_000,
           seed: int = 0, split: str = "train", lam: float = 3.0, estimator_params: dict | None = None,
           progress: bool = True, command: str | None = None, dataset=None, **hyperparams) -> dict:
@@ -285,6 +300,7 @@ def _train(out: Path, estimator, phase, timesteps, seed, split, lam, estimator_p
         "versions": library_versions(("pace-twin", "gymnasium", "numpy", "stable-baselines3", "torch")),
         "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "final_mean_episode_cost": (float(np.mean([r[1] for r in curve.rows[-10:]])) if curve.rows else math.nan),
+        "duration_model": duration_model_provenance(),
         **({"dataset": dataset.meta} if dataset is not None else {}),
     }
     title = f"PPO, estimator {estimator if phase else '(no phase)'}, seed {seed}"
