@@ -112,6 +112,7 @@ def test_a_short_ppo_run_beats_a_random_policy(tmp_path):
     assert (tmp_path / "model.zip").exists() and (tmp_path / "learning_curve.png").exists()
     assert len((tmp_path / "learning_curve.csv").read_text().splitlines()) > 10
     assert config["timesteps"] >= 20_480 and config["phase"] is False
+    assert config["duration_model"] == duration_model_provenance() and config["duration_model"]["file"] == "packaged"
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
