@@ -9,8 +9,8 @@ code ``round(1000 * i / rate)`` ms, positions converted to the message type's un
 Built-in demonstrations (no file needed):
 
 - ``demo``: the whole task as one human would do it: the first test demonstration of each human-only
-  action in task order, the hand holding still between them for the mean duration of the joint action
-  that follows (:class:`pace_twin.tasks.durations.DurationModel`);
+  action in task order, the hand holding still after each for the mean duration of the joint action
+  that follows (:class:`pace_twin.tasks.durations.DurationModel`), the last one included;
 - ``demo:ACTION`` (or ``demo:ACTION:INDEX``): one test demonstration of that action.
 
 Impairments (:class:`Impairments`) draw from a ``numpy.random.Generator`` seeded by ``seed``: loss and
@@ -67,10 +67,9 @@ def _demo(spec: str, rate: float, dataset=None) -> Recording:
         pieces: list[np.ndarray] = []
         actions: list[tuple[int, str]] = []
         for human in HUMAN_ACTIONS:
-            if human.is_joint:
+            if human.is_joint:  # the last one too: the task ends when it does, so the stream must cover it
                 l = [a for a in HUMAN_ACTIONS if a.is_joint].index(human)
-                if l < len(joint) - 1:  # the last joint action ends the task
-                    pieces.append(np.repeat(pieces[-1][-1:], int(round(joint[l][0] / cast(float, ds.dt))), axis=0))
+                pieces.append(np.repeat(pieces[-1][-1:], int(round(joint[l][0] / cast(float, ds.dt))), axis=0))
                 continue
             actions.append((sum(len(p) for p in pieces), human.name))
             pieces.append(ds.split(human.name, "test")[0].positions)
