@@ -7,7 +7,7 @@ import pytest
 
 from pace_twin.cli import main
 from pace_twin.policies import Policy, available, evaluate, make, run_episode
-from pace_twin.policies.ppo import TRAINED_DIR
+from pace_twin.policies.ppo import TRAINED_DIR, duration_model_provenance
 
 
 class RandomPolicy:
@@ -42,6 +42,8 @@ def test_make_builds_every_named_policy():
     for name in ("no-phase", "pace-eu", "pace"):
         config = json.loads((TRAINED_DIR / name / "config.json").read_text())
         assert config["command"].startswith("pace-twin train") and "seed" in config
+        # trained on the packaged duration model as it is now: refitting it means retraining them
+        assert config["duration_model"] == duration_model_provenance()
     assert make("pace").env_kwargs == {"estimator": "os-dtw-wp", "phase": True}
     assert make("pace-eu").env_kwargs == {"estimator": "os-dtw-eu", "phase": True}
     assert make("no-phase").env_kwargs["phase"] is False
@@ -110,6 +112,7 @@ def test_a_short_ppo_run_beats_a_random_policy(tmp_path):
     assert (tmp_path / "model.zip").exists() and (tmp_path / "learning_curve.png").exists()
     assert len((tmp_path / "learning_curve.csv").read_text().splitlines()) > 10
     assert config["timesteps"] >= 20_480 and config["phase"] is False
+    assert config["duration_model"] == duration_model_provenance() and config["duration_model"]["file"] == "packaged"
     import gymnasium as gym
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
