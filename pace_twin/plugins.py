@@ -4,8 +4,8 @@ A ``module:attr`` name is checked for its form (dotted Python identifiers on bot
 before anything is imported, and what it names is returned without being called: callers check the object
 (a class with the right methods, a Python function) before they call it. The estimator and policy
 registries share the rest: adding a factory under a name (:func:`register_factory`), the entry points of
-a group (:func:`entry_points`, :func:`load_entry_point`) and what identifies a plug-in's code
-(:func:`code_digest`).
+a group (:func:`entry_points`, :func:`load_entry_point`), the order a name is looked up in
+(:func:`lookup_factory`) and what identifies a plug-in's code (:func:`code_digest`).
 """
 
 from __future__ import annotations
@@ -14,14 +14,15 @@ import importlib
 import inspect
 import re
 import sys
-from collections.abc import Callable, MutableMapping
+from collections.abc import Callable, Mapping, MutableMapping
 from importlib import metadata
 from pathlib import Path
 from typing import Any, TypeVar
 
 from pace_twin.exceptions import ConfigurationError
 
-__all__ = ["split_name", "load_attr", "register_factory", "entry_points", "load_entry_point", "code_digest"]
+__all__ = ["split_name", "load_attr", "register_factory", "entry_points", "load_entry_point", "lookup_factory",
+           "code_digest"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -95,6 +96,33 @@ def load_entry_point(ep: metadata.EntryPoint, *, what: str, error: type[Exceptio
     except Exception as exc:
         raise error(f"{what} {ep.name!r}: entry point {ep.value!r} of group {ep.group!r} failed to load: "
                     f"{exc}") from exc
+
+
+def lookup_factory(name: str, registry: Mapping[str, F], eps: Mapping[str, metadata.EntryPoint], *, what: str,
+                   error: type[Exception], check: Callable[[object, str], None],
+                   local: Callable[[str], F | None] | None = None) -> F | None:
+    """The factory behind ``name``, looked up in this order: ``registry``, the entry points ``eps``,
+    ``local(name)`` (e.g. a trained policy folder; None: not one), a ``module:attr`` path. An entry point's
+    or a path's object is checked with ``check(obj, name)``; None when ``name`` is none of these.
+
+    Raises:
+        ``error``: an entry point or module that does not load, or what ``check`` raises.
+    """
+    if name in registry:
+        return registry[name]
+    obj: Any
+    if name in eps:
+        obj = load_entry_point(eps[name], what=what, error=error)
+    else:
+        found = local(name) if local is not None else None
+        if found is not None:
+            return found
+        if ":" not in name:
+            return None
+        obj = load_attr(name, what=what, error=error)
+    check(obj, name)
+    factory: F = obj
+    return factory
 
 
 def code_digest(h: Any, factory: object, ep: metadata.EntryPoint | None = None,

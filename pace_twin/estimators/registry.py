@@ -28,7 +28,7 @@ from typing import Any, Callable
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
 from pace_twin.exceptions import EstimatorError
-from pace_twin.plugins import code_digest, entry_points, load_attr, load_entry_point, register_factory
+from pace_twin.plugins import code_digest, entry_points, lookup_factory, register_factory
 
 __all__ = ["DEFAULT_ESTIMATOR", "ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
            "fingerprint"]
@@ -123,18 +123,9 @@ def resolve(name: str) -> Callable[..., ProgressEstimator]:
     """The factory behind ``name`` (registered name, entry point, or ``module:attr``; parameters after a
     last colon are ignored here, see :func:`parse_spec`)."""
     name = parse_spec(name)[0]
-    if name in _REGISTRY:
-        return _REGISTRY[name]
-    eps = _entry_points()
-    if name in eps:
-        obj = load_entry_point(eps[name], what="estimator", error=EstimatorError)
-        check_factory(obj, name)
-        factory: Callable[..., ProgressEstimator] = obj
-        return factory
-    if ":" in name:
-        obj = load_attr(name, what="estimator", error=EstimatorError)
-        check_factory(obj, name)
-        factory = obj
+    factory: Callable[..., ProgressEstimator] | None = lookup_factory(
+        name, _REGISTRY, _entry_points(), what="estimator", error=EstimatorError, check=check_factory)
+    if factory is not None:
         return factory
     raise EstimatorError(f"estimator: unknown name {name!r}; expected one of {', '.join(available())} "
                          "or a 'module:attr' path")

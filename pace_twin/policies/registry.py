@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from pace_twin.exceptions import ModelError
-from pace_twin.plugins import code_digest, entry_points, load_attr, load_entry_point, register_factory
+from pace_twin.plugins import code_digest, entry_points, lookup_factory, register_factory
 from pace_twin.policies.base import Policy
 from pace_twin.policies.baselines import ExplicitQuery, Oracle
 
@@ -84,19 +84,11 @@ def resolve(name: str | os.PathLike) -> Callable[..., Policy]:
         name = str(name)
     if not isinstance(name, str):
         raise ModelError(f"policy: expected a name, a trained policy folder or 'module:attr', got {type(name).__name__}")
-    if name in _REGISTRY:
-        return _REGISTRY[name]
-    eps = _entry_points()
-    if name in eps:
-        obj = load_entry_point(eps[name], what="policy", error=ModelError)
-        _check_factory(obj, name)
-        return obj
-    if is_policy_folder(name):
-        return _folder_policy(Path(name))
-    if ":" in name:
-        obj = load_attr(name, what="policy", error=ModelError)
-        _check_factory(obj, name)
-        return obj
+    factory = lookup_factory(name, _REGISTRY, _entry_points(), what="policy", error=ModelError,
+                             check=_check_factory,
+                             local=lambda n: _folder_policy(Path(n)) if is_policy_folder(n) else None)
+    if factory is not None:
+        return factory
     raise ModelError(f"policy: unknown name {name!r}; expected one of {', '.join(available())}, a trained policy "
                      "folder (with model.zip and config.json) or a 'module:attr' path")
 
