@@ -18,7 +18,7 @@ PACKAGE = Path(pace_twin.__file__).parent
 #: Lowest first. ``foundation``: helpers with no domain knowledge; ``cli``: the command line, on top.
 LAYERS = ("foundation", "dtw", "tasks", "data", "estimators", "twin", "view", "envs", "policies", "render",
           "live", "bench", "cli")
-FOUNDATION = ("exceptions", "files", "stats", "userdata", "plugins", "provenance", "assets")
+FOUNDATION = ("exceptions", "files", "stats", "userdata", "plugins", "provenance", "assets", "lazy")
 CLI = ("cli", "cli_options", "__main__")
 
 #: (importer, imported) -> why it is still there.

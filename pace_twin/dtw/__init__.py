@@ -6,8 +6,9 @@ and windowed-Pearson distances. Arrays are (time, dim), float64; hot loops are n
 beyond ``MAX_ABS`` (1e100) are refused with a ValueError: larger ones would overflow the distances.
 """
 
-import importlib
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
+
+from pace_twin.lazy import lazy_exports
 
 from ._checks import MAX_ABS
 from .distances import METRICS, Metric, WindowedPearson, distance_matrix, distance_row, pair_distance
@@ -23,13 +24,7 @@ _KERNEL_MODULES = {"alignment_phase": "offline", "soft_dtw": "offline", "soft_dt
                    "OnlineOSDTW": "online", "batch_open_end_phases": "open_end", "open_end_phases": "open_end"}
 
 
-def __getattr__(name: str) -> Any:
-    module = _KERNEL_MODULES.get(name)
-    if module is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(__name__, _KERNEL_MODULES, globals())
 
 
 __all__ = [

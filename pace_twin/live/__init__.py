@@ -20,7 +20,7 @@ Documentation: docs/live.md. Names are imported on first use (``--help`` stays i
 
 from __future__ import annotations
 
-import importlib
+from pace_twin.lazy import lazy_exports
 
 _EXPORTS = {
     "ProtocolError": "protocol", "ForeignDatagram": "protocol", "encode_sample": "protocol",
@@ -41,8 +41,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name):
-    module = _EXPORTS.get(name)
-    if module is None:
-        raise AttributeError(f"module 'pace_twin.live' has no attribute {name!r}")
-    return getattr(importlib.import_module(f"pace_twin.live.{module}"), name)
+__getattr__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -12,9 +12,7 @@ names below load on first use.
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from pace_twin.lazy import lazy_exports
 from pace_twin.view.gl import BACKENDS, PACKAGES, GLUnavailableError, configure
 
 __all__ = [
@@ -54,12 +52,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pace_twin.render' has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _LAZY, globals())
 
 
 def __dir__() -> list[str]:

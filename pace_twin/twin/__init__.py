@@ -26,8 +26,7 @@ The names below load on first use: importing this package (or ``pace_twin.twin.c
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from pace_twin.lazy import lazy_exports
 
 __all__ = [
     # robot and motion (pace_twin.twin.robot, pace_twin.twin.motion)
@@ -67,12 +66,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(f"pace_twin.twin.{_LAZY[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'pace_twin.twin' has no attribute {name!r}")
+__getattr__ = lazy_exports(__name__, _LAZY, globals())
 
 
 def __dir__() -> list[str]:
