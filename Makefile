@@ -2,11 +2,10 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
-# pytest-xdist workers for `make test`: 0 runs in one process (the default: with workers,
-# tests/test_bench_suites.py::test_ray_and_the_local_pool_give_identical_tables failed in 3 of 4 runs, cause not
-# found; benchmarks/RESULTS.md); `make test TEST_WORKERS=auto` uses one a CPU core. Whole files go to one worker
-# (--dist loadfile), so each module-scoped fixture is built once.
-TEST_WORKERS ?= 0
+# pytest-xdist workers for `make test`: one a CPU core (auto, the default); `make test TEST_WORKERS=0` runs in one
+# process. Whole files go to one worker (--dist loadfile), so each module-scoped fixture is built once, the files
+# with the most `slow` tests first (tests/conftest.py orders them; --no-loadscope-reorder keeps that order).
+TEST_WORKERS ?= auto
 
 .PHONY: setup lint test test-fast bench clean
 
@@ -18,7 +17,7 @@ lint: setup
 	$(PY) -m mypy
 
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow"

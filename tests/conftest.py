@@ -9,8 +9,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ["XDG_DATA_HOME"] = tempfile.mkdtemp(prefix="pace-twin-tests-data-")
 os.environ.pop("PACE_TWIN_PARAMS", None)
 os.environ.pop("PACE_TWIN_DURATIONS", None)
-# ... and never the user's phase-stream cache (module and session fixtures included; each test then gets
-# its own, below)
+# ... and never the user's phase-stream cache (session fixtures included; each test module and each test
+# then gets its own, below)
 os.environ["PACE_TWIN_CACHE"] = tempfile.mkdtemp(prefix="pace-twin-tests-cache-")
 
 import pytest  # noqa: E402
@@ -50,6 +50,36 @@ def pytest_sessionstart(session):
         soft_dtw(query, ref, 0.1, metric)
         soft_dtw_alignment(query, ref, 0.1, metric)
         distance_matrix(query, ref, metric)
+
+
+def pytest_collection_modifyitems(config, items):
+    """On pytest-xdist workers, the test files with the most ``slow`` tests come first (stable otherwise).
+
+    `make test` hands out whole files (``--dist loadfile --no-loadscope-reorder``) in this order, so the
+    long end-to-end files start first and the short ones fill in at the end (longest first), instead of a
+    long file starting last while the other worker runs out of work. One process keeps the files' order."""
+    if not hasattr(config, "workerinput"):
+        return
+
+    def path(item):
+        return item.nodeid.split("::")[0]
+
+    slow = {path(item): 0 for item in items}
+    for item in items:
+        slow[path(item)] += item.get_closest_marker("slow") is not None
+    items.sort(key=lambda item: -slow[path(item)])
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _phase_cache_per_module(tmp_path_factory):
+    """Every test module gets its own empty phase-stream cache for its module-scoped fixtures.
+
+    Without it they shared the process's cache with the files run before them in the same process, so
+    what such a fixture computed and what it read from the cache depended on which files its
+    pytest-xdist worker happened to run first."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("PACE_TWIN_CACHE", str(tmp_path_factory.mktemp("pace-twin-cache")))
+        yield
 
 
 @pytest.fixture(autouse=True)

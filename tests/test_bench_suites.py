@@ -169,8 +169,9 @@ def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run):
     # the leaderboard (latencies: machine-dependent) is not run on Ray here; the video part has no table
     local = {name: t for name, t in tables(local_out).items() if name != "leaderboard.json"}
     assert set(on_ray) == set(local)
-    differ = [name for name in on_ray if on_ray[name] != local[name]]
-    assert differ == []
+    differ = {name: [(a, b) for a, b in zip(on_ray[name]["rows"], local[name]["rows"]) if a != b] or "(not rows)"
+              for name in on_ray if on_ray[name] != local[name]}
+    assert differ == {}, f"tables differ, (Ray row, local row): {differ}"
 
 
 def test_cells_are_recomputed_when_the_estimator_parameters_change(tmp_path, monkeypatch):
