@@ -2,9 +2,10 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
-# pytest-xdist workers for `make test`: one a CPU core (auto, the default); `make test TEST_WORKERS=0` runs in one
-# process. Whole files go to one worker (--dist loadfile), so each module-scoped fixture is built once, the files
-# with the most `slow` tests first (tests/conftest.py orders them; --no-loadscope-reorder keeps that order).
+# pytest-xdist workers for `make test` and `make test-fast`: one a CPU core (auto, the default);
+# `make test TEST_WORKERS=0` runs in one process. Whole files go to one worker (--dist loadfile), so each
+# module-scoped fixture is built once, the files with the most `slow` tests first (tests/conftest.py orders
+# them; --no-loadscope-reorder keeps that order).
 TEST_WORKERS ?= auto
 
 .PHONY: setup lint test test-fast bench clean
@@ -20,7 +21,7 @@ test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q -m "not slow" -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder
 
 bench: setup
 	$(PY) -m pace_twin bench quick --out results/quick
