@@ -74,6 +74,9 @@ def test_any_change_is_a_miss(tmp_path, monkeypatch):
         "training": _prepared("os-dtw-wp", ref, training[:3], gamma=0.5, window=10),
         "dt": _prepared("os-dtw-wp", ref, training, dt=0.05, gamma=0.5, window=10),
     }
+    retuned = _prepared("os-dtw-wp", ref, training, gamma=0.5, window=10)
+    retuned.gamma = 0.25  # an attribute changed after construction (params still says 0.5)
+    changed["attribute"] = retuned
     fps = {k: phase_cache.estimator_fingerprint(e) for k, e in changed.items()}
     assert fp not in fps.values() and len(set(fps.values())) == len(fps)
     # a different stream (one sample moved) is its own entry
@@ -89,16 +92,60 @@ def test_any_change_is_a_miss(tmp_path, monkeypatch):
                                                                       window=10), streams)[0])
 
 
-def test_broken_entries_are_recomputed(tmp_path):
+def _flip_last_payload_byte(data: bytes) -> bytes:
+    # the lowest mantissa byte of the last phase: still a finite value in [0, 1], only the checksum can tell
+    return data[:-8] + bytes([data[-8] ^ 0x01]) + data[-7:]
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "longer", "one bit", "values", "old format",
+                                    "another stream's entry", "header only"])
+def test_a_damaged_entry_is_a_miss_and_is_rewritten(damage, tmp_path, monkeypatch):
     ref, training, streams = _data(1)
     good = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
-    entries = _entries(tmp_path)
-    entries[0].write_bytes(b"\x00" * 7)  # truncated
-    entries[1].write_bytes(np.full(streams[1].shape[0], np.nan).tobytes())  # wrong values
+    entries = {e.read_bytes(): e for e in _entries(tmp_path)}
+    first = next(e for data, e in entries.items() if len(data) == phase_cache._HEADER + 8 * len(streams[0]))
+    other = next(e for e in entries.values() if e != first)
+    data = first.read_bytes()
+    damaged = {"truncated": data[:-3], "empty": b"", "longer": data + b"\0" * 8,
+               "one bit": _flip_last_payload_byte(data),
+               "values": data[:phase_cache._HEADER] + np.full(len(streams[0]), np.nan).tobytes(),
+               "old format": good[0].tobytes(),  # the raw float64 entries of the first version of the cache
+               "another stream's entry": other.read_bytes()[:len(data)],
+               "header only": data[:phase_cache._HEADER]}[damage]
+    first.write_bytes(damaged)
+    fp = phase_cache.estimator_fingerprint(_prepared("os-dtw-eu", ref, training))
+    assert phase_cache.cached_phases(fp, streams[0]) is None
+    assert phase_cache.cached_phases(fp, streams[1]) is not None  # the undamaged entry is still a hit
     again = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
     for a, b in zip(good, again):
         np.testing.assert_array_equal(a, b)
-    assert sorted(e.stat().st_size for e in _entries(tmp_path)) == sorted(8 * s.shape[0] for s in streams)
+    assert first.read_bytes() == data  # rewritten whole
+
+
+def test_writes_are_staged_then_renamed(tmp_path, monkeypatch):
+    """An entry appears whole or not at all: the phases are written to a temporary file beside it and
+    renamed; a rename that fails leaves neither the entry nor the temporary file."""
+    import os
+
+    ref, training, streams = _data(6)
+    renames = []
+    real_replace = os.replace
+
+    def failing_replace(src, dst):
+        renames.append((Path(src), Path(dst)))
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", failing_replace)
+    monkeypatch.setattr(phase_cache, "_WARNED", False)
+    with pytest.warns(UserWarning, match="not writable"):
+        got = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
+    assert [d.suffix for _, d in renames] == [".f64", ".f64"] and all(s.parent == d.parent for s, d in renames)
+    assert not [p for p in (tmp_path / "pace-twin-cache").rglob("*") if p.is_file()]  # no entry, no temporary
+    monkeypatch.setattr(os, "replace", real_replace)
+    again = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
+    for a, b in zip(got, again):
+        np.testing.assert_array_equal(a, b)
+    assert len(_entries(tmp_path)) == 2
 
 
 def test_plug_ins_and_a_disabled_cache_bypass_it(tmp_path, monkeypatch):
@@ -192,3 +239,55 @@ def test_a_process_served_by_the_cache_never_imports_numba(tmp_path):
     numba_loaded, total = out.stdout.split()
     assert numba_loaded == "False", out.stdout
     assert float(total) == expected
+
+
+def _forbid_computing(monkeypatch):
+    """Any phase computed by a single-reference DTW estimator fails the test: only cache hits pass."""
+    from pace_twin.estimators.builtin import OnlineDTWEstimator
+
+    monkeypatch.setattr(OnlineDTWEstimator, "_update_many", lambda self, s: pytest.fail("computed despite a cache hit"))
+    monkeypatch.setattr(OnlineDTWEstimator, "_batch_phases", lambda self, s: pytest.fail("computed despite a cache hit"))
+
+
+def test_training_the_suites_and_tuning_share_one_cache(tmp_path, monkeypatch):
+    """`PaceAssembly-v0`'s phase streams (training), the suites' evaluation (on a dataset limited as the suites
+    limit it) and the tuning objective key the same stream alike: what one of them computed, the others read."""
+    from pace_twin.bench._common import fitted_predictors, limited
+    from pace_twin.data import builtin_dataset
+    from pace_twin.envs._phase import PhaseStreams
+    from pace_twin.estimators import evaluate_phase
+    from pace_twin.estimators.preparation import prepared
+    from pace_twin.estimators.tuning import tuning_objective
+
+    ds, action, name = builtin_dataset(), "screw_placing", "os-dtw-wp"
+    demo = ds.split(action, "test")[0]
+    # training: the environment replays test demonstration 0 at its own length (its own samples, unchanged)
+    env_phases = PhaseStreams(ds, "test", name).stream(action, 0, len(demo))
+    assert len(_entries(tmp_path)) == 1
+    suite = limited(ds, action, 3)
+    evaluate_phase(name, suite, action, split="test")  # the phase suite: 3 test trajectories, one already there
+    assert len(_entries(tmp_path)) == 3
+    fitted_predictors(prepared(name, suite, action), action, suite, name)  # the completion suite's fit
+    n_suites = len(_entries(tmp_path))
+    assert n_suites == 3 + len(ds.split(action, "training"))
+    objective = tuning_objective(name, ds, action)
+    mse, _ = objective({"gamma": 0.5, "window": 10})
+    n_tuned = len(_entries(tmp_path))
+    assert n_tuned > n_suites  # leave-one-subject-out estimators: prepared on other data, their own keys
+
+    # now everything again from a cold process state, with computing forbidden: all hits, same numbers
+    import pace_twin.estimators.preparation as preparation
+
+    monkeypatch.setattr(preparation, "_CACHE", type(preparation._CACHE)())
+    _forbid_computing(monkeypatch)
+    np.testing.assert_array_equal(PhaseStreams(ds, "test", name).stream(action, 0, len(demo)), env_phases)
+    est = prepared(name, suite, action)
+    from pace_twin.estimators import estimate_phases
+
+    np.testing.assert_array_equal(estimate_phases(est, [demo.positions])[0], env_phases)
+    evaluate_phase(name, suite, action, split="test")
+    fitted_predictors(est, action, suite, name)
+    assert objective({"gamma": 0.5, "window": 10})[0] == mse
+    assert len(_entries(tmp_path)) == n_tuned
+    with pytest.raises(pytest.fail.Exception, match="computed despite a cache hit"):  # a new parameter: a miss
+        objective({"gamma": 0.5, "window": 11})
