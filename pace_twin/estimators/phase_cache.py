@@ -143,19 +143,27 @@ def _fingerprint(estimator: Any, params: str) -> str:
     return h.hexdigest()[:32]
 
 
-def _entry(fingerprint: str, stream: np.ndarray) -> Path | None:
-    folder = cache_dir()
+def _entry(fingerprint: str, stream: np.ndarray) -> tuple[str, str] | None:
+    """``(path, name)`` of ``stream``'s entry: ``<folder>/<fingerprint>/<stream digest>.f64`` and its name
+    ``<fingerprint>/<stream digest>`` (what the checksum covers); None when the cache is disabled."""
+    folder = _folder()
     if folder is None:
         return None
     h = hashlib.blake2b(digest_size=16)
     _update_array(h, stream)
-    return folder / fingerprint / f"{h.hexdigest()}.f64"
+    name = f"{fingerprint}/{h.hexdigest()}"
+    return f"{folder}/{name}.f64", name
 
 
-def _checksum(path: Path, payload: bytes) -> bytes:
-    """BLAKE2b of the entry's own name (fingerprint folder and stream digest) and its payload: a file
-    copied under another name, or with any byte changed, fails it."""
-    h = hashlib.blake2b(f"{path.parent.name}/{path.name}|".encode(), digest_size=_CHECKSUM)
+def _folder() -> str | None:
+    folder = cache_dir()
+    return None if folder is None else str(folder)
+
+
+def _checksum(name: str, payload: bytes) -> bytes:
+    """BLAKE2b of the entry's name (fingerprint and stream digest) and its payload: an entry copied under
+    another name, or with any byte changed, fails it."""
+    h = hashlib.blake2b(f"{name}|".encode(), digest_size=_CHECKSUM)
     h.update(payload)
     return h.digest()
 
@@ -163,9 +171,10 @@ def _checksum(path: Path, payload: bytes) -> bytes:
 def cached_phases(fingerprint: str, stream: np.ndarray) -> np.ndarray | None:
     """The stored phases (m,) of ``stream`` (m, d) under ``fingerprint``, or None: a miss, or an entry that
     is unreadable, has the wrong size, magic or checksum, or holds values that are not phases."""
-    path = _entry(fingerprint, stream)
-    if path is None:
+    entry = _entry(fingerprint, stream)
+    if entry is None:
         return None
+    path, name = entry
     m = stream.shape[0]
     try:
         with open(path, "rb") as f:
@@ -175,10 +184,10 @@ def cached_phases(fingerprint: str, stream: np.ndarray) -> np.ndarray | None:
     if len(raw) != _HEADER + 8 * m or raw[:len(MAGIC)] != MAGIC:
         return None
     payload = raw[_HEADER:]
-    if raw[len(MAGIC):_HEADER] != _checksum(path, payload):
+    if raw[len(MAGIC):_HEADER] != _checksum(name, payload):
         return None
     phases = np.frombuffer(payload, dtype=np.float64).copy()
-    if not (np.isfinite(phases).all() and (phases >= 0).all() and (phases <= 1).all()):
+    if m and not (phases.min() >= 0.0 and phases.max() <= 1.0):  # (a NaN fails both comparisons)
         return None
     return phases
 
@@ -191,16 +200,17 @@ def store_phases(fingerprint: str, stream: np.ndarray, phases: np.ndarray) -> No
     from pace_twin.exceptions import ConfigurationError
     from pace_twin.files import atomic_write_bytes
 
-    path = _entry(fingerprint, stream)
-    if path is None:
+    entry = _entry(fingerprint, stream)
+    if entry is None:
         return
+    path, name = entry
     payload = np.ascontiguousarray(phases, dtype=np.float64).tobytes()
     try:
-        atomic_write_bytes(path, MAGIC + _checksum(path, payload) + payload)
+        atomic_write_bytes(path, MAGIC + _checksum(name, payload) + payload)
     except (OSError, ConfigurationError) as exc:  # (ConfigurationError: a parent is not a folder)
         if not _WARNED:
             _WARNED = True
-            warnings.warn(f"phase-stream cache {path.parent.parent}: not writable "
+            warnings.warn(f"phase-stream cache {_folder()}: not writable "
                           f"({getattr(exc, 'strerror', None) or exc}); "
                           f"phases are recomputed (set {CACHE_ENV} to another folder, or to 'off')", stacklevel=2)
 
