@@ -10,7 +10,9 @@ and ``--gamma``, side by side with ``plain_update``, a plain numba kernel (the y
 
 Every comparison runs in the same process on the same data, alternating the contenders and keeping the
 best of ``--repeat`` runs (the shared machines are noisy; best-of is the least noisy statistic; ``--clock
-cpu`` times the single-threaded totals in CPU time, which leaves out other sessions' turns). Prints a
+cpu`` times the single-threaded totals in CPU time, which leaves out other sessions' turns, but not a
+sibling thread slowing the same core); the offline part goes on alternating until each contender ran
+``--min-time`` seconds (default 0.25: a 400 x 400 call takes about 1 ms, and 5 of them sample 5 ms). Prints a
 Markdown report (machine, versions, parameters, tables); ``--out`` also writes it as JSON.
 """
 
@@ -61,22 +63,29 @@ def _walk(rng, m, d=3, scale=0.05):
 CLOCK = time.perf_counter
 
 
-def _best(fns, repeat, clock=None):
-    """Best-of-``repeat`` time of each callable (``clock``, default ``CLOCK``), run alternately (one warm-up
-    call each)."""
+def _best(fns, repeat, clock=None, min_time=0.0):
+    """Best-of time of each callable (``clock``, default ``CLOCK``), run alternately (one warm-up call each):
+    ``repeat`` rounds, and more until every callable has run for ``min_time`` seconds in all (at most 10 000
+    rounds). A best of 5 calls of 1 ms samples 5 ms of a shared machine, which one busy moment of the other
+    sessions (the second core, or the same core's sibling thread) can cover; ``min_time`` samples longer."""
     clock = clock or CLOCK
     for f in fns:
         f()
     best = [np.inf] * len(fns)
-    for _ in range(repeat):
+    spent = [0.0] * len(fns)
+    rounds = 0
+    while rounds < repeat or (min(spent) < min_time and rounds < 10_000):
         for k, f in enumerate(fns):
             t0 = clock()
             f()
-            best[k] = min(best[k], clock() - t0)
+            elapsed = clock() - t0
+            best[k] = min(best[k], elapsed)
+            spent[k] += elapsed
+        rounds += 1
     return best
 
 
-def offline(sizes, scales, gammas, repeat, progress):
+def offline(sizes, scales, gammas, repeat, progress, min_time=0.0):
     from dtaidistance import dtw_ndim
     from tslearn.metrics import soft_dtw as ts_soft_dtw
     from tslearn.metrics import soft_dtw_alignment as ts_soft_dtw_alignment
@@ -88,10 +97,11 @@ def offline(sizes, scales, gammas, repeat, progress):
         cells = size * size
         rep = repeat if size <= 500 else max(2, repeat // 3)
         for gamma in gammas:
-            ours_v, ts_v = _best([lambda: soft_dtw(x, y, gamma), lambda: ts_soft_dtw(x, y, gamma=gamma)], rep)
+            ours_v, ts_v = _best([lambda: soft_dtw(x, y, gamma), lambda: ts_soft_dtw(x, y, gamma=gamma)], rep,
+                                 min_time=min_time)
             ours_a, ts_a = _best(
-                [lambda: soft_dtw_alignment(x, y, gamma), lambda: ts_soft_dtw_alignment(x, y, gamma=gamma)], rep
-            )
+                [lambda: soft_dtw_alignment(x, y, gamma), lambda: ts_soft_dtw_alignment(x, y, gamma=gamma)], rep,
+                min_time=min_time)
             assert np.isclose(soft_dtw(x, y, gamma), ts_soft_dtw(x, y, gamma=gamma), rtol=1e-9)
             for what, ours, ref, other in (("value", ours_v, ts_v, "tslearn soft_dtw"),
                                            ("alignment", ours_a, ts_a, "tslearn soft_dtw_alignment")):
@@ -99,7 +109,8 @@ def offline(sizes, scales, gammas, repeat, progress):
                              "ours_ns_per_cell": ours * 1e9 / cells, "other": other,
                              "other_ns_per_cell": ref * 1e9 / cells, "speedup": ref / ours})
             progress.update()
-        ours_h, dtai_h = _best([lambda: soft_dtw(x, y, 0.0), lambda: dtw_ndim.distance_fast(x, y)], rep)
+        ours_h, dtai_h = _best([lambda: soft_dtw(x, y, 0.0), lambda: dtw_ndim.distance_fast(x, y)], rep,
+                               min_time=min_time)
         # dtaidistance returns the square root of the summed squared Euclidean costs
         assert np.isclose(soft_dtw(x, y, 0.0), dtw_ndim.distance_fast(x, y) ** 2, rtol=1e-9)
         rows.append({"task": "hard DTW value", "size": f"{size}x{size}x3", "step": scale, "gamma": 0.0,
@@ -262,7 +273,8 @@ def batch(n, m, n_streams, metrics, gammas, repeat, progress):
 def report(res) -> str:
     out = [f"- command: `{res['command']}`", f"- machine: {res['cpu']}, nproc = {res['nproc']}, "
            f"load average at start {res['loadavg']}; date {res['date']}; clock of the totals: "
-           f"{res['parameters']['clock']}",
+           f"{res['parameters']['clock']}; offline: best of >= {res['parameters']['repeat']} rounds and >= "
+           f"{res['parameters']['offline_min_time_s']:g} s per contender",
            f"- versions: pace-twin {res['versions']['pace_twin']}, numpy {res['versions']['numpy']}, numba "
            f"{res['versions']['numba']}, tslearn {res['versions']['tslearn']}, dtaidistance "
            f"{res['versions']['dtaidistance']}", "",
@@ -297,6 +309,9 @@ def main(argv=None) -> int:
                     "(default 0.01,0.1,1; --quick: 1)")
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
                     help="clock of the offline and update_many totals (cpu: this process's CPU time)")
+    ap.add_argument("--min-time", type=float, default=0.25,
+                    help="offline part: keep alternating until each contender ran this many seconds in all "
+                         "(default 0.25; 0: exactly --repeat rounds)")
     ap.add_argument("--out", help="also write the results as JSON here")
     args = ap.parse_args(argv)
     global CLOCK
@@ -324,11 +339,11 @@ def main(argv=None) -> int:
                         "tslearn": tslearn.__version__, "dtaidistance": dtaidistance.__version__},
            "parameters": {"sizes": sizes, "walk_steps": scales, "gammas": gammas, "online_n": ns,
                           "online_steps": steps, "online_gammas": online_gammas, "repeat": repeat,
-                          "clock": args.clock},
+                          "clock": args.clock, "offline_min_time_s": args.min_time},
            "offline": [], "online": [], "batch": []}
     with tqdm(total=total, desc="dtw_speed", leave=False) as progress:
         if "offline" in parts:
-            res["offline"] = offline(sizes, scales, gammas, repeat, progress)
+            res["offline"] = offline(sizes, scales, gammas, repeat, progress, args.min_time)
         if "online" in parts:
             res["online"] = online(ns, metrics, online_gammas, steps, 2 if args.quick else 3, progress)
         if "batch" in parts:
