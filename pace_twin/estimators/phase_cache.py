@@ -56,19 +56,15 @@ _COMPUTATION_ATTRS = ("gamma", "window", "metric", "k", "temperature", "_metric"
 
 def cache_dir() -> Path | None:
     """The phase-stream cache folder, or None when disabled by ``$PACE_TWIN_CACHE``."""
-    return _cache_dir(os.environ.get(CACHE_ENV), os.environ.get("XDG_CACHE_HOME"), os.environ.get("LOCALAPPDATA"))
-
-
-@functools.lru_cache(maxsize=8)
-def _cache_dir(value: str | None, xdg: str | None, local_app_data: str | None) -> Path | None:
+    value = os.environ.get(CACHE_ENV)
     if value is not None:
         return None if value.strip().lower() in _DISABLED else Path(value).expanduser() / "phases"
     if sys.platform == "win32":
-        base = Path(local_app_data or Path.home() / "AppData" / "Local")
+        base = Path(os.environ.get("LOCALAPPDATA") or Path.home() / "AppData" / "Local")
     elif sys.platform == "darwin":
         base = Path.home() / "Library" / "Caches"
     else:
-        base = Path(xdg or Path.home() / ".cache")
+        base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     return base / "pace-twin" / "phases"
 
 
