@@ -79,6 +79,14 @@ def test_any_change_is_a_miss(tmp_path, monkeypatch):
     changed["attribute"] = retuned
     fps = {k: phase_cache.estimator_fingerprint(e) for k, e in changed.items()}
     assert fp not in fps.values() and len(set(fps.values())) == len(fps)
+    # the metric: Euclidean and squared Euclidean can give different phases, so they must never share entries
+    # (before 1bbb850 they had one fingerprint, and whichever ran first served the other)
+    eu, sq = (make("os-dtw-eu", action="rail_placing") for _ in range(2))
+    eu.metric, eu._metric = "euclidean", "euclidean"
+    sq.metric, sq._metric = "sqeuclidean", "sqeuclidean"
+    for e in (eu, sq):
+        e.prepare(ref, training, 0.1)
+    assert phase_cache.estimator_fingerprint(eu) != phase_cache.estimator_fingerprint(sq)
     # a different stream (one sample moved) is its own entry
     moved = streams[0].copy()
     moved[-1, 0] += 1e-12
