@@ -2,7 +2,7 @@
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
 (cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows``,
-``_soft_row`` and ``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
+``_soft_row`` and its inlined passes only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
 on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_update``), so every distance,
@@ -61,6 +61,8 @@ jit: Any = functools.partial(njit, cache=True, error_model="numpy")
 _inline: Any = functools.partial(njit, cache=True, error_model="numpy", inline="always")
 # offline sweeps: fused multiply-adds and reciprocals (no flag that assumes away inf / nan)
 _jit_fma: Any = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+_inline_fma: Any = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"},
+                                     inline="always")
 _jit_parallel: Any = njit(cache=True, error_model="numpy", parallel=True)
 
 _LN2_HI = 6.93147180369123816490e-01
@@ -146,15 +148,80 @@ def log_small(y):
 # --------------------------------------------------------------------------------------------------
 # one accumulated-cost row
 # --------------------------------------------------------------------------------------------------
-@_jit_fma
-def _linear_scan(alpha, beta):
-    """alpha[j] <- alpha[j] a[j-1] + beta[j] in place, a[0] = 1 (the prefix sum of ``_soft_row``; fused
-    multiply-adds, within 1 ulp of the separate multiply and add per cell)."""
-    a = 1.0
-    alpha[0] = 1.0
-    for j in range(1, alpha.shape[0]):
-        a = a * alpha[j] + beta[j]
-        alpha[j] = a
+#: cells per chunk of the online row's software pipeline (``_soft_row``): long enough that each chunk's
+#: vectorised pass amortises its loop set-up, short enough that both scalar chains stay interleaved
+ROW_CHUNK = 128
+
+
+@_inline_fma
+def _pair_factors(prev, cur, fac, inv):
+    """fac[t] <- 1 + exp(-|cur[t] - prev[t]| / gamma), in [1, 2] (the soft minimum of two neighbours)."""
+    for t in range(fac.shape[0]):
+        fac[t] = 1.0 + exp_neg(abs(cur[t] - prev[t]) * inv)
+
+
+@_inline_fma
+def _prefix_terms(dz, fac, acc):
+    """The prefix sum's step as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha into ``acc``, beta into ``fac``):
+    at a new running minimum (dz < 0) the old terms shrink by e = exp(-|dz|) and the new one is f, else
+    the new term is e f."""
+    for t in range(dz.shape[0]):
+        e = exp_neg(abs(dz[t]))
+        f = fac[t]
+        neg = dz[t] < 0.0
+        acc[t] = e if neg else 1.0
+        fac[t] = f if neg else e * f
+
+
+@_inline_fma
+def _two_chains(prev, cur, dist, cum, dz, mins, inv, c, m, acc, fac, a):
+    """The row's two sequential chains, on different chunks, interleaved in one loop (each alone is
+    latency-bound; together they share the cycles). Chain 1 on ``dist``'s cells: the cumulative distance
+    ``c`` (into ``cum``), u = min(prev, cur) - c (the two-neighbour minimum less the cumulative distance
+    before the cell), dz = (u - m) / gamma against the running minimum ``m`` of u (into ``dz``; m into
+    ``mins``). Chain 2 on ``acc``'s cells: a <- a alpha + beta (a fused multiply-add, into ``acc``).
+    Returns (c, m, a)."""
+    nb = dist.shape[0]
+    nd = acc.shape[0]
+    both = min(nb, nd)
+    for t in range(both):
+        u = min(prev[t], cur[t]) - c
+        c += dist[t]
+        cum[t] = c
+        dz[t] = (u - m) * inv
+        m = min(m, u)
+        mins[t] = m
+        a = a * acc[t] + fac[t]
+        acc[t] = a
+    for t in range(both, nb):
+        u = min(prev[t], cur[t]) - c
+        c += dist[t]
+        cum[t] = c
+        dz[t] = (u - m) * inv
+        m = min(m, u)
+        mins[t] = m
+    for t in range(both, nd):
+        a = a * acc[t] + fac[t]
+        acc[t] = a
+    return c, m, a
+
+
+@_inline_fma
+def _log_row(acc, dz, fac, cum, mins, row, gamma):
+    """row <- cum + mins - gamma log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits,
+    in a pass of their own (one fused loop measured 3x slower: LLVM then schedules the division badly)."""
+    bits = acc.view(np.int64)
+    mant_bits = dz.view(np.int64)
+    for j in range(acc.shape[0]):
+        b = bits[j]
+        fac[j] = float((b >> 52) - 1023)
+        mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
+    for j in range(acc.shape[0]):
+        y = dz[j]  # in [1, 2)
+        high = y > _SQRT2
+        y = y * 0.5 if high else y
+        k = fac[j] + 1.0 if high else fac[j]
+        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
 
 
 @_jit_fma
@@ -169,6 +236,10 @@ def _soft_row(dist, row, gamma, center, work):
     exponential per cell for f and one for the running sum, one logarithm per cell at the end; only
     additions, minima and one multiply-add per cell stay on the sequential path. C is offset so that
     C[center] ~ 0 (the previous argmin), where the row matters most for rounding.
+
+    Software-pipelined over chunks of ``ROW_CHUNK`` cells: chunk k's (C, M) chain runs in one loop with
+    chunk k-1's prefix-sum chain, after chunk k-1's terms (vectorised); every cell sees the same operations
+    in the same order as in one pass per step (so the same bits), but the two latency-bound chains overlap.
     """
     n = dist.shape[0]
     inv = 1.0 / gamma
@@ -177,49 +248,29 @@ def _soft_row(dist, row, gamma, center, work):
     cum = work[2]
     dz = work[3]
     acc = work[4]
-    mins[0] = row[0]
     fac[0] = 1.0
-    for j in range(1, n):
-        a = row[j - 1]
-        b = row[j]
-        mins[j] = min(a, b)
-        fac[j] = 1.0 + exp_neg(abs(b - a) * inv)
+    _pair_factors(row[0:n - 1], row[1:n], fac[1:n], inv)
     base = 0.0
     for j in range(center):
         base += dist[j]
     c = -base
-    m = INF
-    for j in range(n):
-        uj = mins[j] - c
-        c += dist[j]
-        cum[j] = c
-        dz[j] = (uj - m) * inv
-        m = min(m, uj)
-        mins[j] = m
-    # acc[j] = acc[j-1] e + f[j] at a new minimum (dz < 0: the old terms shrink by e), else
-    # acc[j-1] + e f[j], e = exp(-|dz|): as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha in acc,
-    # beta in fac), so the sequential pass is one fused multiply-add per cell
-    for j in range(1, n):
-        e = exp_neg(abs(dz[j]))
-        f = fac[j]
-        neg = dz[j] < 0.0
-        acc[j] = e if neg else 1.0
-        fac[j] = f if neg else e * f
-    _linear_scan(acc, fac)
-    # log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits, in a pass of their own
-    # (one fused loop measured 3x slower: LLVM then schedules the division badly)
-    bits = acc.view(np.int64)
-    mant_bits = dz.view(np.int64)
-    for j in range(n):
-        b = bits[j]
-        fac[j] = float((b >> 52) - 1023)
-        mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
-    for j in range(n):
-        y = dz[j]  # in [1, 2)
-        high = y > _SQRT2
-        y = y * 0.5 if high else y
-        k = fac[j] + 1.0 if high else fac[j]
-        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
+    u = row[0] - c  # cell 0: t[0] = p[0], the first running minimum
+    c += dist[0]
+    cum[0] = c
+    dz[0] = -INF
+    m = u
+    mins[0] = m
+    acc[0] = 1.0
+    a = 1.0
+    chunks = (n - 2) // ROW_CHUNK + 1  # chunks of cells 1 .. n-1
+    for k in range(chunks + 1):
+        lb = min(1 + k * ROW_CHUNK, n)  # chain 1 on cells lb .. hb-1 (none in the last round)
+        hb = min(lb + ROW_CHUNK, n)
+        ld = 1 + (k - 1) * ROW_CHUNK if k >= 1 else 1  # terms and chain 2 on cells ld .. lb-1 (none in the first)
+        _prefix_terms(dz[ld:lb], fac[ld:lb], acc[ld:lb])
+        c, m, a = _two_chains(row[lb - 1:hb - 1], row[lb:hb], dist[lb:hb], cum[lb:hb], dz[lb:hb], mins[lb:hb], inv,
+                              c, m, acc[ld:lb], fac[ld:lb], a)
+    _log_row(acc, dz, fac, cum, mins, row, gamma)
 
 
 @_inline
