@@ -787,20 +787,43 @@ def _new_state(d, n, metric, w):
 # --------------------------------------------------------------------------------------------------
 # streams: open-end alignment
 # --------------------------------------------------------------------------------------------------
-def state_size(d, n, metric, w):
-    """Length of the flat float64 state of one online stream (see ``_state_views``)."""
-    return 7 * n + (w * d + 2 * d + 2 * d * n if metric == WINDOWED_PEARSON else 0)
+#: header of an online stream's flat state: n, d, pack planes, metric, window, step, argmin, gamma (small
+#: integers and the step count are exact in float64)
+HEADER = 8
+_STEP = 5
+_ARGMIN = 6
 
 
-@jit
-def _state_views(state, d, n, metric, w):
-    """(dist (n,), row (n,), work (5, n), hist, qstat, comom) as views of one flat state array: one argument
-    to unbox per call instead of six."""
-    dist = state[0:n]
-    row = state[n:2 * n]
-    work = state[2 * n:7 * n].reshape((5, n))
+def new_online_state(pack, metric, w, gamma):
+    """The flat float64 state of one online stream at step 0 (layout: ``_state_views``): the kernels get
+    one array per call instead of five (numba unboxes each argument on every call)."""
+    planes, d, n = pack.shape
+    extra = w * d + 2 * d + 2 * d * n if metric == WINDOWED_PEARSON else 0
+    state = np.zeros(HEADER + planes * d * n + 7 * n + extra)
+    state[:HEADER] = (n, d, planes, metric, w, 0, 0, gamma)
+    state[HEADER:HEADER + planes * d * n] = pack.ravel()
+    o = HEADER + planes * d * n
+    state[o:o + 2 * n] = INF  # dist and row before the first sample
+    return state
+
+
+@_inline
+def _state_views(state):
+    """(pack (P, d, n), dist (n,), row (n,), work (5, n), hist, qstat, comom) as views of the flat state
+    ``new_online_state`` made: header, pack, dist, row, work, then the windowed Pearson's stream state
+    (zero-size arrays for the Euclidean metrics)."""
+    n = int(state[0])
+    d = int(state[1])
+    planes = int(state[2])
+    metric = int(state[3])
+    w = int(state[4])
+    o = HEADER + planes * d * n
+    pack = state[HEADER:o].reshape((planes, d, n))
+    dist = state[o:o + n]
+    row = state[o + n:o + 2 * n]
+    work = state[o + 2 * n:o + 7 * n].reshape((5, n))
+    o += 7 * n
     if metric == WINDOWED_PEARSON:
-        o = 7 * n
         hist = state[o:o + w * d].reshape((w, d))
         o += w * d
         qstat = state[o:o + 2 * d].reshape((2, d))
@@ -810,43 +833,7 @@ def _state_views(state, d, n, metric, w):
         hist = state[0:0].reshape((0, d))
         qstat = state[0:0].reshape((2, 0))
         comom = state[0:0].reshape((2, 0, 0))
-    return dist, row, work, hist, qstat, comom
-
-
-@jit
-def online_update(x, pack, state, ints, gamma):
-    """One step of Algorithm 2 on the flat ``state`` with ``ints`` = [metric, window, step, argmin];
-    returns the argmin of the new (rebased) row, -1 when ``x`` holds a NaN or a magnitude above
-    ``MAX_ABS``, -2 when ``x`` is not of shape (d,) (state untouched on both)."""
-    d = pack.shape[1]
-    n = pack.shape[2]
-    if x.shape[0] != d:
-        return -2
-    for k in range(d):
-        if not abs(x[k]) <= MAX_ABS:
-            return -1
-    metric = ints[0]
-    w = ints[1]
-    i = ints[2]
-    dist, row, work, hist, qstat, comom = _state_views(state, d, n, metric, w)
-    distance_step(x, i, pack, metric, w, hist, qstat, comom, dist)
-    j = dtw_row(dist, row, i == 0, gamma, True, ints[3], work)
-    ints[2] = i + 1
-    ints[3] = j
-    return j
-
-
-@jit
-def online_stream(query, pack, state, ints, gamma, out):
-    """``online_update`` for every row of ``query`` (k, d) (validated by the caller); argmins into ``out``."""
-    d = pack.shape[1]
-    n = pack.shape[2]
-    metric = ints[0]
-    w = ints[1]
-    dist, row, work, hist, qstat, comom = _state_views(state, d, n, metric, w)
-    stream(query, ints[2], ints[3], pack, metric, w, gamma, hist, qstat, comom, dist, row, work, out)
-    ints[2] += query.shape[0]
-    ints[3] = out[query.shape[0] - 1]
+    return pack, dist, row, work, hist, qstat, comom
 
 
 @jit
@@ -856,6 +843,41 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
         distance_step(query[i], i0 + i, pack, metric, w, hist, qstat, comom, dist)
         center = dtw_row(dist, row, i0 + i == 0, gamma, True, center, work)
         out[i] = center
+
+
+# one signature each (C-contiguous, writeable float64): an argument of any other type raises TypeError
+# at the call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check
+# of its own on the fast path
+@njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy")
+def online_update(x, state):
+    """One step of Algorithm 2 on the flat ``state`` (``new_online_state``); returns the argmin of the new
+    (rebased) row, -1 when ``x`` holds a NaN or a magnitude above ``MAX_ABS``, -2 when ``x`` is not of
+    shape (d,) (state untouched on both)."""
+    pack, dist, row, work, hist, qstat, comom = _state_views(state)
+    d = pack.shape[1]
+    if x.shape[0] != d:
+        return -2
+    for k in range(d):
+        if not abs(x[k]) <= MAX_ABS:
+            return -1
+    i = int(state[_STEP])
+    distance_step(x, i, pack, int(state[3]), int(state[4]), hist, qstat, comom, dist)
+    j = dtw_row(dist, row, i == 0, state[7], True, int(state[_ARGMIN]), work)
+    state[_STEP] = i + 1
+    state[_ARGMIN] = j
+    return j
+
+
+@njit("void(float64[:, ::1], float64[::1], int64[::1])", cache=True, error_model="numpy")
+def online_stream(query, state, out):
+    """``online_update`` for every row of ``query`` (k, d), k >= 1 (validated by the caller); argmins into
+    ``out``."""
+    pack, dist, row, work, hist, qstat, comom = _state_views(state)
+    i0 = int(state[_STEP])
+    stream(query, i0, int(state[_ARGMIN]), pack, int(state[3]), int(state[4]), state[7], hist, qstat, comom, dist,
+           row, work, out)
+    state[_STEP] = i0 + query.shape[0]
+    state[_ARGMIN] = out[query.shape[0] - 1]
 
 
 @_jit_parallel

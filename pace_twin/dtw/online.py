@@ -11,7 +11,7 @@ from . import _kernels
 from ._checks import as_series, check_gamma, magnitude_error
 from .distances import Metric, reference_pack
 
-_F64 = np.dtype(np.float64)
+_online_update = _kernels.online_update
 
 
 class OnlineOSDTW:
@@ -45,14 +45,13 @@ class OnlineOSDTW:
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget the stream (the next sample is query step 0)."""
+        # one flat buffer (header, reference pack, distances, row, scratch, window state: see
+        # _kernels._state_views): the kernel unboxes two arrays per call, not five arguments
+        self._state = _kernels.new_online_state(self._pack, self._code, self._window, self._gamma)
         n = self._n
-        # one flat buffer (dist, row, work, window state: see _kernels._state_views) and [metric, window,
-        # step, argmin]: the kernel unboxes two arrays per call, not eight
-        self._state = np.zeros(_kernels.state_size(self._d, n, self._code, self._window))
-        self._state[: 2 * n] = np.inf
-        self._dist = self._state[:n]
-        self._row = self._state[n : 2 * n]
-        self._ints = np.array([self._code, self._window, 0, 0], dtype=np.int64)
+        o = _kernels.HEADER + self._pack.size
+        self._dist = self._state[o : o + n]
+        self._row = self._state[o + n : o + 2 * n]
 
     def _check_sample(self, sample: ArrayLike) -> np.ndarray:
         try:
@@ -67,14 +66,12 @@ class OnlineOSDTW:
         """Feed one sample (d,); return the phase in [0, 1]. A rejected sample (wrong shape, NaN or inf,
         or a magnitude above ``MAX_ABS`` = 1e100, beyond which the distances would overflow) raises
         ValueError and leaves the state unchanged."""
-        # a plain float64 vector goes straight to the kernel (it checks the shape and the values itself);
-        # anything else is converted first (so the kernel is never compiled for another array type)
-        x = sample if type(sample) is np.ndarray and sample.dtype is _F64 and sample.ndim == 1 and \
-            sample.flags.carray else self._check_sample(sample)
-        j: int = _kernels.online_update(x, self._pack, self._state, self._ints, self._gamma)
-        if j == -2:
-            self._check_sample(x)  # raises: not of shape (d,)
+        try:  # the kernel takes exactly a writeable C-contiguous float64 vector (it checks shape and values)
+            j: int = _online_update(sample, self._state)
+        except TypeError:  # anything else: converted (or rejected) first
+            j = _online_update(self._check_sample(sample), self._state)
         if j < 0:
+            x = self._check_sample(sample)  # raises when not of shape (d,)
             raise magnitude_error("sample", x)
         return j / (self._n - 1)
 
@@ -85,7 +82,7 @@ class OnlineOSDTW:
         out = np.empty(q.shape[0], dtype=np.int64)
         if q.shape[0] == 0:
             return out / (self._n - 1)
-        _kernels.online_stream(q, self._pack, self._state, self._ints, self._gamma, out)
+        _kernels.online_stream(q, self._state, out)
         return out / (self._n - 1)
 
     # ------------------------------------------------------------------ read-outs
@@ -105,12 +102,12 @@ class OnlineOSDTW:
     @property
     def n_steps(self) -> int:
         """Samples consumed since the last reset."""
-        return int(self._ints[2])
+        return int(self._state[_kernels._STEP])
 
     @property
     def phase(self) -> float:
         """argmin_j r[j] / (n - 1) of the current row; 0 before the first sample."""
-        return int(self._ints[3]) / (self._n - 1)
+        return int(self._state[_kernels._ARGMIN]) / (self._n - 1)
 
     @property
     def cost_row(self) -> np.ndarray:
@@ -127,7 +124,7 @@ class OnlineOSDTW:
         """1 - H(p) / log(n) in [0, 1], with p = softmax(-r / T) the soft-argmin distribution over the
         reference (T: see the class docstring). 1: all mass on one reference index; 0: uniform (and
         before the first sample)."""
-        if self._ints[2] == 0:
+        if self._state[_kernels._STEP] == 0:
             return 0.0
         t = self._temperature
         if t is None:
