@@ -318,12 +318,27 @@ def dtw_row(dist, row, first, gamma, rebase, center, work):
     else:
         _soft_row(dist, row, gamma, center, work)
     best_v = _row_min(row)
-    best = 0
-    while best < n - 1 and row[best] != best_v:  # the first index of the minimum
-        best += 1
-    if rebase and best_v != 0.0:
+    # the first index of the minimum: where it is unique, the sum of the indices holding it (integer
+    # reductions, vectorised, in the rebase pass); a tie is searched for from the left
+    hits = 0
+    where = 0
+    if rebase:
         for j in range(n):
-            row[j] -= best_v
+            v = row[j]
+            hit = v == best_v
+            hits += 1 if hit else 0
+            where += j if hit else 0
+            row[j] = v - best_v
+    else:
+        for j in range(n):
+            hit = row[j] == best_v
+            hits += 1 if hit else 0
+            where += j if hit else 0
+    if hits == 1:
+        return where
+    best = 0
+    while row[best] != (0.0 if rebase else best_v):
+        best += 1
     return best
 
 
@@ -695,16 +710,46 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             c_new = cur[k]
             bk = pack[0, k]
             mbk = pack[1, k]
-            for j in range(slot, n, w):
+            j = slot
+            if j < w - 1 and j < n:  # the one column whose window reaches before the reference's start
                 mb = mbk[j]
                 s = 0.0
-                if j >= w - 1:
-                    for t in range(w):
-                        s += win[t] * (bk[j - t] - mb)
-                else:
-                    for t in range(w):
-                        s += win[t] * (bk[max(j - t, 0)] - mb)
+                for t in range(w):
+                    s += win[t] * (bk[max(j - t, 0)] - mb)
                 c_new[j] = s
+                j += w
+            # four columns at a time: four independent sums in one loop (each in its own order, so the
+            # same bits as one column at a time, without waiting on one addition chain)
+            while j + 3 * w < n:
+                j1 = j + w
+                j2 = j1 + w
+                j3 = j2 + w
+                mb0 = mbk[j]
+                mb1 = mbk[j1]
+                mb2 = mbk[j2]
+                mb3 = mbk[j3]
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                s3 = 0.0
+                for t in range(w):
+                    wt = win[t]
+                    s0 += wt * (bk[j - t] - mb0)
+                    s1 += wt * (bk[j1 - t] - mb1)
+                    s2 += wt * (bk[j2 - t] - mb2)
+                    s3 += wt * (bk[j3 - t] - mb3)
+                c_new[j] = s0
+                c_new[j1] = s1
+                c_new[j2] = s2
+                c_new[j3] = s3
+                j = j3 + w
+            while j < n:
+                mb = mbk[j]
+                s = 0.0
+                for t in range(w):
+                    s += win[t] * (bk[j - t] - mb)
+                c_new[j] = s
+                j += w
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
         sa0 = 1.0 / math.sqrt(max(qstat[1, 0], 0.0) / (w - 1) + VAR_EPS)
         sa1 = 1.0 / math.sqrt(max(qstat[1, 1], 0.0) / (w - 1) + VAR_EPS)
