@@ -6,7 +6,8 @@
 
 Offline: random walks with steps of 0.05 and 1 (two data scales), gamma 0.01, 0.1, 1. Online: the three
 stream shapes of ``stream_shape`` (random walk, warped copy of the reference, stationary hand), gamma 0
-and ``--gamma``, side by side with ``plain_update``, a plain numba kernel (the yardstick).
+and each ``--gamma`` (``--gamma 0.01,0.1,1`` for all three), side by side with ``plain_update``, a plain
+numba kernel (the yardstick).
 
 Every comparison runs in the same process on the same data, alternating the contenders and keeping the
 best of ``--repeat`` runs (the shared machines are noisy; best-of is the least noisy statistic; ``--clock
@@ -175,13 +176,18 @@ def plain_update(x, ref, dist, row, gamma, first):
 
 
 def _latencies(update, stream):
+    """Per-call wall latencies (steps,) and the mean per call on ``CLOCK`` over a second pass without the
+    per-call clock reads (with ``--clock cpu``: CPU time, which leaves out other sessions' turns)."""
     lat = np.empty(stream.shape[0])
     rows = list(stream)
     for i, s in enumerate(rows):
         t0 = time.perf_counter()
         update(i, s)
         lat[i] = time.perf_counter() - t0
-    return lat
+    t0 = CLOCK()
+    for i, s in enumerate(rows):
+        update(i, s)
+    return lat, (CLOCK() - t0) / len(rows)
 
 
 def online(ns, metrics, gammas, steps, rounds, progress):
@@ -204,13 +210,15 @@ def online(ns, metrics, gammas, steps, rounds, progress):
                 contenders = [(lambda i, s, e=e: e.update(s)) for e in ests]
                 contenders.append(lambda i, s: plain_update(s, ref, dist, row, gamma, i == 0))
                 best = [None] * len(contenders)
+                mean = [np.inf] * len(contenders)
                 for _ in range(rounds):
-                    for est in ests:
-                        est.reset()
                     for k, f in enumerate(contenders):
-                        lat = _latencies(f, stream)
+                        for est in ests:
+                            est.reset()
+                        lat, per_call = _latencies(f, stream)
                         if best[k] is None or np.median(lat) < np.median(best[k]):
                             best[k] = lat
+                        mean[k] = min(mean[k], per_call)
                 many = []
                 for est in ests:
                     t = np.inf
@@ -221,12 +229,13 @@ def online(ns, metrics, gammas, steps, rounds, progress):
                         t = min(t, CLOCK() - t0)
                     many.append(t)
                 plain_med = float(np.median(best[-1]) * 1e6)
-                for metric, lat, t_many in zip(metrics, best, many):
+                for metric, lat, per_call, t_many in zip(metrics, best, mean, many):
                     med = float(np.median(lat) * 1e6)
                     rows.append({"shape": shape, "n": n, "d": 3, "metric": _metric_name(metric), "gamma": gamma,
                                  "steps": steps, "median_us": med, "ns_per_cell": med * 1e3 / n,
                                  "p99_us": float(np.percentile(lat, 99) * 1e6), "plain_median_us": plain_med,
-                                 "ratio_to_plain": med / plain_med,
+                                 "ratio_to_plain": med / plain_med, "mean_us": per_call * 1e6,
+                                 "plain_mean_us": mean[-1] * 1e6, "mean_ratio_to_plain": per_call / mean[-1],
                                  "update_many_ns_per_cell": t_many * 1e9 / (steps * n)})
                 progress.update()
     return rows
@@ -272,11 +281,13 @@ def report(res) -> str:
         out.append(f"| {r['task']} | {r['size']} | {r['step']} | {r['gamma']} | {r['ours_ns_per_cell']:.1f} | {r['other']} | "
                    f"{r['other_ns_per_cell']:.1f} | {r['speedup']:.1f}x |")
     out += ["", "| stream | n | metric | gamma | update median us | ns/cell | p99 us | plain numba EU us | "
-            "ratio to plain | update_many ns/cell |", "|---|---|---|---|---|---|---|---|---|---|"]
+            "ratio to plain | update mean us (clock) | plain mean us | mean ratio | update_many ns/cell |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["online"]:
         out.append(f"| {r['shape']} | {r['n']} | {r['metric']} | {r['gamma']} | {r['median_us']:.2f} | "
                    f"{r['ns_per_cell']:.1f} | {r['p99_us']:.2f} | {r['plain_median_us']:.2f} | "
-                   f"{r['ratio_to_plain']:.2f} | {r['update_many_ns_per_cell']:.2f} |")
+                   f"{r['ratio_to_plain']:.2f} | {r['mean_us']:.2f} | {r['plain_mean_us']:.2f} | "
+                   f"{r['mean_ratio_to_plain']:.2f} | {r['update_many_ns_per_cell']:.2f} |")
     out += ["", "| metric | gamma | n | m | streams | threads | single-stream steps/s | batch steps/s | ratio | "
             "batch ns/cell/core |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in res["batch"]:
@@ -290,13 +301,13 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="400 only, short streams")
     ap.add_argument("--repeat", type=int, default=7, help="best-of repeats for the offline and batch timings")
-    ap.add_argument("--gamma", type=float, default=0.1, help="gamma (> 0) of the online and batch runs, "
-                    "each also run with gamma = 0")
+    ap.add_argument("--gamma", default="0.1", help="comma-separated gammas (> 0) of the online and batch runs, "
+                    "each also run with gamma = 0 (e.g. 0.01,0.1,1)")
     ap.add_argument("--parts", default="offline,online,batch", help="comma-separated: offline, online, batch")
     ap.add_argument("--offline-gammas", default=None, help="comma-separated gammas of the offline part "
                     "(default 0.01,0.1,1; --quick: 1)")
     ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
-                    help="clock of the offline and update_many totals (cpu: this process's CPU time)")
+                    help="clock of the offline, update mean and update_many totals (cpu: this process's CPU time)")
     ap.add_argument("--out", help="also write the results as JSON here")
     args = ap.parse_args(argv)
     global CLOCK
@@ -311,11 +322,17 @@ def main(argv=None) -> int:
     ns = [400] if args.quick else [400, 4000]
     gammas = [float(g) for g in (args.offline_gammas or ("1" if args.quick else "0.01,0.1,1")).split(",")]
     metrics = ["euclidean", WindowedPearson(5), WindowedPearson(20), WindowedPearson(50)]
-    online_gammas = [0.0, args.gamma]
+    try:
+        online_gammas = [0.0] + [float(g) for g in args.gamma.split(",")]
+    except ValueError:
+        online_gammas = []
+    if len(online_gammas) < 2 or not all(g > 0 for g in online_gammas[1:]):
+        ap.error(f"--gamma: expected comma-separated numbers > 0, got {args.gamma!r}")
     steps = 500 if args.quick else 3000
     repeat = 3 if args.quick else args.repeat
     total = (len(sizes) * len(scales) * (len(gammas) + 1) * ("offline" in parts)
-             + len(ns) * len(SHAPES) * len(online_gammas) * ("online" in parts) + 4 * ("batch" in parts))
+             + len(ns) * len(SHAPES) * len(online_gammas) * ("online" in parts)
+             + 2 * len(online_gammas) * ("batch" in parts))
     argv_text = " ".join(argv if argv is not None else __import__("sys").argv[1:])
     res = {"command": f"python benchmarks/dtw_speed.py {argv_text}".strip(),
            "cpu": _cpu_model(), "nproc": os.cpu_count(), "loadavg": " ".join(f"{v:.1f}" for v in os.getloadavg()),
