@@ -154,51 +154,55 @@ ROW_CHUNK = 128
 
 
 @_inline_fma
-def _pair_factors(prev, cur, fac, inv):
-    """fac[t] <- 1 + exp(-|cur[t] - prev[t]| / gamma), in [1, 2] (the soft minimum of two neighbours)."""
+def _pair_factors(prev, cur, fac, lo, inv):
+    """The soft minimum of two neighbours as lo * f: fac[t] <- 1 + exp(-|cur[t] - prev[t]| / gamma) in [1, 2],
+    lo[t] <- min(prev[t], cur[t])."""
     for t in range(fac.shape[0]):
-        fac[t] = 1.0 + exp_neg(abs(cur[t] - prev[t]) * inv)
+        a = prev[t]
+        b = cur[t]
+        lo[t] = min(a, b)
+        fac[t] = 1.0 + exp_neg(abs(b - a) * inv)
 
 
 @_inline_fma
-def _prefix_terms(dz, fac, acc):
-    """The prefix sum's step as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha into ``acc``, beta into ``fac``):
-    at a new running minimum (dz < 0) the old terms shrink by e = exp(-|dz|) and the new one is f, else
-    the new term is e f."""
-    for t in range(dz.shape[0]):
-        e = exp_neg(abs(dz[t]))
+def _prefix_terms(u, m_prev, fac, acc, inv):
+    """The prefix sum's step as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha into ``acc``, beta into ``fac``),
+    from dz = (u - M[j-1]) / gamma: at a new running minimum (dz < 0) the old terms shrink by
+    e = exp(-|dz|) and the new one is f, else the new term is e f."""
+    for t in range(u.shape[0]):
+        dz = (u[t] - m_prev[t]) * inv
+        e = exp_neg(abs(dz))
         f = fac[t]
-        neg = dz[t] < 0.0
+        neg = dz < 0.0
         acc[t] = e if neg else 1.0
         fac[t] = f if neg else e * f
 
 
 @_inline_fma
-def _two_chains(prev, cur, dist, cum, dz, mins, inv, c, m, acc, fac, a):
+def _two_chains(dist, cum, u, mins, c, m, acc, fac, a):
     """The row's two sequential chains, on different chunks, interleaved in one loop (each alone is
     latency-bound; together they share the cycles). Chain 1 on ``dist``'s cells: the cumulative distance
-    ``c`` (into ``cum``), u = min(prev, cur) - c (the two-neighbour minimum less the cumulative distance
-    before the cell), dz = (u - m) / gamma against the running minimum ``m`` of u (into ``dz``; m into
-    ``mins``). Chain 2 on ``acc``'s cells: a <- a alpha + beta (a fused multiply-add, into ``acc``).
-    Returns (c, m, a)."""
+    ``c`` (into ``cum``), u = lo - c (the two-neighbour minimum, in ``mins``, less the cumulative distance
+    before the cell; into ``u``) and the running minimum ``m`` of u (into ``mins``). Chain 2 on ``acc``'s
+    cells: a <- a alpha + beta (a fused multiply-add, into ``acc``). Returns (c, m, a)."""
     nb = dist.shape[0]
     nd = acc.shape[0]
     both = min(nb, nd)
     for t in range(both):
-        u = min(prev[t], cur[t]) - c
+        ut = mins[t] - c
         c += dist[t]
         cum[t] = c
-        dz[t] = (u - m) * inv
-        m = min(m, u)
+        u[t] = ut
+        m = min(m, ut)
         mins[t] = m
         a = a * acc[t] + fac[t]
         acc[t] = a
     for t in range(both, nb):
-        u = min(prev[t], cur[t]) - c
+        ut = mins[t] - c
         c += dist[t]
         cum[t] = c
-        dz[t] = (u - m) * inv
-        m = min(m, u)
+        u[t] = ut
+        m = min(m, ut)
         mins[t] = m
     for t in range(both, nd):
         a = a * acc[t] + fac[t]
@@ -249,7 +253,7 @@ def _soft_row(dist, row, gamma, center, work):
     dz = work[3]
     acc = work[4]
     fac[0] = 1.0
-    _pair_factors(row[0:n - 1], row[1:n], fac[1:n], inv)
+    _pair_factors(row[0:n - 1], row[1:n], fac[1:n], mins[1:n], inv)
     base = 0.0
     for j in range(center):
         base += dist[j]
@@ -257,7 +261,6 @@ def _soft_row(dist, row, gamma, center, work):
     u = row[0] - c  # cell 0: t[0] = p[0], the first running minimum
     c += dist[0]
     cum[0] = c
-    dz[0] = -INF
     m = u
     mins[0] = m
     acc[0] = 1.0
@@ -267,9 +270,8 @@ def _soft_row(dist, row, gamma, center, work):
         lb = min(1 + k * ROW_CHUNK, n)  # chain 1 on cells lb .. hb-1 (none in the last round)
         hb = min(lb + ROW_CHUNK, n)
         ld = 1 + (k - 1) * ROW_CHUNK if k >= 1 else 1  # terms and chain 2 on cells ld .. lb-1 (none in the first)
-        _prefix_terms(dz[ld:lb], fac[ld:lb], acc[ld:lb])
-        c, m, a = _two_chains(row[lb - 1:hb - 1], row[lb:hb], dist[lb:hb], cum[lb:hb], dz[lb:hb], mins[lb:hb], inv,
-                              c, m, acc[ld:lb], fac[ld:lb], a)
+        _prefix_terms(dz[ld:lb], mins[ld - 1:lb - 1], fac[ld:lb], acc[ld:lb], inv)
+        c, m, a = _two_chains(dist[lb:hb], cum[lb:hb], dz[lb:hb], mins[lb:hb], c, m, acc[ld:lb], fac[ld:lb], a)
     _log_row(acc, dz, fac, cum, mins, row, gamma)
 
 
