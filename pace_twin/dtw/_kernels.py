@@ -187,16 +187,28 @@ def _two_chains(dist, cum, u, mins, c, m, acc, fac, a):
     cells: a <- a alpha + beta (a fused multiply-add, into ``acc``). Returns (c, m, a)."""
     nb = dist.shape[0]
     nd = acc.shape[0]
-    both = min(nb, nd)
-    for t in range(both):
-        ut = mins[t] - c
-        c += dist[t]
-        cum[t] = c
-        u[t] = ut
-        m = min(m, ut)
-        mins[t] = m
-        a = a * acc[t] + fac[t]
-        acc[t] = a
+    both = min(nb, nd) // 2 * 2
+    for t in range(0, both, 2):  # two cells per chain and round: one addition, minimum, multiply-add deep
+        d0 = dist[t]
+        d1 = dist[t + 1]
+        u0 = mins[t] - c
+        c0 = c + d0
+        u1 = mins[t + 1] - c0
+        c = c + (d0 + d1)
+        cum[t] = c0
+        cum[t + 1] = c
+        u[t] = u0
+        u[t + 1] = u1
+        mins[t] = min(m, u0)
+        m = min(m, min(u0, u1))
+        mins[t + 1] = m
+        al0 = acc[t]
+        al1 = acc[t + 1]
+        be0 = fac[t]
+        be1 = fac[t + 1]
+        acc[t] = a * al0 + be0
+        a = a * (al0 * al1) + (be0 * al1 + be1)
+        acc[t + 1] = a
     for t in range(both, nb):
         ut = mins[t] - c
         c += dist[t]
