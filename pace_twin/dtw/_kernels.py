@@ -240,6 +240,25 @@ def _log_row(acc, dz, fac, cum, mins, row, gamma):
         row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
 
 
+@_inline
+def _prefix_total(x, k):
+    """x[0] + ... + x[k-1] in four interleaved partial sums (one addition chain would cost its latency per
+    term)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    k4 = k - k % 4
+    for j in range(0, k4, 4):
+        s0 += x[j]
+        s1 += x[j + 1]
+        s2 += x[j + 2]
+        s3 += x[j + 3]
+    for j in range(k4, k):
+        s0 += x[j]
+    return (s0 + s1) + (s2 + s3)
+
+
 @_jit_fma
 def _soft_row(dist, row, gamma, center, work):
     """Next row of R for gamma > 0, in place, as a prefix soft-minimum (vectorisable passes).
@@ -254,8 +273,8 @@ def _soft_row(dist, row, gamma, center, work):
     C[center] ~ 0 (the previous argmin), where the row matters most for rounding.
 
     Software-pipelined over chunks of ``ROW_CHUNK`` cells: chunk k's (C, M) chain runs in one loop with
-    chunk k-1's prefix-sum chain, after chunk k-1's terms (vectorised); every cell sees the same operations
-    in the same order as in one pass per step (so the same bits), but the two latency-bound chains overlap.
+    chunk k-1's prefix-sum chain, after chunk k-1's terms (vectorised), so the latency-bound chains overlap;
+    each chain advances two cells per step (``_two_chains``: rounding within a few ulp of one cell per step).
     """
     n = dist.shape[0]
     inv = 1.0 / gamma
@@ -266,9 +285,7 @@ def _soft_row(dist, row, gamma, center, work):
     acc = work[4]
     fac[0] = 1.0
     _pair_factors(row[0:n - 1], row[1:n], fac[1:n], mins[1:n], inv)
-    base = 0.0
-    for j in range(center):
-        base += dist[j]
+    base = _prefix_total(dist, center)
     c = -base
     u = row[0] - c  # cell 0: t[0] = p[0], the first running minimum
     c += dist[0]
