@@ -278,11 +278,11 @@ def _soft_row(dist, row, gamma, center, work):
     """
     n = dist.shape[0]
     inv = 1.0 / gamma
-    mins = work[0]
-    fac = work[1]
-    cum = work[2]
-    dz = work[3]
-    acc = work[4]
+    mins = work[0:n]
+    fac = work[n:2 * n]
+    cum = work[2 * n:3 * n]
+    dz = work[3 * n:4 * n]
+    acc = work[4 * n:5 * n]
     fac[0] = 1.0
     _pair_factors(row[0:n - 1], row[1:n], fac[1:n], mins[1:n], inv)
     base = _prefix_total(dist, center)
@@ -324,12 +324,12 @@ def _row_min(row):
     return m
 
 
-@jit
+@_inline
 def dtw_row(dist, row, first, gamma, rebase, center, work):
     """Overwrite ``row`` (the previous accumulated-cost row) with the next one; return its argmin.
 
     ``first``: this is query row 0 (cumulative sum of ``dist``). ``rebase``: subtract the row minimum.
-    ``center``: the previous row's argmin. ``work``: scratch (5, n).
+    ``center``: the previous row's argmin. ``work``: scratch (5 n,).
     """
     n = dist.shape[0]
     if first:
@@ -885,7 +885,7 @@ def new_online_state(pack, metric, w, gamma):
 
 @_inline
 def _state_views(state):
-    """(pack (P, d, n), dist (n,), row (n,), work (5, n), hist, qstat, comom) as views of the flat state
+    """(pack (P, d, n), dist (n,), row (n,), work (5 n,), hist, qstat, comom) as views of the flat state
     ``new_online_state`` made: header, pack, dist, row, work, then the windowed Pearson's stream state
     (zero-size arrays for the Euclidean metrics)."""
     n = int(state[0])
@@ -897,7 +897,7 @@ def _state_views(state):
     pack = state[HEADER:o].reshape((planes, d, n))
     dist = state[o:o + n]
     row = state[o + n:o + 2 * n]
-    work = state[o + 2 * n:o + 7 * n].reshape((5, n))
+    work = state[o + 2 * n:o + 7 * n]
     o += 7 * n
     if metric == WINDOWED_PEARSON:
         hist = state[o:o + w * d].reshape((w, d))
@@ -905,10 +905,10 @@ def _state_views(state):
         qstat = state[o:o + 2 * d].reshape((2, d))
         o += 2 * d
         comom = state[o:o + 2 * d * n].reshape((2, d, n))
-    else:
-        hist = state[0:0].reshape((0, d))
-        qstat = state[0:0].reshape((2, 0))
-        comom = state[0:0].reshape((2, 0, 0))
+    else:  # empty views sliced from the pack (a reshape costs a helper call; ~20 ns each per update)
+        hist = pack[0, 0:0]
+        qstat = pack[0, 0:0]
+        comom = pack[0:0]
     return pack, dist, row, work, hist, qstat, comom
 
 
@@ -972,7 +972,7 @@ def batch_open_end(queries, offsets, pack, metric, w, gamma):
         q = np.ascontiguousarray(queries[a:b])
         o = np.empty(b - a, dtype=np.int64)
         stream(q, 0, 0, pack, metric, w, gamma, hist, qstat, comom, np.empty(n), np.empty(n),
-               np.empty((5, n)), o)
+               np.empty(5 * n), o)
         out[a:b] = o
     return out
 

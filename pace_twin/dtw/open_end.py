@@ -27,7 +27,7 @@ def open_end_phases(query: ArrayLike, reference: ArrayLike, gamma: float, metric
     d: int = ref.shape[1]
     hist, qstat, comom = _kernels._new_state(d, n, code, w)
     out = np.empty(q.shape[0], dtype=np.int64)
-    _kernels.stream(q, 0, 0, pack, code, w, g, hist, qstat, comom, np.empty(n), np.empty(n), np.empty((5, n)),
+    _kernels.stream(q, 0, 0, pack, code, w, g, hist, qstat, comom, np.empty(n), np.empty(n), np.empty(5 * n),
                     out)
     return out / (n - 1)
 
