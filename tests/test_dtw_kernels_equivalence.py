@@ -62,6 +62,58 @@ def test_rows_and_phases_equal_the_previous_kernels(shape, gamma, metric):
             np.testing.assert_array_equal(got, expected[: got.shape[0]])
 
 
+@pytest.mark.parametrize("gamma", [0.0, 0.1, 1.0])
+def test_rows_equal_the_previous_kernels_at_chunk_edges(gamma):
+    """Reference lengths around the row pipeline's chunks (``_kernels.ROW_CHUNK``) and odd lengths (the
+    chains advance two cells per round): rows to 1e-12, phases exactly."""
+    chunk = _kernels.ROW_CHUNK
+    for n in [2, 3, chunk - 1, chunk, chunk + 1, chunk + 2, 2 * chunk, 2 * chunk + 1, 2 * chunk + 3]:
+        for _, ref, query in stream_shapes(n, n, 40):
+            pack, code, w = reference_pack(ref, "sqeuclidean")
+            rows = np.empty((40, n))
+            legacy = dtw_legacy.legacy_stream(query, pack, code, w, gamma, rows)
+            est = OnlineOSDTW(ref, gamma)
+            for i, x in enumerate(query):
+                phase = est.update(x)
+                scale = max(1.0, float(np.abs(rows[i]).max()))
+                np.testing.assert_allclose(est.cost_row, rows[i], rtol=1e-12, atol=1e-12 * scale, err_msg=f"n {n}")
+                assert phase == legacy[i] / (n - 1), f"n {n} step {i}"
+
+
+def test_row_argmin_is_the_first_minimum_on_ties():
+    """``dtw_row`` returns the first index of the row minimum (unique or tied), rebased or not."""
+    rng = np.random.default_rng(5)
+    work = np.empty(5 * 60)
+    for _ in range(200):
+        dist = rng.integers(-3, 4, size=60).astype(np.float64)  # integer partial sums: exact ties
+        for rebase in (True, False):
+            row = np.empty(60)
+            j = _kernels.dtw_row(dist, row, True, 0.1, rebase, 0, work)
+            cum = np.cumsum(dist)
+            assert j == int(np.argmin(cum))
+            np.testing.assert_array_equal(row, cum - cum.min() if rebase else cum)
+
+
+def test_any_sample_type_takes_the_same_path():
+    """A sample that is not a writeable C-contiguous float64 vector (a list, a strided view, a read-only
+    array, integers) is converted first and gives the phases of the plain float64 stream."""
+    _, ref, query = stream_shapes(3, 50, 60)[1]
+    expected = OnlineOSDTW(ref, 0.1).update_many(query)
+    strided = np.asfortranarray(query)  # its rows are strided views
+    read_only = query.copy()
+    read_only.flags.writeable = False
+    for convert in (list, lambda x: x, lambda x: x.astype(np.float64, order="C")[::1]):
+        est = OnlineOSDTW(ref, 0.1)
+        got = [est.update(convert(x)) for x in strided]
+        np.testing.assert_array_equal(got, expected)
+    est = OnlineOSDTW(ref, 0.1)
+    np.testing.assert_array_equal([est.update(x) for x in read_only], expected)
+    whole = np.round(query * 100)
+    est_int, est_float = OnlineOSDTW(ref * 100, 0.1), OnlineOSDTW(ref * 100, 0.1)
+    np.testing.assert_array_equal([est_int.update(x.astype(np.int64)) for x in whole],
+                                  [est_float.update(x) for x in whole])
+
+
 @njit
 def _both_exps(z):
     a = np.empty(z.shape[0])
