@@ -2,8 +2,8 @@
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
 (cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows``,
-``_soft_row`` and its inlined passes only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
-on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
+``_soft_row`` and its inlined passes only allow fused multiply-adds and reciprocals): the DTW boundaries
+are ``+inf`` and the kernels rely on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_update``), so every distance,
 accumulated cost and soft minimum stays finite.
@@ -11,7 +11,8 @@ accumulated cost and soft minimum stays finite.
 Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``_log_reduced`` are
 branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
 row (``_soft_row``) is rewritten as a prefix soft-minimum (two exponentials and one logarithm per cell),
-so only additions, minima and one multiply-add per cell stay on the sequential path;
+so only additions, minima and one multiply-add per cell stay on the sequential path, and those two chains
+run interleaved (software-pipelined over chunks of the row, two cells per round);
 the offline kernels (``_skewed_rows``) sweep BLOCK query rows at once along anti-diagonals, with the
 distances and the stored predecessor probabilities in the same skewed layout (one contiguous BLOCK vector
 per step), and the alignment's backward recursion sweeps the same skewed blocks in reverse.
@@ -24,7 +25,11 @@ Layouts
   ``pack[0] = b`` (sample b_j), ``pack[1] = mb`` (mean of the window ending at j), ``pack[2] = sb``
   (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
   ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``).
-Stream state (windowed Pearson only; zero-size arrays for the Euclidean metrics):
+Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
+(n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
+row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` / ``online_stream`` take it
+with one explicit signature each. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
+metrics):
   ``hist`` (w, d) ring buffer of the last w (front-padded) samples, ``qstat`` (2, d) the query window's
   mean and co-moment sum of squares, ``comom`` (2, d, n) double-buffered co-moments
   ``C[k, j] = sum_t (a_{i-t,k} - ma_k) (b_{j-t,k} - mb_{j,k})`` of the current query window with every

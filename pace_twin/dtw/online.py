@@ -47,11 +47,11 @@ class OnlineOSDTW:
         """Forget the stream (the next sample is query step 0)."""
         # one flat buffer (header, reference pack, distances, row, scratch, window state: see
         # _kernels._state_views): the kernel unboxes two arrays per call, not five arguments
-        self._state = _kernels.new_online_state(self._pack, self._code, self._window, self._gamma)
+        self._state: np.ndarray = _kernels.new_online_state(self._pack, self._code, self._window, self._gamma)
         n = self._n
-        o = _kernels.HEADER + self._pack.size
-        self._dist = self._state[o : o + n]
-        self._row = self._state[o + n : o + 2 * n]
+        o: int = _kernels.HEADER + self._pack.size
+        self._dist: np.ndarray = self._state[o : o + n]  # views of the state
+        self._row: np.ndarray = self._state[o + n : o + 2 * n]
 
     def _check_sample(self, sample: ArrayLike) -> np.ndarray:
         try:
