@@ -768,12 +768,17 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
                 s1 = 0.0
                 s2 = 0.0
                 s3 = 0.0
+                u0 = np.uint64(j)  # unsigned indices: no negative-index wrap-around code per tap
+                u1 = np.uint64(j1)
+                u2 = np.uint64(j2)
+                u3 = np.uint64(j3)
                 for t in range(w):
                     wt = win[t]
-                    s0 += wt * (bk[j - t] - mb0)
-                    s1 += wt * (bk[j1 - t] - mb1)
-                    s2 += wt * (bk[j2 - t] - mb2)
-                    s3 += wt * (bk[j3 - t] - mb3)
+                    ut = np.uint64(t)
+                    s0 += wt * (bk[u0 - ut] - mb0)
+                    s1 += wt * (bk[u1 - ut] - mb1)
+                    s2 += wt * (bk[u2 - ut] - mb2)
+                    s3 += wt * (bk[u3 - ut] - mb3)
                 c_new[j] = s0
                 c_new[j1] = s1
                 c_new[j2] = s2
@@ -782,8 +787,9 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             while j < n:
                 mb = mbk[j]
                 s = 0.0
+                u0 = np.uint64(j)
                 for t in range(w):
-                    s += win[t] * (bk[j - t] - mb)
+                    s += win[t] * (bk[u0 - np.uint64(t)] - mb)
                 c_new[j] = s
                 j += w
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
