@@ -96,7 +96,8 @@ def test_row_argmin_is_the_first_minimum_on_ties():
 
 def test_any_sample_type_takes_the_same_path():
     """A sample that is not a writeable C-contiguous float64 vector (a list, a strided view, a read-only
-    array, integers) is converted first and gives the phases of the plain float64 stream."""
+    array, integers) is converted first and gives the phases of the plain float64 stream; so does a block
+    of such samples in ``update_many``."""
     _, ref, query = stream_shapes(3, 50, 60)[1]
     expected = OnlineOSDTW(ref, 0.1).update_many(query)
     strided = np.asfortranarray(query)  # its rows are strided views
@@ -108,6 +109,8 @@ def test_any_sample_type_takes_the_same_path():
         np.testing.assert_array_equal(got, expected)
     est = OnlineOSDTW(ref, 0.1)
     np.testing.assert_array_equal([est.update(x) for x in read_only], expected)
+    for block in (read_only, strided, query.tolist()):
+        np.testing.assert_array_equal(OnlineOSDTW(ref, 0.1).update_many(block), expected)
     whole = np.round(query * 100)
     est_int, est_float = OnlineOSDTW(ref * 100, 0.1), OnlineOSDTW(ref * 100, 0.1)
     np.testing.assert_array_equal([est_int.update(x.astype(np.int64)) for x in whole],

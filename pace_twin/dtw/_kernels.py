@@ -27,8 +27,8 @@ Layouts
   ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``).
 Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
 (n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
-row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` / ``online_stream`` take it
-with one explicit signature each. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
+row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` (one explicit signature) and
+``online_stream`` take it. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
 metrics):
   ``hist`` (w, d) ring buffer of the last w (front-padded) samples, ``qstat`` (2, d) the query window's
   mean and co-moment sum of squares, ``comom`` (2, d, n) double-buffered co-moments
@@ -932,9 +932,9 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
         out[i] = center
 
 
-# one signature each (C-contiguous, writeable float64): an argument of any other type raises TypeError
-# at the call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check
-# of its own on the fast path
+# one signature (C-contiguous, writeable float64): an argument of any other type raises TypeError at the
+# call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check of its
+# own on the fast path
 @njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy")
 def online_update(x, state):
     """One step of Algorithm 2 on the flat ``state`` (``new_online_state``); returns the argmin of the new
@@ -955,7 +955,7 @@ def online_update(x, state):
     return j
 
 
-@njit("void(float64[:, ::1], float64[::1], int64[::1])", cache=True, error_model="numpy")
+@jit
 def online_stream(query, state, out):
     """``online_update`` for every row of ``query`` (k, d), k >= 1 (validated by the caller); argmins into
     ``out``."""
