@@ -2,8 +2,8 @@
 
 Every kernel takes float64 C-contiguous arrays and plain scalars, so each compiles to one specialisation
 (cached on disk with ``cache=True``). No ``fastmath`` that assumes finite values (``_skewed_rows``,
-``_soft_row`` and ``_linear_scan`` only allow fused multiply-adds and reciprocals): the DTW boundaries are ``+inf`` and the kernels rely
-on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
+``_soft_row`` and its inlined passes only allow fused multiply-adds and reciprocals): the DTW boundaries
+are ``+inf`` and the kernels rely on IEEE semantics for them (an infinite predecessor gets weight exactly 0; a soft minimum of infinities is
 +inf). ``error_model="numpy"`` drops the division-by-zero checks that would stop LLVM from vectorising.
 Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_update``), so every distance,
 accumulated cost and soft minimum stays finite.
@@ -11,7 +11,8 @@ accumulated cost and soft minimum stays finite.
 Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``_log_reduced`` are
 branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
 row (``_soft_row``) is rewritten as a prefix soft-minimum (two exponentials and one logarithm per cell),
-so only additions, minima and one multiply-add per cell stay on the sequential path;
+so only additions, minima and one multiply-add per cell stay on the sequential path, and those two chains
+run interleaved (software-pipelined over chunks of the row, two cells per round);
 the offline kernels (``_skewed_rows``) sweep BLOCK query rows at once along anti-diagonals, with the
 distances and the stored predecessor probabilities in the same skewed layout (one contiguous BLOCK vector
 per step), and the alignment's backward recursion sweeps the same skewed blocks in reverse.
@@ -24,7 +25,11 @@ Layouts
   ``pack[0] = b`` (sample b_j), ``pack[1] = mb`` (mean of the window ending at j), ``pack[2] = sb``
   (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
   ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``).
-Stream state (windowed Pearson only; zero-size arrays for the Euclidean metrics):
+Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
+(n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
+row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` (one explicit signature) and
+``online_stream`` take it. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
+metrics):
   ``hist`` (w, d) ring buffer of the last w (front-padded) samples, ``qstat`` (2, d) the query window's
   mean and co-moment sum of squares, ``comom`` (2, d, n) double-buffered co-moments
   ``C[k, j] = sum_t (a_{i-t,k} - ma_k) (b_{j-t,k} - mb_{j,k})`` of the current query window with every
@@ -61,6 +66,8 @@ jit: Any = functools.partial(njit, cache=True, error_model="numpy")
 _inline: Any = functools.partial(njit, cache=True, error_model="numpy", inline="always")
 # offline sweeps: fused multiply-adds and reciprocals (no flag that assumes away inf / nan)
 _jit_fma: Any = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"})
+_inline_fma: Any = functools.partial(njit, cache=True, error_model="numpy", fastmath={"contract", "arcp"},
+                                     inline="always")
 _jit_parallel: Any = njit(cache=True, error_model="numpy", parallel=True)
 
 _LN2_HI = 6.93147180369123816490e-01
@@ -146,15 +153,115 @@ def log_small(y):
 # --------------------------------------------------------------------------------------------------
 # one accumulated-cost row
 # --------------------------------------------------------------------------------------------------
-@_jit_fma
-def _linear_scan(alpha, beta):
-    """alpha[j] <- alpha[j] a[j-1] + beta[j] in place, a[0] = 1 (the prefix sum of ``_soft_row``; fused
-    multiply-adds, within 1 ulp of the separate multiply and add per cell)."""
-    a = 1.0
-    alpha[0] = 1.0
-    for j in range(1, alpha.shape[0]):
-        a = a * alpha[j] + beta[j]
-        alpha[j] = a
+#: cells per chunk of the online row's software pipeline (``_soft_row``): long enough that each chunk's
+#: vectorised pass amortises its loop set-up, short enough that both scalar chains stay interleaved
+ROW_CHUNK = 128
+
+
+@_inline_fma
+def _pair_factors(prev, cur, fac, lo, inv):
+    """The soft minimum of two neighbours as lo * f: fac[t] <- 1 + exp(-|cur[t] - prev[t]| / gamma) in [1, 2],
+    lo[t] <- min(prev[t], cur[t])."""
+    for t in range(fac.shape[0]):
+        a = prev[t]
+        b = cur[t]
+        lo[t] = min(a, b)
+        fac[t] = 1.0 + exp_neg(abs(b - a) * inv)
+
+
+@_inline_fma
+def _prefix_terms(u, m_prev, fac, acc, inv):
+    """The prefix sum's step as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha into ``acc``, beta into ``fac``),
+    from dz = (u - M[j-1]) / gamma: at a new running minimum (dz < 0) the old terms shrink by
+    e = exp(-|dz|) and the new one is f, else the new term is e f."""
+    for t in range(u.shape[0]):
+        dz = (u[t] - m_prev[t]) * inv
+        e = exp_neg(abs(dz))
+        f = fac[t]
+        neg = dz < 0.0
+        acc[t] = e if neg else 1.0
+        fac[t] = f if neg else e * f
+
+
+@_inline_fma
+def _two_chains(dist, cum, u, mins, c, m, acc, fac, a):
+    """The row's two sequential chains, on different chunks, interleaved in one loop (each alone is
+    latency-bound; together they share the cycles). Chain 1 on ``dist``'s cells: the cumulative distance
+    ``c`` (into ``cum``), u = lo - c (the two-neighbour minimum, in ``mins``, less the cumulative distance
+    before the cell; into ``u``) and the running minimum ``m`` of u (into ``mins``). Chain 2 on ``acc``'s
+    cells: a <- a alpha + beta (a fused multiply-add, into ``acc``). Returns (c, m, a)."""
+    nb = dist.shape[0]
+    nd = acc.shape[0]
+    both = min(nb, nd) // 2 * 2
+    for t in range(0, both, 2):  # two cells per chain and round: one addition, minimum, multiply-add deep
+        d0 = dist[t]
+        d1 = dist[t + 1]
+        u0 = mins[t] - c
+        c0 = c + d0
+        u1 = mins[t + 1] - c0
+        c = c + (d0 + d1)
+        cum[t] = c0
+        cum[t + 1] = c
+        u[t] = u0
+        u[t + 1] = u1
+        mins[t] = min(m, u0)
+        m = min(m, min(u0, u1))
+        mins[t + 1] = m
+        al0 = acc[t]
+        al1 = acc[t + 1]
+        be0 = fac[t]
+        be1 = fac[t + 1]
+        acc[t] = a * al0 + be0
+        a = a * (al0 * al1) + (be0 * al1 + be1)
+        acc[t + 1] = a
+    for t in range(both, nb):
+        ut = mins[t] - c
+        c += dist[t]
+        cum[t] = c
+        u[t] = ut
+        m = min(m, ut)
+        mins[t] = m
+    for t in range(both, nd):
+        a = a * acc[t] + fac[t]
+        acc[t] = a
+    return c, m, a
+
+
+@_inline_fma
+def _log_row(acc, dz, fac, cum, mins, row, gamma):
+    """row <- cum + mins - gamma log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits,
+    in a pass of their own (one fused loop measured 3x slower: LLVM then schedules the division badly)."""
+    bits = acc.view(np.int64)
+    mant_bits = dz.view(np.int64)
+    for j in range(acc.shape[0]):
+        b = bits[j]
+        fac[j] = float((b >> 52) - 1023)
+        mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
+    for j in range(acc.shape[0]):
+        y = dz[j]  # in [1, 2)
+        high = y > _SQRT2
+        y = y * 0.5 if high else y
+        k = fac[j] + 1.0 if high else fac[j]
+        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
+
+
+@_inline
+def _prefix_total(x, k):
+    """x[0] + ... + x[k-1] in four interleaved partial sums (one addition chain would cost its latency per
+    term)."""
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    k4 = k - k % 4
+    for j in range(0, k4, 4):
+        s0 += x[j]
+        s1 += x[j + 1]
+        s2 += x[j + 2]
+        s3 += x[j + 3]
+    for j in range(k4, k):
+        s0 += x[j]
+    return (s0 + s1) + (s2 + s3)
 
 
 @_jit_fma
@@ -169,57 +276,37 @@ def _soft_row(dist, row, gamma, center, work):
     exponential per cell for f and one for the running sum, one logarithm per cell at the end; only
     additions, minima and one multiply-add per cell stay on the sequential path. C is offset so that
     C[center] ~ 0 (the previous argmin), where the row matters most for rounding.
+
+    Software-pipelined over chunks of ``ROW_CHUNK`` cells: chunk k's (C, M) chain runs in one loop with
+    chunk k-1's prefix-sum chain, after chunk k-1's terms (vectorised), so the latency-bound chains overlap;
+    each chain advances two cells per step (``_two_chains``: rounding within a few ulp of one cell per step).
     """
     n = dist.shape[0]
     inv = 1.0 / gamma
-    mins = work[0]
-    fac = work[1]
-    cum = work[2]
-    dz = work[3]
-    acc = work[4]
-    mins[0] = row[0]
+    mins = work[0:n]
+    fac = work[n:2 * n]
+    cum = work[2 * n:3 * n]
+    dz = work[3 * n:4 * n]
+    acc = work[4 * n:5 * n]
     fac[0] = 1.0
-    for j in range(1, n):
-        a = row[j - 1]
-        b = row[j]
-        mins[j] = min(a, b)
-        fac[j] = 1.0 + exp_neg(abs(b - a) * inv)
-    base = 0.0
-    for j in range(center):
-        base += dist[j]
+    _pair_factors(row[0:n - 1], row[1:n], fac[1:n], mins[1:n], inv)
+    base = _prefix_total(dist, center)
     c = -base
-    m = INF
-    for j in range(n):
-        uj = mins[j] - c
-        c += dist[j]
-        cum[j] = c
-        dz[j] = (uj - m) * inv
-        m = min(m, uj)
-        mins[j] = m
-    # acc[j] = acc[j-1] e + f[j] at a new minimum (dz < 0: the old terms shrink by e), else
-    # acc[j-1] + e f[j], e = exp(-|dz|): as acc[j] = alpha[j] acc[j-1] + beta[j] (alpha in acc,
-    # beta in fac), so the sequential pass is one fused multiply-add per cell
-    for j in range(1, n):
-        e = exp_neg(abs(dz[j]))
-        f = fac[j]
-        neg = dz[j] < 0.0
-        acc[j] = e if neg else 1.0
-        fac[j] = f if neg else e * f
-    _linear_scan(acc, fac)
-    # log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits, in a pass of their own
-    # (one fused loop measured 3x slower: LLVM then schedules the division badly)
-    bits = acc.view(np.int64)
-    mant_bits = dz.view(np.int64)
-    for j in range(n):
-        b = bits[j]
-        fac[j] = float((b >> 52) - 1023)
-        mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
-    for j in range(n):
-        y = dz[j]  # in [1, 2)
-        high = y > _SQRT2
-        y = y * 0.5 if high else y
-        k = fac[j] + 1.0 if high else fac[j]
-        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
+    u = row[0] - c  # cell 0: t[0] = p[0], the first running minimum
+    c += dist[0]
+    cum[0] = c
+    m = u
+    mins[0] = m
+    acc[0] = 1.0
+    a = 1.0
+    chunks = (n - 2) // ROW_CHUNK + 1  # chunks of cells 1 .. n-1
+    for k in range(chunks + 1):
+        lb = min(1 + k * ROW_CHUNK, n)  # chain 1 on cells lb .. hb-1 (none in the last round)
+        hb = min(lb + ROW_CHUNK, n)
+        ld = 1 + (k - 1) * ROW_CHUNK if k >= 1 else 1  # terms and chain 2 on cells ld .. lb-1 (none in the first)
+        _prefix_terms(dz[ld:lb], mins[ld - 1:lb - 1], fac[ld:lb], acc[ld:lb], inv)
+        c, m, a = _two_chains(dist[lb:hb], cum[lb:hb], dz[lb:hb], mins[lb:hb], c, m, acc[ld:lb], fac[ld:lb], a)
+    _log_row(acc, dz, fac, cum, mins, row, gamma)
 
 
 @_inline
@@ -242,12 +329,12 @@ def _row_min(row):
     return m
 
 
-@jit
+@_inline
 def dtw_row(dist, row, first, gamma, rebase, center, work):
     """Overwrite ``row`` (the previous accumulated-cost row) with the next one; return its argmin.
 
     ``first``: this is query row 0 (cumulative sum of ``dist``). ``rebase``: subtract the row minimum.
-    ``center``: the previous row's argmin. ``work``: scratch (5, n).
+    ``center``: the previous row's argmin. ``work``: scratch (5 n,).
     """
     n = dist.shape[0]
     if first:
@@ -267,12 +354,27 @@ def dtw_row(dist, row, first, gamma, rebase, center, work):
     else:
         _soft_row(dist, row, gamma, center, work)
     best_v = _row_min(row)
-    best = 0
-    while best < n - 1 and row[best] != best_v:  # the first index of the minimum
-        best += 1
-    if rebase and best_v != 0.0:
+    # the first index of the minimum: where it is unique, the sum of the indices holding it (integer
+    # reductions, vectorised, in the rebase pass); a tie is searched for from the left
+    hits = 0
+    where = 0
+    if rebase:
         for j in range(n):
-            row[j] -= best_v
+            v = row[j]
+            hit = v == best_v
+            hits += 1 if hit else 0
+            where += j if hit else 0
+            row[j] = v - best_v
+    else:
+        for j in range(n):
+            hit = row[j] == best_v
+            hits += 1 if hit else 0
+            where += j if hit else 0
+    if hits == 1:
+        return where
+    best = 0
+    while row[best] != (0.0 if rebase else best_v):
+        best += 1
     return best
 
 
@@ -644,16 +746,52 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             c_new = cur[k]
             bk = pack[0, k]
             mbk = pack[1, k]
-            for j in range(slot, n, w):
+            j = slot
+            if j < w - 1 and j < n:  # the one column whose window reaches before the reference's start
                 mb = mbk[j]
                 s = 0.0
-                if j >= w - 1:
-                    for t in range(w):
-                        s += win[t] * (bk[j - t] - mb)
-                else:
-                    for t in range(w):
-                        s += win[t] * (bk[max(j - t, 0)] - mb)
+                for t in range(w):
+                    s += win[t] * (bk[max(j - t, 0)] - mb)
                 c_new[j] = s
+                j += w
+            # four columns at a time: four independent sums in one loop (each in its own order, so the
+            # same bits as one column at a time, without waiting on one addition chain)
+            while j + 3 * w < n:
+                j1 = j + w
+                j2 = j1 + w
+                j3 = j2 + w
+                mb0 = mbk[j]
+                mb1 = mbk[j1]
+                mb2 = mbk[j2]
+                mb3 = mbk[j3]
+                s0 = 0.0
+                s1 = 0.0
+                s2 = 0.0
+                s3 = 0.0
+                u0 = np.uint64(j)  # unsigned indices: no negative-index wrap-around code per tap
+                u1 = np.uint64(j1)
+                u2 = np.uint64(j2)
+                u3 = np.uint64(j3)
+                for t in range(w):
+                    wt = win[t]
+                    ut = np.uint64(t)
+                    s0 += wt * (bk[u0 - ut] - mb0)
+                    s1 += wt * (bk[u1 - ut] - mb1)
+                    s2 += wt * (bk[u2 - ut] - mb2)
+                    s3 += wt * (bk[u3 - ut] - mb3)
+                c_new[j] = s0
+                c_new[j1] = s1
+                c_new[j2] = s2
+                c_new[j3] = s3
+                j = j3 + w
+            while j < n:
+                mb = mbk[j]
+                s = 0.0
+                u0 = np.uint64(j)
+                for t in range(w):
+                    s += win[t] * (bk[u0 - np.uint64(t)] - mb)
+                c_new[j] = s
+                j += w
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
         sa0 = 1.0 / math.sqrt(max(qstat[1, 0], 0.0) / (w - 1) + VAR_EPS)
         sa1 = 1.0 / math.sqrt(max(qstat[1, 1], 0.0) / (w - 1) + VAR_EPS)
@@ -736,66 +874,53 @@ def _new_state(d, n, metric, w):
 # --------------------------------------------------------------------------------------------------
 # streams: open-end alignment
 # --------------------------------------------------------------------------------------------------
-def state_size(d, n, metric, w):
-    """Length of the flat float64 state of one online stream (see ``_state_views``)."""
-    return 7 * n + (w * d + 2 * d + 2 * d * n if metric == WINDOWED_PEARSON else 0)
+#: header of an online stream's flat state: n, d, pack planes, metric, window, step, argmin, gamma (small
+#: integers and the step count are exact in float64)
+HEADER = 8
+_STEP = 5
+_ARGMIN = 6
 
 
-@jit
-def _state_views(state, d, n, metric, w):
-    """(dist (n,), row (n,), work (5, n), hist, qstat, comom) as views of one flat state array: one argument
-    to unbox per call instead of six."""
-    dist = state[0:n]
-    row = state[n:2 * n]
-    work = state[2 * n:7 * n].reshape((5, n))
+def new_online_state(pack, metric, w, gamma):
+    """The flat float64 state of one online stream at step 0 (layout: ``_state_views``): the kernels get
+    one array per call instead of five (numba unboxes each argument on every call)."""
+    planes, d, n = pack.shape
+    extra = w * d + 2 * d + 2 * d * n if metric == WINDOWED_PEARSON else 0
+    state = np.zeros(HEADER + planes * d * n + 7 * n + extra)
+    state[:HEADER] = (n, d, planes, metric, w, 0, 0, gamma)
+    state[HEADER:HEADER + planes * d * n] = pack.ravel()
+    o = HEADER + planes * d * n
+    state[o:o + 2 * n] = INF  # dist and row before the first sample
+    return state
+
+
+@_inline
+def _state_views(state):
+    """(pack (P, d, n), dist (n,), row (n,), work (5 n,), hist, qstat, comom) as views of the flat state
+    ``new_online_state`` made: header, pack, dist, row, work, then the windowed Pearson's stream state
+    (zero-size arrays for the Euclidean metrics)."""
+    n = int(state[0])
+    d = int(state[1])
+    planes = int(state[2])
+    metric = int(state[3])
+    w = int(state[4])
+    o = HEADER + planes * d * n
+    pack = state[HEADER:o].reshape((planes, d, n))
+    dist = state[o:o + n]
+    row = state[o + n:o + 2 * n]
+    work = state[o + 2 * n:o + 7 * n]
+    o += 7 * n
     if metric == WINDOWED_PEARSON:
-        o = 7 * n
         hist = state[o:o + w * d].reshape((w, d))
         o += w * d
         qstat = state[o:o + 2 * d].reshape((2, d))
         o += 2 * d
         comom = state[o:o + 2 * d * n].reshape((2, d, n))
-    else:
-        hist = state[0:0].reshape((0, d))
-        qstat = state[0:0].reshape((2, 0))
-        comom = state[0:0].reshape((2, 0, 0))
-    return dist, row, work, hist, qstat, comom
-
-
-@jit
-def online_update(x, pack, state, ints, gamma):
-    """One step of Algorithm 2 on the flat ``state`` with ``ints`` = [metric, window, step, argmin];
-    returns the argmin of the new (rebased) row, -1 when ``x`` holds a NaN or a magnitude above
-    ``MAX_ABS``, -2 when ``x`` is not of shape (d,) (state untouched on both)."""
-    d = pack.shape[1]
-    n = pack.shape[2]
-    if x.shape[0] != d:
-        return -2
-    for k in range(d):
-        if not abs(x[k]) <= MAX_ABS:
-            return -1
-    metric = ints[0]
-    w = ints[1]
-    i = ints[2]
-    dist, row, work, hist, qstat, comom = _state_views(state, d, n, metric, w)
-    distance_step(x, i, pack, metric, w, hist, qstat, comom, dist)
-    j = dtw_row(dist, row, i == 0, gamma, True, ints[3], work)
-    ints[2] = i + 1
-    ints[3] = j
-    return j
-
-
-@jit
-def online_stream(query, pack, state, ints, gamma, out):
-    """``online_update`` for every row of ``query`` (k, d) (validated by the caller); argmins into ``out``."""
-    d = pack.shape[1]
-    n = pack.shape[2]
-    metric = ints[0]
-    w = ints[1]
-    dist, row, work, hist, qstat, comom = _state_views(state, d, n, metric, w)
-    stream(query, ints[2], ints[3], pack, metric, w, gamma, hist, qstat, comom, dist, row, work, out)
-    ints[2] += query.shape[0]
-    ints[3] = out[query.shape[0] - 1]
+    else:  # empty views sliced from the pack (a reshape costs a helper call; ~20 ns each per update)
+        hist = pack[0, 0:0]
+        qstat = pack[0, 0:0]
+        comom = pack[0:0]
+    return pack, dist, row, work, hist, qstat, comom
 
 
 @jit
@@ -805,6 +930,41 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
         distance_step(query[i], i0 + i, pack, metric, w, hist, qstat, comom, dist)
         center = dtw_row(dist, row, i0 + i == 0, gamma, True, center, work)
         out[i] = center
+
+
+# one signature (C-contiguous, writeable float64): an argument of any other type raises TypeError at the
+# call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check of its
+# own on the fast path
+@njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy")
+def online_update(x, state):
+    """One step of Algorithm 2 on the flat ``state`` (``new_online_state``); returns the argmin of the new
+    (rebased) row, -1 when ``x`` holds a NaN or a magnitude above ``MAX_ABS``, -2 when ``x`` is not of
+    shape (d,) (state untouched on both)."""
+    pack, dist, row, work, hist, qstat, comom = _state_views(state)
+    d = pack.shape[1]
+    if x.shape[0] != d:
+        return -2
+    for k in range(d):
+        if not abs(x[k]) <= MAX_ABS:
+            return -1
+    i = int(state[_STEP])
+    distance_step(x, i, pack, int(state[3]), int(state[4]), hist, qstat, comom, dist)
+    j = dtw_row(dist, row, i == 0, state[7], True, int(state[_ARGMIN]), work)
+    state[_STEP] = i + 1
+    state[_ARGMIN] = j
+    return j
+
+
+@jit
+def online_stream(query, state, out):
+    """``online_update`` for every row of ``query`` (k, d), k >= 1 (validated by the caller); argmins into
+    ``out``."""
+    pack, dist, row, work, hist, qstat, comom = _state_views(state)
+    i0 = int(state[_STEP])
+    stream(query, i0, int(state[_ARGMIN]), pack, int(state[3]), int(state[4]), state[7], hist, qstat, comom, dist,
+           row, work, out)
+    state[_STEP] = i0 + query.shape[0]
+    state[_ARGMIN] = out[query.shape[0] - 1]
 
 
 @_jit_parallel
@@ -823,7 +983,7 @@ def batch_open_end(queries, offsets, pack, metric, w, gamma):
         q = np.ascontiguousarray(queries[a:b])
         o = np.empty(b - a, dtype=np.int64)
         stream(q, 0, 0, pack, metric, w, gamma, hist, qstat, comom, np.empty(n), np.empty(n),
-               np.empty((5, n)), o)
+               np.empty(5 * n), o)
         out[a:b] = o
     return out
 
