@@ -38,7 +38,9 @@ from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, draw_episo
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
 
-_HUD_CANVAS = (640, 480)  # (width, height) the rgb_array HUD is drawn at, then cropped to its panel
+_HUD_CANVAS = (640, 480)
+_IS_JOINT = tuple(a.is_joint for a in HUMAN_ACTIONS)  # by human action index
+_LAST_JOINT = len(JOINT_ACTIONS) - 1  # (width, height) the rgb_array HUD is drawn at, then cropped to its panel
 
 
 class PaceAssemblyEnv(gym.Env):
@@ -109,6 +111,7 @@ class PaceAssemblyEnv(gym.Env):
         self._cost = 0.0
         self._info: StepInfo | None = None
         self._last_decision: int | None = None
+        self._episode_streams: dict[str, tuple[np.ndarray, float, int]] = {}  # this episode's, by action
 
     # -- gymnasium API -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -117,6 +120,7 @@ class PaceAssemblyEnv(gym.Env):
         episode_seed, self.demonstrations, self.episode = draw
         self._sim = Collaboration(self.episode, lam=self.lam, max_decisions=self.max_decisions)
         self._cost = 0.0
+        self._episode_streams = {}
         obs, info = self._observe()
         info["timeline"] = self.episode.to_dict()
         info["demonstrations"] = dict(self.demonstrations)
@@ -173,22 +177,27 @@ class PaceAssemblyEnv(gym.Env):
     def _observe(self) -> tuple[np.ndarray, StepInfo]:
         sim, episode = cast(Collaboration, self._sim), cast(EpisodeDurations, self.episode)  # set by reset()
         j, elapsed, end = sim.human_state()
-        action = HUMAN_ACTIONS[j]
-        if action.is_joint:
+        if _IS_JOINT[j]:
             phase, phase_true = 1.0, 1.0
         else:
             duration = episode.human[j]
             phase_true = min(1.0, elapsed / duration)
-            phase = self._phase(action.name, elapsed, duration) if self.use_phase else 0.0
+            phase = self._phase(HUMAN_ACTIONS[j].name, elapsed, duration) if self.use_phase else 0.0
         obs = encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase)
-        info = StepInfo(waits=sim.waits(), time=sim.t, human_action=j, human_action_end=end, elapsed=elapsed,
-                        phase=phase, phase_true=phase_true, decision_count=sim.decision_count,
-                        joint_action=min(sim.l, len(JOINT_ACTIONS) - 1), cost=self._cost)
+        info: StepInfo = {"waits": sim.waits(), "time": sim.t, "human_action": j, "human_action_end": end,
+                          "elapsed": elapsed, "phase": phase, "phase_true": phase_true,
+                          "decision_count": sim.decision_count, "joint_action": min(sim.l, _LAST_JOINT),
+                          "cost": self._cost}
         return obs, info
 
     def _phase(self, action: str, elapsed: float, duration: float) -> float:
-        dt = self.dt[action]
-        n = sample_count(duration, dt)
-        stream = cast(PhaseStreams, self.streams).stream(action, self.demonstrations[action], n)  # use_phase
+        # the action's stream is looked up once per episode (its demonstration and duration are fixed)
+        entry = self._episode_streams.get(action)
+        if entry is None:
+            dt = self.dt[action]
+            n = sample_count(duration, dt)
+            stream = cast(PhaseStreams, self.streams).stream(action, self.demonstrations[action], n)  # use_phase
+            entry = self._episode_streams[action] = (stream, dt, n)
+        stream, dt, n = entry
         revealed = min(n, int(math.floor(elapsed / dt + 1e-9)) + 1)
         return float(stream[revealed - 1])

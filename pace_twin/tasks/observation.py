@@ -17,7 +17,9 @@ Gymnasium spaces of these live in :mod:`pace_twin.envs.spaces`.
 
 from __future__ import annotations
 
+import math
 from enum import IntEnum
+from typing import cast
 
 import numpy as np
 
@@ -59,14 +61,29 @@ def encode_observation(last_robot_action: int, human_action: int, elapsed_s: flo
         raise ValueError(f"last_robot_action: expected 0..{N_ROBOT_TASK_ACTIONS - 1}, got {last_robot_action}")
     if not 0 <= human_action < N_HUMAN_ACTIONS:
         raise ValueError(f"human_action: expected 0..{N_HUMAN_ACTIONS - 1}, got {human_action}")
-    if not (np.isfinite(elapsed_s) and np.isfinite(phase)):
+    if not (math.isfinite(elapsed_s) and math.isfinite(phase)):
         raise ValueError(f"elapsed_s, phase: expected finite numbers, got {elapsed_s}, {phase}")
-    obs = np.zeros(OBS_SIZE, dtype=np.float32)
-    obs[last_robot_action] = 1.0
-    obs[N_ROBOT_TASK_ACTIONS + human_action] = 1.0
+    obs = _ONE_HOTS[last_robot_action, human_action].copy()
     obs[ELAPSED_INDEX] = min(max(float(elapsed_s), 0.0), MAX_ELAPSED_S)
     obs[PHASE_INDEX] = min(max(float(phase), 0.0), 1.0) if use_phase else 0.0
     return obs
+
+
+def _one_hots() -> np.ndarray:
+    """(M, N, 12) float32: the observation's two one-hots for each (last robot action, human action), the
+    elapsed and phase entries 0 (the observation copies its row: one array operation per decision)."""
+    table = np.zeros((N_ROBOT_TASK_ACTIONS, N_HUMAN_ACTIONS, OBS_SIZE), dtype=np.float32)
+    for k in range(N_ROBOT_TASK_ACTIONS):
+        for j in range(N_HUMAN_ACTIONS):
+            table[k, j, k] = table[k, j, N_ROBOT_TASK_ACTIONS + j] = 1.0
+    table.setflags(write=False)
+    return table
+
+
+_ONE_HOTS = _one_hots()
+#: The decisions by value, for the exact integer types an agent passes (NumPy's from a policy or a vector env).
+_BY_VALUE = {0: CONTINUE, 1: ASSIST}
+_INTEGER_TYPES = (int, np.int64, np.int32, Decision)
 
 
 def decision(action: object) -> Decision:
@@ -76,6 +93,8 @@ def decision(action: object) -> Decision:
     Raises:
         ValueError: anything else, 0.5 or 2 included (no silent truncation to 0).
     """
+    if type(action) in _INTEGER_TYPES and action in _BY_VALUE:  # the common case, without an array
+        return _BY_VALUE[cast(int, action)]
     try:
         arr = np.asarray(action)
         value = arr.item() if arr.size == 1 and arr.dtype.kind in "biuf" else None

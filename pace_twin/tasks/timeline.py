@@ -19,6 +19,7 @@ Time is in seconds from the moment the human starts its first action (``t = 0``)
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -36,7 +37,7 @@ from pace_twin.tasks.chair_assembly import (
 )
 from pace_twin.tasks.cube_sorting import N_ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
-from pace_twin.tasks.records import JointWaits, Waits
+from pace_twin.tasks.records import Waits
 
 __all__ = [
     "EpisodeDurations",
@@ -78,10 +79,10 @@ class EpisodeDurations:
             value = getattr(self, name)
             if len(value) != n:
                 raise ValueError(f"EpisodeDurations.{name}: expected {n} durations, got {len(value)}")
-        for name in ("human", "prepare", "homing", "robot_task"):
-            value = getattr(self, name)
+        for name, value in (("human", self.human), ("prepare", self.prepare), ("homing", self.homing),
+                            ("robot_task", self.robot_task)):
             if len(value) and not (math.isfinite(sum(value)) and min(value) > 0):
-                raise ValueError(f"EpisodeDurations.{name}: expected finite durations > 0 s, got {getattr(self, name)}")
+                raise ValueError(f"EpisodeDurations.{name}: expected finite durations > 0 s, got {value}")
         if len(self.robot_task) < 1:
             raise ValueError("EpisodeDurations.robot_task: expected at least one sorting move")
         if not 0 <= self.first_robot_action < N_ROBOT_TASK_ACTIONS:
@@ -123,25 +124,76 @@ def sample_episode_durations(model: DurationModel, rng: np.random.Generator, n_r
     The first robot-task action is drawn with probability ``mu_i / sum_k mu_k``, its duration, the
     offset ``U(0, duration)``, then the human, joint, preparatory and homing durations, and last the
     ``n_robot_moves - 1`` further sorting moves (last, so that their count changes nothing else).
+    Every duration is :meth:`DurationModel.sample`'s draw; those after the offset come from one vector
+    ``rng.normal`` call, which gives the same numbers as one call each, in the same order.
     """
-    means = np.array([g[0] for g in model.robot_task])
-    stds = np.array([g[1] for g in model.robot_task])
-    first = min(int(np.searchsorted(np.cumsum(means / means.sum()), rng.random(), side="right")), len(means) - 1)
+    plan = _draw_plan(model)
+    first = min(bisect.bisect_right(plan.choice, rng.random()), len(plan.choice) - 1)
     first_duration = model.sample(model.robot_task[first], rng)
     offset = float(rng.uniform(0.0, first_duration))
-    human = []
-    for action in HUMAN_ACTIONS:
-        if action.is_joint:
-            human.append(model.sample(model.joint[cast(int, joint_index(action.index))], rng))
-        else:
-            human.append(model.sample(model.human[action.name], rng))
-    prepare = [model.sample(g, rng) for g in model.prepare]
-    homing = [model.sample(g, rng) for g in model.homing]
-    k = (first + np.arange(1, max(1, n_robot_moves))) % len(means)
-    more = np.maximum(0.5, rng.normal(means[k], stds[k]))[: max(0, n_robot_moves - 1)]  # as DurationModel.sample
-    moves = (first_duration, *more.tolist())
-    return EpisodeDurations(tuple(human), tuple(prepare), tuple(homing), moves, first,
-                            min(offset, first_duration * (1 - 1e-12)))
+    loc, scale = plan.rest(first, n_robot_moves)
+    rest = np.maximum(_MIN_DURATION, rng.normal(loc, scale)).tolist()
+    n_human = N_HUMAN_ACTIONS
+    return EpisodeDurations(tuple(rest[:n_human]), tuple(rest[n_human:n_human + N_JOINT_ACTIONS]),
+                            tuple(rest[n_human + N_JOINT_ACTIONS:_N_FIXED]), (first_duration, *rest[_N_FIXED:]),
+                            first, min(offset, first_duration * (1 - 1e-12)))
+
+
+#: The shortest duration a draw gives, s (:meth:`DurationModel.sample`'s ``minimum``).
+_MIN_DURATION = 0.5
+#: Durations drawn after the offset and before the further sorting moves: human (and joint), prepare, homing.
+_N_FIXED = N_HUMAN_ACTIONS + 2 * N_JOINT_ACTIONS
+
+
+class _DrawPlan:
+    """A duration model's Gaussians in the order :func:`sample_episode_durations` draws them, as arrays.
+
+    ``choice``: cumulative probabilities of the first robot-task action (as ``np.cumsum(mu / sum(mu))``);
+    :meth:`rest` the means and standard deviations (s) of the draws after the offset, per first action
+    and number of sorting moves.
+    """
+
+    def __init__(self, robot_task: tuple, fixed: tuple):
+        means = np.array([g[0] for g in robot_task], dtype=np.float64)
+        self._means, self._stds = means, np.array([g[1] for g in robot_task], dtype=np.float64)
+        self.choice = np.cumsum(means / means.sum()).tolist()
+        self._fixed = np.array(fixed, dtype=np.float64).reshape(len(fixed), 2)
+        self._rest: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def rest(self, first: int, n_robot_moves: int) -> tuple[np.ndarray, np.ndarray]:
+        key = (first, n_robot_moves)
+        arrays = self._rest.get(key)
+        if arrays is None:
+            k = (first + np.arange(1, max(1, n_robot_moves))) % len(self._means)
+            k = k[: max(0, n_robot_moves - 1)]
+            arrays = (np.concatenate([self._fixed[:, 0], self._means[k]]),
+                      np.concatenate([self._fixed[:, 1], self._stds[k]]))
+            for a in arrays:
+                a.setflags(write=False)
+            self._rest[key] = arrays
+        return arrays
+
+
+#: How each human action's duration is drawn: ``("joint", l)`` or ``("human", action id)``, in task order.
+_HUMAN_DRAWS = tuple(("joint", cast(int, joint_index(a.index))) if a.is_joint else ("human", a.name)
+                     for a in HUMAN_ACTIONS)
+
+
+def _draw_plan(model: DurationModel) -> _DrawPlan:
+    """The model's :class:`_DrawPlan`, made once per distinct set of Gaussians (keyed by their values, so a
+    model changed in place gets a new one)."""
+    fixed = tuple(tuple(model.joint[x] if kind == "joint" else model.human[x]) for kind, x in _HUMAN_DRAWS) + \
+        tuple(map(tuple, model.prepare)) + tuple(map(tuple, model.homing))
+    key = (tuple(map(tuple, model.robot_task)), fixed)
+    plan = _DRAW_PLANS.get(key)
+    if plan is None:
+        if len(_DRAW_PLANS) >= 64:
+            _DRAW_PLANS.clear()
+        plan = _DRAW_PLANS[key] = _DrawPlan(*key)
+    return plan
+
+
+_DRAW_PLANS: dict[tuple, _DrawPlan] = {}
 
 
 #: The index in :data:`HUMAN_ACTIONS` of each human-only action, by id.
@@ -253,8 +305,14 @@ class WaitLedger:
 
     def charge(self, a: float, b: float) -> tuple[float, float]:
         """(robot idle, human idle) in seconds inside the window ``[a, b]``."""
-        robot = sum(_overlap(a, b, p, s) for p, s in zip(self.prepared, self.started))
-        human = sum(_overlap(a, b, h, s) for h, s in zip(self.reached, self.started))
+        # _overlap inlined (this runs at every decision), summed in the same order
+        robot = human = 0.0
+        for p, h, s in zip(self.prepared, self.reached, self.started):
+            end = b if s is None else min(b, s)
+            if p is not None:
+                robot += max(0.0, end - max(a, p))
+            if h is not None:
+                human += max(0.0, end - max(a, h))
         return robot, human
 
     def cost(self, a: float, b: float) -> float:
@@ -264,12 +322,11 @@ class WaitLedger:
 
     def waits(self, t: float) -> Waits:
         """Running totals up to time ``t``: ``{"A1": {"human_wait": s, "robot_wait": s}, ...}``."""
-        return {name: JointWaits(human_wait=_overlap(0.0, t, h, s), robot_wait=_overlap(0.0, t, p, s))
+        return {name: {"human_wait": _overlap(0.0, t, h, s), "robot_wait": _overlap(0.0, t, p, s)}
                 for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started)}
 
 
-@dataclass(frozen=True)
-class Transition:
+class Transition(NamedTuple):
     """One decision's outcome: window ``[start, end]`` s, idle inside it, and whether the episode ended."""
 
     start: float
