@@ -58,10 +58,21 @@ def stretch(positions: np.ndarray, n: int) -> np.ndarray:
     """
     positions = np.asarray(positions, dtype=np.float64)
     m = positions.shape[0]
-    src = np.linspace(0.0, m - 1.0, n)
-    lo = np.minimum(np.floor(src).astype(np.int64), m - 2)
+    # np.linspace(0.0, m - 1.0, n) with its arithmetic spelled out (the same bits, without its generality:
+    # this runs for every new phase stream of PaceAssembly-v0): i * step, the last sample exactly m - 1
+    src = np.arange(n, dtype=np.float64)
+    if n > 1:
+        step = (m - 1.0) / (n - 1)
+        if step == 0:
+            src /= n - 1
+            src *= m - 1.0
+        else:
+            src *= step
+        src[-1] = m - 1.0
+    lo = src.astype(np.int64)  # floor: src >= 0
+    np.minimum(lo, m - 2, out=lo)
     w = (src - lo)[:, None]
-    return positions[lo] * (1.0 - w) + positions[lo + 1] * w
+    return positions.take(lo, axis=0) * (1.0 - w) + positions.take(lo + 1, axis=0) * w  # (take: a faster gather)
 
 
 def _freeze(value):

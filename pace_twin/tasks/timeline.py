@@ -322,8 +322,12 @@ class WaitLedger:
 
     def waits(self, t: float) -> Waits:
         """Running totals up to time ``t``: ``{"A1": {"human_wait": s, "robot_wait": s}, ...}``."""
-        return {name: {"human_wait": _overlap(0.0, t, h, s), "robot_wait": _overlap(0.0, t, p, s)}
-                for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started)}
+        waits: Waits = {}
+        for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started):  # _overlap(0, t, ..) inlined
+            end = t if s is None else min(t, s)
+            waits[name] = {"human_wait": 0.0 if h is None else max(0.0, end - max(0.0, h)),
+                           "robot_wait": 0.0 if p is None else max(0.0, end - max(0.0, p))}
+        return waits
 
 
 class Transition(NamedTuple):
