@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 from enum import IntEnum
-from typing import cast
 
 import numpy as np
 
@@ -63,7 +62,7 @@ def encode_observation(last_robot_action: int, human_action: int, elapsed_s: flo
         raise ValueError(f"human_action: expected 0..{N_HUMAN_ACTIONS - 1}, got {human_action}")
     if not (math.isfinite(elapsed_s) and math.isfinite(phase)):
         raise ValueError(f"elapsed_s, phase: expected finite numbers, got {elapsed_s}, {phase}")
-    obs = _ONE_HOTS[last_robot_action, human_action].copy()
+    obs: np.ndarray = _ONE_HOTS[last_robot_action, human_action].copy()
     obs[ELAPSED_INDEX] = min(max(float(elapsed_s), 0.0), MAX_ELAPSED_S)
     obs[PHASE_INDEX] = min(max(float(phase), 0.0), 1.0) if use_phase else 0.0
     return obs
@@ -94,7 +93,7 @@ def decision(action: object) -> Decision:
         ValueError: anything else, 0.5 or 2 included (no silent truncation to 0).
     """
     if type(action) in _INTEGER_TYPES and action in _BY_VALUE:  # the common case, without an array
-        return _BY_VALUE[cast(int, action)]
+        return _BY_VALUE[action]
     try:
         arr = np.asarray(action)
         value = arr.item() if arr.size == 1 and arr.dtype.kind in "biuf" else None

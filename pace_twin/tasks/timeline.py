@@ -23,7 +23,7 @@ import bisect
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, NamedTuple, cast
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -153,7 +153,7 @@ class _DrawPlan:
     and number of sorting moves.
     """
 
-    def __init__(self, robot_task: tuple, fixed: tuple):
+    def __init__(self, robot_task: tuple[tuple[float, ...], ...], fixed: tuple[tuple[float, ...], ...]):
         means = np.array([g[0] for g in robot_task], dtype=np.float64)
         self._means, self._stds = means, np.array([g[1] for g in robot_task], dtype=np.float64)
         self.choice = np.cumsum(means / means.sum()).tolist()
@@ -174,15 +174,15 @@ class _DrawPlan:
         return arrays
 
 
-#: How each human action's duration is drawn: ``("joint", l)`` or ``("human", action id)``, in task order.
-_HUMAN_DRAWS = tuple(("joint", cast(int, joint_index(a.index))) if a.is_joint else ("human", a.name)
-                     for a in HUMAN_ACTIONS)
+#: Per human action in task order, its joint action's index ``l`` (its duration is ``model.joint[l]``) or None
+#: (a human-only action: ``model.human[name]``), with its name.
+_HUMAN_DRAWS = tuple((joint_index(a.index), a.name) for a in HUMAN_ACTIONS)
 
 
 def _draw_plan(model: DurationModel) -> _DrawPlan:
     """The model's :class:`_DrawPlan`, made once per distinct set of Gaussians (keyed by their values, so a
     model changed in place gets a new one)."""
-    fixed = tuple(tuple(model.joint[x] if kind == "joint" else model.human[x]) for kind, x in _HUMAN_DRAWS) + \
+    fixed = tuple(tuple(model.human[name] if l is None else model.joint[l]) for l, name in _HUMAN_DRAWS) + \
         tuple(map(tuple, model.prepare)) + tuple(map(tuple, model.homing))
     key = (tuple(map(tuple, model.robot_task)), fixed)
     plan = _DRAW_PLANS.get(key)
@@ -193,7 +193,7 @@ def _draw_plan(model: DurationModel) -> _DrawPlan:
     return plan
 
 
-_DRAW_PLANS: dict[tuple, _DrawPlan] = {}
+_DRAW_PLANS: dict[tuple[tuple[tuple[float, ...], ...], ...], _DrawPlan] = {}
 
 
 #: The index in :data:`HUMAN_ACTIONS` of each human-only action, by id.
