@@ -156,6 +156,17 @@ def test_encode_observation_and_stretch():
     assert sample_count(22.04, 0.1) == 221
 
 
+def test_stretch_is_np_linspace_interpolation_to_the_bit():
+    g = np.random.default_rng(5)
+    for m in [1, 2, 3, *g.integers(4, 700, 40).tolist()]:
+        x = g.normal(size=(m, 3)).cumsum(axis=0)
+        for n in [0, 1, 2, 3, m, 2 * m - 1, *g.integers(4, 1200, 8).tolist()]:
+            src = np.linspace(0.0, m - 1.0, n)
+            lo = np.minimum(np.floor(src).astype(np.int64), m - 2)
+            w = (src - lo)[:, None]
+            assert stretch(x, n).tobytes() == (x[lo] * (1.0 - w) + x[lo + 1] * w).tobytes()
+
+
 def test_decision_accepts_integral_zero_or_one_only():
     assert Decision.CONTINUE == 0 and Decision.ASSIST == 1
     for value, expected in [(0, Decision.CONTINUE), (np.int64(1), Decision.ASSIST), (1.0, Decision.ASSIST),

@@ -7,6 +7,8 @@ import pytest
 
 from pace_twin.policies import ExplicitQuery
 from pace_twin.tasks import (
+    HUMAN_ACTIONS,
+    JOINT_HUMAN_INDEX,
     Collaboration,
     DurationModel,
     EpisodeDurations,
@@ -164,3 +166,37 @@ def test_sampling_follows_the_paper():
     np.testing.assert_allclose(firsts, means / means.sum(), atol=0.025)
     offsets = np.array([d.robot_offset / d.robot_task[0] for d in draws])
     assert 0 <= offsets.min() and offsets.max() < 1 and abs(offsets.mean() - 0.5) < 0.02
+
+
+def _sample_one_draw_each(model, rng, n_robot_moves):
+    """sample_episode_durations as it was before issue 18: one ``DurationModel.sample`` call per duration."""
+    means = np.array([g[0] for g in model.robot_task])
+    stds = np.array([g[1] for g in model.robot_task])
+    first = min(int(np.searchsorted(np.cumsum(means / means.sum()), rng.random(), side="right")), len(means) - 1)
+    first_duration = model.sample(model.robot_task[first], rng)
+    offset = float(rng.uniform(0.0, first_duration))
+    human = [model.sample(model.joint[JOINT_HUMAN_INDEX.index(a.index)] if a.is_joint else model.human[a.name], rng)
+             for a in HUMAN_ACTIONS]
+    prepare = [model.sample(g, rng) for g in model.prepare]
+    homing = [model.sample(g, rng) for g in model.homing]
+    k = (first + np.arange(1, max(1, n_robot_moves))) % len(means)
+    more = np.maximum(0.5, rng.normal(means[k], stds[k]))[: max(0, n_robot_moves - 1)]
+    return EpisodeDurations(tuple(human), tuple(prepare), tuple(homing), (first_duration, *more.tolist()), first,
+                            min(offset, first_duration * (1 - 1e-12)))
+
+
+def test_one_vector_draw_gives_the_numbers_of_one_draw_each():
+    g = np.random.default_rng(2026)
+    for trial in range(40):
+        doc = DurationModel.from_task().to_dict()
+        if trial:  # random models, some spreads 0, some means near the 0.5 s floor
+            for key in ("joint", "prepare", "homing", "robot_task"):
+                doc[key] = [[float(g.uniform(0.3, 20)), float(g.uniform(0, 3)) * (g.random() > 0.2)] for _ in doc[key]]
+            doc["human"] = {a: [float(g.uniform(0.3, 40)), float(g.uniform(0, 5))] for a in doc["human"]}
+        model = DurationModel.from_dict(doc)
+        for n in (0, 1, 2, 7, 101):
+            seed = int(g.integers(2**62))
+            fast, slow = np.random.default_rng(seed), np.random.default_rng(seed)
+            a, b = sample_episode_durations(model, fast, n), _sample_one_draw_each(model, slow, n)
+            assert a == b and all(type(x) is float for x in a.human + a.prepare + a.homing + a.robot_task)
+            assert fast.bit_generator.state == slow.bit_generator.state  # the same draws consumed

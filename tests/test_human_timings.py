@@ -1,6 +1,7 @@
 """The matched human timings: ``tasks.timeline.draw_episode`` (the POMDP's draws from a seed) and the
 time-warp of a demonstration (``Trajectory.warped``), which the twin uses to replay the POMDP's timings."""
 
+import hashlib
 import math
 from pathlib import Path
 
@@ -60,6 +61,29 @@ def test_pace_assembly_draws_and_costs_are_unchanged(env_f40d671, seed):
         if term or trunc:
             break
     assert step_info["cost"] == cost
+
+
+# Every output of PaceAssembly-v0 (phase off, the f40d671 model): observations' bytes and the repr of rewards,
+# flags and info (exact floats, key order) over 40 episodes, seeded and seedless, random decisions; recorded at
+# main 0127a88, before issue 18's per-step and per-reset speed-ups, which must change no number.
+TRACE_0127A88 = "62c7274223d1228905d1bb523a43bf85393d6b612f3fb22d8b630cd7e0c12701"
+
+
+def test_pace_assembly_outputs_are_bit_identical_to_0127a88(env_f40d671):
+    env = env_f40d671
+    h = hashlib.sha256()
+    rng = np.random.default_rng(18)
+    for episode in range(40):
+        obs, info = env.reset(seed=None if episode % 4 == 3 else episode)
+        h.update(obs.tobytes())
+        h.update(repr(info).encode())
+        while True:
+            obs, reward, term, trunc, info = env.step(int(rng.integers(2)))
+            h.update(obs.tobytes())
+            h.update(repr((reward, term, trunc, info)).encode())
+            if term or trunc:
+                break
+    assert h.hexdigest() == TRACE_0127A88
 
 
 def test_draw_episode_from_a_seed_is_what_reset_samples(env, dataset):

@@ -266,14 +266,6 @@ def draw_episode(seed: int | np.random.Generator, model: DurationModel, n_demos:
     return EpisodeDraw(episode_seed, demonstrations, sample_episode_durations(model, rng, n_robot_moves))
 
 
-def _overlap(a: float, b: float, lo: float | None, hi: float | None) -> float:
-    """Length of ``[a, b] ∩ [lo, hi]``; ``lo is None``: the interval has not begun; ``hi is None``: open."""
-    if lo is None:
-        return 0.0
-    end = b if hi is None else min(b, hi)
-    return max(0.0, end - max(a, lo))
-
-
 class WaitLedger:
     """Idle-time accounting of one episode from event times (s since the human's start).
 
@@ -305,7 +297,8 @@ class WaitLedger:
 
     def charge(self, a: float, b: float) -> tuple[float, float]:
         """(robot idle, human idle) in seconds inside the window ``[a, b]``."""
-        # _overlap inlined (this runs at every decision), summed in the same order
+        # per joint action, the length of [a, b] ∩ [p, s] (robot) and [a, b] ∩ [h, s] (human): 0 while p (h) is
+        # None (the interval has not begun), up to b while s is None (open); summed in joint-action order
         robot = human = 0.0
         for p, h, s in zip(self.prepared, self.reached, self.started):
             end = b if s is None else min(b, s)
@@ -323,7 +316,7 @@ class WaitLedger:
     def waits(self, t: float) -> Waits:
         """Running totals up to time ``t``: ``{"A1": {"human_wait": s, "robot_wait": s}, ...}``."""
         waits: Waits = {}
-        for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started):  # _overlap(0, t, ..) inlined
+        for name, h, p, s in zip(self.names, self.reached, self.prepared, self.started):  # as charge(0, t), per l
             end = t if s is None else min(t, s)
             waits[name] = {"human_wait": 0.0 if h is None else max(0.0, end - max(0.0, h)),
                            "robot_wait": 0.0 if p is None else max(0.0, end - max(0.0, p))}
