@@ -117,26 +117,117 @@ def test_rate_is_one_scaled_and_zero_at_the_right_distances():
 
 
 def test_protective_stop_is_counted_once_and_resumes_with_hysteresis():
+    """A robot moving at 0.5 m/s (advanced by the rate, as an executor would) and a person placed at given
+    separations from it: the stop interrupts the motion (counted once), holds inside the band and resumes."""
     model, data = two_bodies(collide=False)
     params = SeparationParams(human_speed_mps=0.0, resume_margin_m=0.05)
     monitor = SeparationMonitor(model, params=params)
     d_min = params.protective_distance(0.0, 0.0)
-    gap = R_ROBOT + R_HUMAN
-    rates = []
+    gap, speed = R_ROBOT + R_HUMAN, 0.5
+    x, rate, rates = 0.0, 1.0, []
+
+    def step(d):
+        nonlocal x, rate
+        x += rate * speed * DT
+        place(model, data, x, human_x=x + d + gap)
+        rate = monitor.update(data, DT)
+        return rate
+
     for d in (0.5, 0.2, d_min - 0.01, d_min + 0.01, d_min - 0.005, d_min + 0.04, d_min + 0.06, 0.5):
-        place(model, data, 0.0, human_x=d + gap)
-        rates.append(monitor.update(data, DT))
+        rates.append(step(d))
     assert rates[:2] == [1.0, 1.0]
     assert rates[2:6] == [0.0, 0.0, 0.0, 0.0]  # stopped, and held inside the hysteresis band
     assert rates[6] > 0.0 and rates[7] == 1.0  # resumed beyond d_min + resume_margin_m
     stats = monitor.stats()
     assert stats["protective_stops"] == 1
+    assert stats["time_held_s"] == pytest.approx(4 * DT)
     assert stats["min_separation_m"] == pytest.approx(d_min - 0.01, abs=1e-9)
-    place(model, data, 0.0, human_x=d_min - 0.02 + gap)  # a second stop
-    assert monitor.update(data, DT) == 0.0 and monitor.stats()["protective_stops"] == 2
+    assert step(0.5) == 1.0 and step(d_min - 0.02) == 0.0  # moving again, then a second stop
+    assert monitor.stats()["protective_stops"] == 2
     monitor.reset()
     assert monitor.stats() == {"min_separation_m": params.distmax_m, "time_below_protective_s": 0.0,
-                               "protective_stops": 0, "robot_human_contacts": 0}
+                               "protective_stops": 0, "time_held_s": 0.0, "robot_human_contacts": 0}
+
+
+def test_a_robot_at_rest_is_held_without_a_protective_stop():
+    """A person walking past a robot standing still comes inside d_min: the robot is held (rate 0) until
+    the person is beyond d_min + margin again, but no motion was interrupted: no protective stop."""
+    model, data = two_bodies(collide=False)
+    params = SeparationParams(human_speed_mps=ISO_13855_HUMAN_SPEED)
+    monitor = SeparationMonitor(model, params=params)
+    d_min = params.protective_distance(0.0, ISO_13855_HUMAN_SPEED)  # 0.70 m
+    gap = R_ROBOT + R_HUMAN
+    rates = []
+    for d in (1.0, 0.8, d_min - 0.1, 0.3, d_min - 0.1, d_min + 0.03, d_min + 0.06, 1.0):
+        place(model, data, 0.0, human_x=d + gap)
+        rates.append(monitor.update(data, DT))
+    assert rates[:2] == [1.0, 1.0] and rates[2:6] == [0.0] * 4 and rates[6:] == [1.0, 1.0]
+    stats = monitor.stats()
+    assert stats["protective_stops"] == 0
+    assert stats["time_held_s"] == pytest.approx(4 * DT)
+    assert stats["min_separation_m"] == pytest.approx(0.3, abs=1e-9)
+
+
+def test_a_moving_robot_is_stopped_but_one_slowed_to_a_halt_is_held():
+    """Counted: the robot moving at 0.3 m/s away from a person who steps inside d_min. Not counted: the
+    robot approaching a still person, slowed by the time-scaling until it has come to rest short of d_min,
+    when the person then steps inside d_min."""
+    model, data = two_bodies(collide=False)
+    params = SeparationParams(human_speed_mps=0.0)
+    d_min = params.protective_distance(0.0, 0.0)
+    gap = R_ROBOT + R_HUMAN
+    monitor = SeparationMonitor(model, params=params)
+    x, rate = 0.0, 1.0
+    for human_x in (1.0, 1.0, 1.0, x + gap + d_min / 2):  # it moves, then the person is at d_min / 2
+        x += -0.3 * rate * DT
+        place(model, data, x, human_x=human_x)
+        rate = monitor.update(data, DT)
+    assert rate == 0.0 and monitor.last.stopped and monitor.last.robot_motion_mps == pytest.approx(0.3)
+    assert monitor.stats()["protective_stops"] == 1
+
+    monitor = SeparationMonitor(model, params=params)
+    x, rate, human_x = -1.0, 1.0, 1.0
+    for _ in range(3000):  # towards the person at a nominal 1 m/s, slowed by the rate
+        x += rate * 1.0 * DT
+        place(model, data, x, human_x=human_x)
+        rate = monitor.update(data, DT)
+    assert 0.0 < rate < 0.01 and monitor.last.robot_motion_mps < params.standstill_mps  # come to rest
+    for step in range(5):  # the person steps 2 cm closer
+        human_x -= 0.004
+        x += rate * 1.0 * DT
+        place(model, data, x, human_x=human_x)
+        rate = monitor.update(data, DT)
+    assert rate == 0.0 and monitor.last.stopped and monitor.last.distance_m < d_min
+    assert monitor.stats()["protective_stops"] == 0 and monitor.stats()["time_held_s"] > 0
+
+
+def test_a_fluctuating_human_speed_makes_one_stop_and_one_resume():
+    """A person standing 0.55 m from a robot that moves away at 0.2 m/s, trembling so that the measured
+    approach speed alternates 1.4 m/s and 0 (d_min 0.62 m and 0.04 m). The stop latches the largest d_min
+    of the last T_r + T_s: one stop, held while the trembling lasts, one resume T_r + T_s after it ends.
+    (Resuming at the current d_min + margin, the robot would resume and stop again every other cycle.)"""
+    model, data = two_bodies(collide=False)
+    params = SeparationParams()  # the human's speed measured
+    monitor = SeparationMonitor(model, params=params)
+    tremble = 1.4 * DT
+    x, rate, base = 0.0, 1.0, 0.55 + R_ROBOT + R_HUMAN
+    low = params.protective_distance(0.0, 0.0) + params.resume_margin_m
+    rates, latched = [], []
+    for k in range(500):
+        x += -0.2 * rate * DT
+        trembling = 5 <= k < 200
+        place(model, data, x, human_x=base - (tremble if trembling and k % 2 else 0.0))
+        rate = monitor.update(data, DT)
+        rates.append(rate)
+        latched.append(monitor.last.resume_m)
+        if trembling:  # around the threshold
+            assert low < monitor.last.distance_m < params.protective_distance(0.0, 1.4)
+    stopped = [k for k in range(1, 500) if rates[k] == 0.0 and rates[k - 1] > 0.0]
+    resumed = [k for k in range(1, 500) if rates[k] > 0.0 and rates[k - 1] == 0.0]
+    assert monitor.stats()["protective_stops"] == 1 and stopped == [5] and len(resumed) == 1
+    last_fast = 199  # the last step with a measured approach
+    assert resumed[0] == pytest.approx(last_fast + params.latch_s / DT, abs=1.5)  # the latch expired
+    assert latched[100] == pytest.approx(params.protective_distance(0.0, 1.4) + params.resume_margin_m)
 
 
 def test_measured_human_speed_and_the_iso_assumption():

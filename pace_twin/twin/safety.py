@@ -64,6 +64,7 @@ whose contact bits let them collide; the current mocap hand's geoms are visual o
 from __future__ import annotations
 
 import functools
+from collections import deque
 from dataclasses import asdict, dataclass
 from typing import Callable, NamedTuple, Sequence
 
@@ -111,8 +112,9 @@ def _pair_bounds(xpos, pair_robot, pair_human, rbound_sum, out):
 def _approach_speeds(xpos, robot, human, prev_robot, prev_human, fromto, use_points, g_robot, g_human):
     """Largest displacements (m) towards each other since the previous positions (n, 3) of the robot's and
     the human's geoms, along the unit vector from the robot's closest point to the human's (from the
-    closest points ``fromto`` (6,) when ``use_points``, else from the pair's centres); stores the current
-    positions into the previous ones."""
+    closest points ``fromto`` (6,) when ``use_points``, else from the pair's centres), and the largest
+    displacement (m, in any direction) of a robot geom; stores the current positions into the previous
+    ones."""
     u = np.empty(3)
     for c in range(3):
         u[c] = fromto[3 + c] - fromto[c] if use_points else xpos[g_human, c] - xpos[g_robot, c]
@@ -126,17 +128,23 @@ def _approach_speeds(xpos, robot, human, prev_robot, prev_human, fromto, use_poi
     else:
         u[:] = 0.0
     towards = np.empty(2)
+    moved = 0.0
     for group, geoms, previous, sign in ((0, robot, prev_robot, 1.0), (1, human, prev_human, -1.0)):
         best = -np.inf
         for i in range(geoms.shape[0]):
             g = geoms[i]
             step = 0.0
+            length = 0.0
             for c in range(3):
-                step += (xpos[g, c] - previous[i, c]) * u[c]
+                delta = xpos[g, c] - previous[i, c]
+                step += delta * u[c]
+                length += delta * delta
                 previous[i, c] = xpos[g, c]
             best = max(best, sign * step)
+            if group == 0:
+                moved = max(moved, np.sqrt(length))
         towards[group] = best
-    return towards[0], towards[1]
+    return towards[0], towards[1], moved
 
 
 @dataclass(frozen=True)
@@ -151,7 +159,10 @@ class SeparationParams:
         robot_uncertainty_m: Z_r.
         human_speed_mps: None measures the human's speed from the simulation; a number is used instead
             (``ISO_13855_HUMAN_SPEED`` for the TS's default assumption).
-        resume_margin_m: after a protective stop the robot resumes at ``d >= d_min + resume_margin_m``.
+        resume_margin_m: a held robot resumes at ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest
+            ``d_min`` of the hold's last ``T_r + T_s`` (see :meth:`SeparationMonitor.update`).
+        standstill_mps: below this speed (m/s) of its fastest collision geom the robot is at rest: a hold
+            that starts then interrupts no motion and is no protective stop.
         distmax_m: exact distances are computed at least up to this (more when ``S_p`` is larger); the
             reported minimum separation is capped at it.
     """
@@ -164,6 +175,7 @@ class SeparationParams:
     human_speed_mps: float | None = None
     resume_margin_m: float = 0.05
     distmax_m: float = 0.5
+    standstill_mps: float = 0.01
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -173,6 +185,11 @@ class SeparationParams:
                 raise ValueError(f"SeparationParams: field {name!r} must be a finite number >= 0, got {value!r}")
         if self.distmax_m <= 0:
             raise ValueError(f"SeparationParams: field 'distmax_m' must be > 0, got {self.distmax_m!r}")
+
+    @property
+    def latch_s(self) -> float:
+        """s, how long a hold remembers a ``d_min``: ``T_r + T_s``, the horizon of ``S_h``."""
+        return self.reaction_time_s + self.stopping_time_s
 
     def protective_distance(self, robot_speed: float, human_speed: float) -> float:
         """S_p (m) for speeds towards each other ``robot_speed``, ``human_speed`` (m/s)."""
@@ -184,7 +201,10 @@ class SeparationParams:
 
 
 class SeparationReading(NamedTuple):
-    """One update's numbers (m, m/s)."""
+    """One update's numbers (m, m/s): ``robot_speed_mps`` is the robot's nominal speed towards the human,
+    ``robot_motion_mps`` the measured speed of its fastest geom in any direction; ``stopped``: the robot is
+    held (rate 0, a protective stop or a hold at rest); ``resume_m``: the separation a held robot resumes
+    at (``d_latch + resume_margin_m``; NaN when not held)."""
 
     distance_m: float
     protective_m: float
@@ -193,6 +213,8 @@ class SeparationReading(NamedTuple):
     human_speed_mps: float
     rate: float
     stopped: bool
+    robot_motion_mps: float = 0.0
+    resume_m: float = float("nan")
 
 
 def geoms_of_bodies(model: mujoco.MjModel, prefix: str, *, collision_only: bool = False) -> np.ndarray:
@@ -282,10 +304,13 @@ class SeparationMonitor:
         self._rate = 1.0
         self._protective = 0.0
         self._nominal_speed = 0.0
-        self._stopped = False
+        self._stopped = False  # held at rate 0 (a protective stop, or a hold of a robot at rest)
+        self._clock = 0.0  # s of monitored time since reset
+        self._latch: deque[tuple[float, float]] = deque()  # the hold's (time, d_min), d_min decreasing
         self._touching: set[tuple[int, int]] = set()
         self._min = float(self.params.distmax_m)
         self._below = 0.0
+        self._held = 0.0
         self._stops = 0
         self._contacts = 0
         self.last: SeparationReading | None = None
@@ -331,33 +356,48 @@ class SeparationMonitor:
 
     def update(self, data: mujoco.MjData, dt: float) -> float:
         """Measure, update the statistics over the last ``dt`` s and return the robot's speed rate in [0, 1]
-        (1 clear, linear between ``S_p`` and ``d_min``, 0 in a protective stop)."""
+        (1 clear, linear between ``S_p`` and ``d_min``, 0 while the robot is held).
+
+        The hold: when ``d < d_min`` the robot is held at rate 0. The hold is a *protective stop* (counted in
+        ``protective_stops``) only if it interrupts motion: the robot's fastest collision geom moved at
+        ``standstill_mps`` or more over the last ``dt``; a robot at rest (idle, in a hold of its skill, or
+        already slowed to a halt by the time-scaling) is held without a stop. The hold ends at
+        ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest ``d_min`` of the hold's last ``T_r + T_s``
+        (at least the current ``d_min``), so that a fluctuating measured human speed does not end and
+        restart it."""
         p = self.params
         cutoff = max(p.distmax_m, self._protective + p.resume_margin_m)
         d, g_robot, g_human = self.distance(data, cutoff)
         if d <= self._contact_reach or self._touching:
             self._count_contacts(data)
-        v_robot = v_human = 0.0
+        v_robot = v_human = motion = 0.0
         if self._previous is None:
             self._previous = (data.geom_xpos[self.robot_geoms], data.geom_xpos[self.human_geoms])
         elif dt > 0:
-            towards_robot, towards_human = _approach_speeds(
+            towards_robot, towards_human, moved = _approach_speeds(
                 data.geom_xpos, self.robot_geoms, self.human_geoms, self._previous[0], self._previous[1],
                 self._fromto, self._exact and d > 1e-6, g_robot, g_human)
-            v_robot, v_human = max(0.0, towards_robot / dt), max(0.0, towards_human / dt)
+            v_robot, v_human, motion = max(0.0, towards_robot / dt), max(0.0, towards_human / dt), moved / dt
         if p.human_speed_mps is not None:
             v_human = float(p.human_speed_mps)
         if self._rate >= NOMINAL_RATE_FLOOR and not self._stopped:
             self._nominal_speed = v_robot / self._rate
         minimum = p.protective_distance(0.0, v_human)
         protective = p.protective_distance(self._nominal_speed, v_human)
-        if self._stopped:
-            self._stopped = d < minimum + p.resume_margin_m
-        elif d < minimum:
+        self._clock += dt
+        if not self._stopped and d < minimum:
             self._stopped = True
-            self._stops += 1
+            if motion >= p.standstill_mps:  # it interrupts motion; a robot at rest is held, not stopped
+                self._stops += 1
+        resume = float("nan")
+        if self._stopped:
+            resume = self._latched(minimum) + p.resume_margin_m
+            self._stopped = d < resume
+            if not self._stopped:
+                self._latch.clear()
         if self._stopped:
             rate = 0.0
+            self._held += dt
         elif protective > minimum:
             rate = min(1.0, max(0.0, (d - minimum) / (protective - minimum)))
         else:
@@ -366,16 +406,29 @@ class SeparationMonitor:
             self._below += dt
         self._min = min(self._min, d)  # starts at distmax_m: the figure is capped there
         self._rate, self._protective = rate, protective
-        self.last = SeparationReading(d, protective, minimum, self._nominal_speed, v_human, rate, self._stopped)
+        self.last = SeparationReading(d, protective, minimum, self._nominal_speed, v_human, rate, self._stopped,
+                                      motion, resume if self._stopped else float("nan"))
         return rate
+
+    def _latched(self, minimum: float) -> float:
+        """d_latch (m): the largest ``d_min`` of the hold over its last ``latch_s``, ``minimum`` (now) included."""
+        latch, now = self._latch, self._clock
+        while latch and latch[-1][1] <= minimum:
+            latch.pop()
+        latch.append((now, minimum))
+        while latch[0][0] < now - self.params.latch_s - 1e-12:
+            latch.popleft()
+        return latch[0][1]
 
     def stats(self) -> dict:
         """The episode's safety figures since :meth:`reset` (the ``safety`` key of the twin's JSON summary):
-        ``min_separation_m`` (capped at ``distmax_m``), ``time_below_protective_s``, ``protective_stops``,
-        ``robot_human_contacts``."""
+        ``min_separation_m`` (capped at ``distmax_m``), ``time_below_protective_s``, ``protective_stops``
+        (holds that interrupted motion), ``time_held_s`` (time at rate 0, protective stops and holds at rest
+        together), ``robot_human_contacts``."""
         return {
             "min_separation_m": float(self._min),
             "time_below_protective_s": float(self._below),
             "protective_stops": int(self._stops),
+            "time_held_s": float(self._held),
             "robot_human_contacts": int(self._contacts),
         }
