@@ -17,9 +17,24 @@ points.
 ``d_min = S_p(v_r = 0)`` is the separation at which even a robot at rest is only just safe. Between ``d_min``
 and ``S_p`` the robot is time-scaled linearly, ``rate = (d - d_min) / (S_p - d_min)``: this is exactly the
 ratio of the highest robot speed the TS allows at ``d`` to the robot's nominal speed, since ``S_p`` is
-linear in ``v_r``. Below ``d_min`` the robot makes a protective stop (``rate = 0``); it resumes once
-``d >= d_min + resume_margin_m`` (hysteresis, so that a person standing at the limit does not make the
-robot judder).
+linear in ``v_r``. Below ``d_min`` the robot is *held* (``rate = 0``):
+
+- the hold is a **protective stop** (``protective_stops``) only when it interrupts motion: the fastest of
+  the robot's collision geoms moved at ``standstill_mps`` (10 mm/s) or more over the last monitor cycle,
+  measured in ``MjData`` like a safety controller's standstill monitoring reads the encoders. A robot at
+  rest (idle, at home, in a hold of its skill, or already slowed to a halt by the time-scaling) is held
+  without a stop: it may not start while the person is inside ``d_min``, but nothing was interrupted;
+- it ends once ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest ``d_min`` of the hold over its
+  last ``T_r + T_s`` (the horizon ``S_h`` covers; never less than the current ``d_min``). ``d_min`` follows
+  the measured human speed, which jitters from one cycle to the next (the closest pair of geoms changes);
+  resuming at the current ``d_min + resume_margin_m`` let the robot resume and stop again every few
+  milliseconds, each re-entry counting a new stop. The window, rather than the whole hold, keeps a single
+  reading of an impossible speed (the replayed hand jumping between paths reads as metres per second)
+  from holding the robot for good.
+
+``time_held_s`` is the time at rate 0, protective stops and holds at rest together. The rate itself (when
+the robot is slowed or held) is unchanged by the accounting: ``d < d_min`` holds the robot whether or not
+the hold counts as a stop.
 
 Measured speeds (choices where the TS leaves them open):
 
