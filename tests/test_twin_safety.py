@@ -183,7 +183,15 @@ def test_a_moving_robot_is_stopped_but_one_slowed_to_a_halt_is_held():
         place(model, data, x, human_x=human_x)
         rate = monitor.update(data, DT)
     assert rate == 0.0 and monitor.last.stopped and monitor.last.robot_motion_mps == pytest.approx(0.3)
-    assert monitor.stats()["protective_stops"] == 1
+    assert monitor.stats()["protective_stops"] == 1 and monitor.stats()["time_held_s"] == pytest.approx(DT)
+    monitor.reset()  # the same, with the rate not applied (a joint action): the same rates, nothing counted
+    x = 0.0
+    for human_x in (1.0, 1.0, 1.0, x + gap + d_min / 2):
+        x += -0.3 * DT
+        place(model, data, x, human_x=human_x)
+        rate = monitor.update(data, DT, applied=False)
+    assert rate == 0.0 and monitor.last.stopped
+    assert monitor.stats()["protective_stops"] == 0 and monitor.stats()["time_held_s"] == 0.0
 
     monitor = SeparationMonitor(model, params=params)
     x, rate, human_x = -1.0, 1.0, 1.0

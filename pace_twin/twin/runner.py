@@ -393,7 +393,7 @@ class Twin:
             mujoco.mj_step(m, d)
             self._n = n + 1
             if self._n % SAFETY_EVERY == 0:  # the speed the separation allows for the next steps
-                self._rate = monitor.update(d, SAFETY_EVERY * TIMESTEP)
+                self._rate = monitor.update(d, SAFETY_EVERY * TIMESTEP, applied=robot.state != RobotState.JOINT)
                 self._stopped = self._stopped + SAFETY_EVERY if self._rate == 0.0 else 0
             sensor.sample(d, d.time)
             if result is not None:

@@ -32,9 +32,10 @@ linear in ``v_r``. Below ``d_min`` the robot is *held* (``rate = 0``):
   reading of an impossible speed (the replayed hand jumping between paths reads as metres per second)
   from holding the robot for good.
 
-``time_held_s`` is the time at rate 0, protective stops and holds at rest together. The rate itself (when
-the robot is slowed or held) is unchanged by the accounting: ``d < d_min`` holds the robot whether or not
-the hold counts as a stop.
+``time_held_s`` is the time at rate 0, protective stops and holds at rest together; neither counts while
+the driver does not apply the rate (``update(..., applied=False)``: the twin's joint actions). The rate
+itself (when the robot is slowed or held) is unchanged by the accounting: ``d < d_min`` holds the robot
+whether or not the hold counts as a stop.
 
 Measured speeds (choices where the TS leaves them open):
 
@@ -369,9 +370,12 @@ class SeparationMonitor:
 
     # --- the monitor -----------------------------------------------------------------------------------
 
-    def update(self, data: mujoco.MjData, dt: float) -> float:
+    def update(self, data: mujoco.MjData, dt: float, *, applied: bool = True) -> float:
         """Measure, update the statistics over the last ``dt`` s and return the robot's speed rate in [0, 1]
-        (1 clear, linear between ``S_p`` and ``d_min``, 0 while the robot is held).
+        (1 clear, linear between ``S_p`` and ``d_min``, 0 while the robot is held). ``applied``: whether the
+        driver applies the rate to the robot over the coming steps (the twin does not in a joint action,
+        where the robot works with the person on purpose); when False the hold is tracked all the same (the
+        same rates), but a hold is neither counted as a stop nor as time held.
 
         The hold: when ``d < d_min`` the robot is held at rate 0. The hold is a *protective stop* (counted in
         ``protective_stops``) only if it interrupts motion: the robot's fastest collision geom moved at
@@ -402,7 +406,7 @@ class SeparationMonitor:
         self._clock += dt
         if not self._stopped and d < minimum:
             self._stopped = True
-            if motion >= p.standstill_mps:  # it interrupts motion; a robot at rest is held, not stopped
+            if applied and motion >= p.standstill_mps:  # it interrupts motion; a robot at rest is held
                 self._stops += 1
         resume = float("nan")
         if self._stopped:
@@ -412,7 +416,7 @@ class SeparationMonitor:
                 self._latch.clear()
         if self._stopped:
             rate = 0.0
-            self._held += dt
+            self._held += dt if applied else 0.0
         elif protective > minimum:
             rate = min(1.0, max(0.0, (d - minimum) / (protective - minimum)))
         else:
