@@ -212,7 +212,7 @@ def test_a_moving_robot_is_stopped_but_one_slowed_to_a_halt_is_held():
 def test_a_fluctuating_human_speed_makes_one_stop_and_one_resume():
     """A person standing 0.55 m from a robot that moves away at 0.2 m/s, trembling so that the measured
     approach speed alternates 1.4 m/s and 0 (d_min 0.62 m and 0.04 m). The stop latches the largest d_min
-    of the last T_r + T_s: one stop, held while the trembling lasts, one resume T_r + T_s after it ends.
+    of the last T_r: one stop, held while the trembling lasts, one resume T_r after it ends.
     (Resuming at the current d_min + margin, the robot would resume and stop again every other cycle.)"""
     model, data = two_bodies(collide=False)
     params = SeparationParams()  # the human's speed measured

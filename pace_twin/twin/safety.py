@@ -25,12 +25,13 @@ linear in ``v_r``. Below ``d_min`` the robot is *held* (``rate = 0``):
   rest (idle, at home, in a hold of its skill, or already slowed to a halt by the time-scaling) is held
   without a stop: it may not start while the person is inside ``d_min``, but nothing was interrupted;
 - it ends once ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest ``d_min`` of the hold over its
-  last ``T_r + T_s`` (the horizon ``S_h`` covers; never less than the current ``d_min``). ``d_min`` follows
-  the measured human speed, which jitters from one cycle to the next (the closest pair of geoms changes);
-  resuming at the current ``d_min + resume_margin_m`` let the robot resume and stop again every few
-  milliseconds, each re-entry counting a new stop. The window, rather than the whole hold, keeps a single
-  reading of an impossible speed (the replayed hand jumping between paths reads as metres per second)
-  from holding the robot for good.
+  last ``T_r`` (the reaction time, 25 monitor cycles; never less than the current ``d_min``). ``d_min``
+  follows the measured human speed, which jitters from one cycle to the next (the closest pair of geoms
+  changes); resuming at the current ``d_min + resume_margin_m`` let the robot resume and stop again every
+  few milliseconds, each re-entry counting a new stop. A window, rather than the whole hold, keeps a
+  single reading of an impossible speed (the replayed hand jumping between paths reads as metres per
+  second) from holding the robot for good; a window of ``T_r + T_s`` held the robot three times as long
+  as before, in the person's way (benchmarks/RESULTS.md).
 
 ``time_held_s`` is the time at rate 0, protective stops and holds at rest together; neither counts while
 the driver does not apply the rate (``update(..., applied=False)``: the twin's joint actions). The rate
@@ -176,7 +177,7 @@ class SeparationParams:
         human_speed_mps: None measures the human's speed from the simulation; a number is used instead
             (``ISO_13855_HUMAN_SPEED`` for the TS's default assumption).
         resume_margin_m: a held robot resumes at ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest
-            ``d_min`` of the hold's last ``T_r + T_s`` (see :meth:`SeparationMonitor.update`).
+            ``d_min`` of the hold's last ``T_r`` (see :meth:`SeparationMonitor.update`).
         standstill_mps: below this speed (m/s) of its fastest collision geom the robot is at rest: a hold
             that starts then interrupts no motion and is no protective stop.
         distmax_m: exact distances are computed at least up to this (more when ``S_p`` is larger); the
@@ -204,8 +205,8 @@ class SeparationParams:
 
     @property
     def latch_s(self) -> float:
-        """s, how long a hold remembers a ``d_min``: ``T_r + T_s``, the horizon of ``S_h``."""
-        return self.reaction_time_s + self.stopping_time_s
+        """s, how long a hold remembers a ``d_min``: ``T_r``, the time the monitor's reaction allows."""
+        return self.reaction_time_s
 
     def protective_distance(self, robot_speed: float, human_speed: float) -> float:
         """S_p (m) for speeds towards each other ``robot_speed``, ``human_speed`` (m/s)."""
@@ -381,7 +382,7 @@ class SeparationMonitor:
         ``protective_stops``) only if it interrupts motion: the robot's fastest collision geom moved at
         ``standstill_mps`` or more over the last ``dt``; a robot at rest (idle, in a hold of its skill, or
         already slowed to a halt by the time-scaling) is held without a stop. The hold ends at
-        ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest ``d_min`` of the hold's last ``T_r + T_s``
+        ``d >= d_latch + resume_margin_m``, ``d_latch`` the largest ``d_min`` of the hold's last ``T_r``
         (at least the current ``d_min``), so that a fluctuating measured human speed does not end and
         restart it."""
         p = self.params
