@@ -8,8 +8,10 @@ Each area registers its own sub-commands in ``pace_twin/<area>/cli.py`` through
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import importlib
 import os
+import signal
 import sys
 
 from pace_twin import __version__
@@ -54,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(args.verbose)
+    if hasattr(signal, "SIGUSR1"):  # `kill -USR1 <pid>`: every thread's traceback on stderr (a stuck run)
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     if not getattr(args, "func", None):
         parser.print_help()
         return 2

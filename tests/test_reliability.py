@@ -76,7 +76,14 @@ def test_sigint_stops_a_suite_stuck_in_a_plugin_within_seconds_and_exits_130(tmp
     assert proc.poll() is None
     proc.send_signal(signal.SIGINT)
     t0 = time.monotonic()
-    out, err = proc.communicate(timeout=30)
+    try:
+        out, err = proc.communicate(timeout=30)
+    except subprocess.TimeoutExpired:  # name where it is stuck (the CLI dumps its threads on SIGUSR1)
+        proc.send_signal(signal.SIGUSR1)
+        time.sleep(2)
+        proc.kill()
+        err = proc.communicate()[1]
+        pytest.fail(f"no exit within 30 s of SIGINT; the CLI's threads then:\n{err[-6000:]}")
     assert time.monotonic() - t0 < 15
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted:" in err and "cell(s) completed" in err
