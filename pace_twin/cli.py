@@ -49,6 +49,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _dump_threads_on_sigusr1() -> None:
+    """``kill -USR1 <pid>`` prints every thread's traceback on stderr and the run goes on (POSIX; only when
+    stderr is a real file: an embedding caller's, e.g. pytest's captured stream, has no descriptor)."""
+    if not hasattr(signal, "SIGUSR1"):
+        return
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):  # (io.UnsupportedOperation is both of the last two)
+        return
+    faulthandler.register(signal.SIGUSR1, file=fd, all_threads=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     # MuJoCo reads MUJOCO_GL once, when first imported (some command modules import it): headless EGL
     # unless the caller chose (pace_twin.view.gl.configure falls back to OSMesa if mujoco is not yet in).
@@ -56,8 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     configure_logging(args.verbose)
-    if hasattr(signal, "SIGUSR1"):  # `kill -USR1 <pid>`: every thread's traceback on stderr (a stuck run)
-        faulthandler.register(signal.SIGUSR1, all_threads=True)
+    _dump_threads_on_sigusr1()
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
