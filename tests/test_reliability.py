@@ -57,9 +57,14 @@ def test_a_hanging_cell_times_out_and_its_worker_is_replaced(tmp_path):
     assert sorted(r["result"]["label"] for r in run.results.values()) == ["a", "b"]
 
 
+#: the CLI, with SIGINT at Python's default handler (see the SIGINT test)
+_CLI = ("-c", "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+              "sys.argv[0] = 'pace-twin'; runpy.run_module('pace_twin', run_name='__main__')")
+
+
 def _cli(*args, env=None, **kw):
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(HOSTILE)]), "MUJOCO_GL": "egl", **(env or {})}
-    return subprocess.Popen([sys.executable, "-m", "pace_twin", *args], stdout=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, *_CLI, *args], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env, cwd=ROOT, **kw)
 
 
@@ -67,8 +72,11 @@ def _cli(*args, env=None, **kw):
 def test_sigint_stops_a_suite_stuck_in_a_plugin_within_seconds_and_exits_130(tmp_path, executor):
     if executor == "ray":  # a real local Ray instance (Ray 2.x has no local mode any more): about 10 s
         pytest.importorskip("ray")
+    # a terminal's Ctrl-C reaches a foreground process whose SIGINT is at its default; a process started
+    # with SIGINT ignored (as by a shell for a background job, and inherited through pytest) keeps ignoring
+    # it, as Python does, and could never be interrupted: so the CLI starts with Python's default handler
     proc = _cli("bench", "phase", "--estimator", "hostile_plugins:HangsInPrepare", "--workers", "2",
-                "--executor", executor, "--no-progress", "--out", str(tmp_path / "out"))
+                "--executor", executor, "--no-progress", "--out", str(tmp_path / "out"), start_new_session=True)
     cells = tmp_path / "out" / "cells"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (cells.is_dir() and any(cells.iterdir())):
@@ -81,8 +89,8 @@ def test_sigint_stops_a_suite_stuck_in_a_plugin_within_seconds_and_exits_130(tmp
     except subprocess.TimeoutExpired:  # name where it is stuck (the CLI dumps its threads on SIGUSR1)
         proc.send_signal(signal.SIGUSR1)
         time.sleep(2)
-        proc.kill()
-        err = proc.communicate()[1]
+        os.killpg(proc.pid, signal.SIGKILL)  # the CLI and its workers (which hold the pipes open)
+        err = proc.communicate(timeout=30)[1]
         pytest.fail(f"no exit within 30 s of SIGINT; the CLI's threads then:\n{err[-6000:]}")
     assert time.monotonic() - t0 < 15
     assert proc.returncode == 130, err
