@@ -5,7 +5,8 @@ before anything is imported, and what it names is returned without being called:
 (a class with the right methods, a Python function) before they call it. The estimator and policy
 registries share the rest: adding a factory under a name (:func:`register_factory`), the entry points of
 a group (:func:`entry_points`, :func:`load_entry_point`), the order a name is looked up in
-(:func:`lookup_factory`) and what identifies a plug-in's code (:func:`code_digest`).
+(:func:`lookup_factory`), calling a factory with a user's parameters (:func:`call_factory`) and what
+identifies a plug-in's code (:func:`code_digest`).
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ from typing import Any, TypeVar
 from pace_twin.exceptions import ConfigurationError
 
 __all__ = ["split_name", "load_attr", "register_factory", "entry_points", "load_entry_point", "lookup_factory",
-           "code_digest"]
+           "call_factory", "code_digest"]
 
 F = TypeVar("F", bound=Callable[..., Any])
+T = TypeVar("T")
 
 _DOTTED = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
 
@@ -123,6 +125,18 @@ def lookup_factory(name: str, registry: Mapping[str, F], eps: Mapping[str, metad
     check(obj, name)
     factory: F = obj
     return factory
+
+
+def call_factory(factory: Callable[..., T], params: Mapping[str, Any], *, label: str,
+                 error: type[Exception]) -> T:
+    """``factory(**params)``; a keyword it does not take (or a missing one) raises ``error`` naming ``label``
+    (e.g. ``"policy 'pace'"``) and the parameters given. Any other TypeError is a bug and propagates."""
+    try:
+        return factory(**params)
+    except TypeError as exc:  # an unknown or missing keyword parameter
+        if "argument" not in str(exc):
+            raise
+        raise error(f"{label}: bad parameters {sorted(params)}: {exc}") from None
 
 
 def code_digest(h: Any, factory: object, ep: metadata.EntryPoint | None = None,

@@ -28,7 +28,7 @@ from typing import Any, Callable
 from pace_twin.estimators.base import ProgressEstimator
 from pace_twin.estimators.parameters import tuned_params
 from pace_twin.exceptions import EstimatorError
-from pace_twin.plugins import code_digest, entry_points, lookup_factory, register_factory
+from pace_twin.plugins import call_factory, code_digest, entry_points, lookup_factory, register_factory
 
 __all__ = ["DEFAULT_ESTIMATOR", "ENTRY_POINT_GROUP", "register", "available", "resolve", "make", "check_factory", "parse_spec",
            "fingerprint"]
@@ -167,12 +167,7 @@ def make(name: str, *, action: str | None = None, **params: Any) -> ProgressEsti
     name, spec_params = parse_spec(name)
     factory = resolve(name)
     merged = {**tuned_params(name, action), **spec_params, **params}
-    try:
-        estimator = factory(**merged)
-    except TypeError as exc:  # an unknown or missing keyword parameter
-        if "argument" not in str(exc):
-            raise
-        raise EstimatorError(f"estimator {name!r}: bad parameters {sorted(merged)}: {exc}") from None
+    estimator = call_factory(factory, merged, label=f"estimator {name!r}", error=EstimatorError)
     missing = [m for m in ("prepare", "start", "update") if not callable(getattr(estimator, m, None))]
     if missing:
         raise EstimatorError(f"estimator {name!r}: the factory returned {type(estimator).__name__}, which lacks "

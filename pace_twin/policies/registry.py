@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from pace_twin.exceptions import ModelError
-from pace_twin.plugins import code_digest, entry_points, lookup_factory, register_factory
+from pace_twin.plugins import call_factory, code_digest, entry_points, lookup_factory, register_factory
 from pace_twin.policies.base import Policy
 from pace_twin.policies.baselines import ExplicitQuery, Oracle
 
@@ -135,12 +135,7 @@ def make(name: str | os.PathLike, /, **params: Any) -> Policy:
     """
     label = str(name)
     factory = resolve(name)
-    try:
-        policy = factory(**params)
-    except TypeError as exc:  # an unknown or missing keyword parameter
-        if "argument" not in str(exc):
-            raise
-        raise ModelError(f"policy {label!r}: bad parameters {sorted(params)}: {exc}") from None
+    policy = call_factory(factory, params, label=f"policy {label!r}", error=ModelError)
     return check_policy(policy, label)
 
 
