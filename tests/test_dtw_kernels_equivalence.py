@@ -6,7 +6,6 @@ import dtw_legacy
 import numpy as np
 import pytest
 from dtw_reference import accumulated_cost
-from numba import njit
 
 from pace_twin.dtw import (
     OnlineOSDTW,
@@ -115,23 +114,6 @@ def test_any_sample_type_takes_the_same_path():
     est_int, est_float = OnlineOSDTW(ref * 100, 0.1), OnlineOSDTW(ref * 100, 0.1)
     np.testing.assert_array_equal([est_int.update(x.astype(np.int64)) for x in whole],
                                   [est_float.update(x) for x in whole])
-
-
-@njit
-def _both_exps(z):
-    a = np.empty(z.shape[0])
-    b = np.empty(z.shape[0])
-    for i in range(z.shape[0]):
-        a[i] = _kernels.exp_neg(z[i])
-        b[i] = dtw_legacy.exp_neg(z[i])
-    return a, b
-
-
-def test_exp_scaling_is_bit_identical():
-    z = np.concatenate([np.linspace(0.0, 61.0, 200_001), [0.0, 1e-300, 59.999999, 60.0, 1e300]])
-    a, b = _both_exps(z)
-    np.testing.assert_array_equal(a, b)
-    np.testing.assert_allclose(a[:200_001], np.exp(-np.minimum(z[:200_001], 60.0)), rtol=1e-15)
 
 
 @pytest.mark.parametrize("w", [2, 3, 5, 20, 50])

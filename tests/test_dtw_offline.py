@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from dtw_reference import accumulated_cost
 
-from pace_twin.dtw import WindowedPearson, _kernels, alignment_phase, distance_matrix, soft_dtw, soft_dtw_alignment
+from pace_twin.dtw import WindowedPearson, alignment_phase, distance_matrix, soft_dtw, soft_dtw_alignment
 
 tslearn_metrics = pytest.importorskip("tslearn.metrics")
 dtw_ndim = pytest.importorskip("dtaidistance.dtw_ndim")
@@ -94,19 +94,6 @@ def test_alignment_phase_of_a_stretched_query():
     query = np.repeat(ref, 2, axis=0)
     e, _ = soft_dtw_alignment(query, ref, 0.0)
     np.testing.assert_allclose(alignment_phase(e), np.repeat(np.arange(10) / 9, 2))
-
-
-def test_vectorisable_exp_and_log_are_accurate():
-    z = np.concatenate([np.linspace(0, 60, 20001), [1e-300, 5e-324]])
-    got = np.array([_kernels.exp_neg(v) for v in z[::7]])
-    np.testing.assert_allclose(got, np.exp(-z[::7]), rtol=1e-15, atol=0)
-    assert _kernels.exp_neg(1e9) == pytest.approx(np.exp(-60.0), rel=1e-15)  # clamped, never 0/NaN
-    y = 1 + 3 * np.linspace(0, 0.9999, 3001) ** 2
-    np.testing.assert_allclose([_kernels.log_small(v) for v in y], np.log(y), rtol=0, atol=4e-16)
-    r = np.linspace(1 / np.sqrt(2), np.sqrt(2), 3001)
-    for k in (0.0, 1.0, 13.0):  # the online row's log(acc), acc = 2**k r in [1, 2 n]
-        np.testing.assert_allclose([_kernels._log_reduced(v, k) for v in r], np.log(r) + k * np.log(2),
-                                   rtol=4e-16, atol=4e-16)
 
 
 def test_boundaries_give_finite_values():

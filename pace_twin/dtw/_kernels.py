@@ -9,7 +9,10 @@ Inputs are bounded by ``MAX_ABS`` (checked at the boundary and by ``online_updat
 accumulated cost and soft minimum stays finite.
 
 Speed comes from vectorising the transcendental work: ``exp_neg`` / ``log_small`` / ``_log_reduced`` are
-branch-free polynomial versions (relative error < 1e-15) that LLVM inlines into SIMD loops. The online
+branch-free minimax polynomials (relative error <= 6e-16 and <= 8e-16 over their whole input ranges,
+``tests/test_dtw_kernels_accuracy.py``; coefficients from ``scripts/fit_kernel_polynomials.py``) whose
+range reductions are integer operations on the IEEE bits (``_bits`` / ``_from_bits``: no rounding or
+conversion instruction, no selects), which LLVM inlines into SIMD loops. The online
 row (``_soft_row``) is rewritten as a prefix soft-minimum (two exponentials and one logarithm per cell),
 so only additions, minima and one multiply-add per cell stay on the sequential path, and those two chains
 run interleaved (software-pipelined over chunks of the row, two cells per round);
@@ -73,9 +76,18 @@ _jit_parallel: Any = njit(cache=True, error_model="numpy", parallel=True)
 _LN2_HI = 6.93147180369123816490e-01
 _LN2_LO = 1.90821492927058770002e-10
 _INV_LN2 = 1.4426950408889634
-_SQRT2 = 1.4142135623730951
-_MANTISSA = 0x000FFFFFFFFFFFFF
 _ONE_BITS = 0x3FF0000000000000
+_INV_SQRT2_BITS = 0x3FE6A09E667F3BCD  # 1/sqrt2: its mantissa is sqrt2's
+_SHIFTER = 6755399441055744.0  # 1.5 * 2**52: x + _SHIFTER rounds x to an integer, held in the low bits
+#: exp(x) = 1 + x + x**2 (c[0] + c[1] x + ... + c[8] x**8) on |x| <= ln2 / 2: relative minimax, from
+#: ``scripts/fit_kernel_polynomials.py --exp-degree 10`` (fit bound 3.0e-16)
+_EXP_C = (0.4999999999999831, 0.1666666666661138, 0.04166666666814403, 0.00833333337094324,
+          0.0013888888514481056, 0.00019841185143553244, 2.4801933316498137e-05, 2.7635027094062517e-06,
+          2.7476283676620146e-07)
+#: atanh(u) / u = 1 + w (c[0] + c[1] w + ... + c[5] w**5), w = u**2 <= ((sqrt2 - 1) / (sqrt2 + 1))**2:
+#: relative minimax, from ``scripts/fit_kernel_polynomials.py --log-degree 6`` (fit bound 1.9e-16)
+_LOG_C = (0.3333333333329372, 0.20000000026078493, 0.1428570857429938, 0.11111685181998374,
+          0.09061842238388178, 0.0840966386062485)
 E_FLUSH = 1e-250
 EXP_CLAMP = 60.0  # exp(-60) = 8.8e-27: below it, terms are negligible next to the 1 every sum holds
 #: exp(-38) = 3.1e-17: two such terms added to 1 round to exactly 1 (half an ulp of 1 is 1.1e-16)
@@ -83,71 +95,86 @@ SOFT_SKIP = 38.0
 
 
 @intrinsic
-def pow2_neg(typingctx, k):
-    """2.0 ** -k for an int64 k in [0, 1022], from its IEEE bits (a shift and a bit cast: vectorisable)."""
+def _bits(typingctx, x):
+    """The IEEE bits of a float64 as an int64 (a bit cast: free, and vectorisable, unlike an array view)."""
     def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        bits = builder.shl(builder.sub(ir.Constant(i64, 1023), args[0]), ir.Constant(i64, 52))
-        return builder.bitcast(bits, ir.DoubleType())
+        return builder.bitcast(args[0], ir.IntType(64))
+    return types.int64(types.float64), codegen
+
+
+@intrinsic
+def _from_bits(typingctx, b):
+    """The float64 whose IEEE bits are the int64 ``b`` (inverse of ``_bits``)."""
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], ir.DoubleType())
     return types.float64(types.int64), codegen
 
 
 @_inline
 def exp_neg(z):
-    """exp(-z) for z in [0, 60] (z is clamped to that range), relative error < 1e-15.
+    """exp(-z) for z >= 0 (z above 60 is clamped to 60), relative error <= 4e-16 over [0, 60] (measured by
+    ``tests/test_dtw_kernels_accuracy.py`` against ``np.exp``; 3.0e-16 is the fit's own bound).
 
-    z = k ln2 / 2 + r with |r| <= ln2 / 4 (Cody-Waite), exp(-r) by a degree-10 Taylor polynomial,
-    then an exact scaling by 2**-(k // 2) (built from its IEEE bits) and by 1/sqrt2 when k is odd.
+    z = k ln2 + r with |r| <= ln2 / 2 (Cody-Waite; k rounded by adding and subtracting 1.5 2**52), exp(-r)
+    by a degree-10 minimax polynomial with its first two coefficients exactly 1
+    (``scripts/fit_kernel_polynomials.py``: the error vanishes like r**2 at 0, so a product of many factors
+    close to 1 does not gather it factor by factor), then an exact scaling by 2**-k built from its IEEE
+    bits. A negative z down to -700 is still exact to the same
+    bound (k < 0 scales up), but no caller passes one: their arguments are absolute values or differences
+    from a minimum. +inf gives exp(-60) (finite, masked by the callers that need 0).
     """
-    z = min(max(z, 0.0), EXP_CLAMP)
-    k = math.floor(z * (2.0 * _INV_LN2) + 0.5)
-    x = -((z - k * (0.5 * _LN2_HI)) - k * (0.5 * _LN2_LO))  # |x| <= ln2 / 4
-    p = 1.0 / 3628800.0
-    p = p * x + 1.0 / 362880.0
-    p = p * x + 1.0 / 40320.0
-    p = p * x + 1.0 / 5040.0
-    p = p * x + 1.0 / 720.0
-    p = p * x + 1.0 / 120.0
-    p = p * x + 1.0 / 24.0
-    p = p * x + 1.0 / 6.0
-    p = p * x + 0.5
+    z = min(z, EXP_CLAMP)
+    t = z * _INV_LN2 + _SHIFTER  # rounded to an integer: t = 1.5 2**52 + k, k = round(z / ln2) in 0 .. 87
+    k = t - _SHIFTER
+    x = -((z - k * _LN2_HI) - k * _LN2_LO)  # |x| <= ln2 / 2
+    p = _EXP_C[8]
+    p = p * x + _EXP_C[7]
+    p = p * x + _EXP_C[6]
+    p = p * x + _EXP_C[5]
+    p = p * x + _EXP_C[4]
+    p = p * x + _EXP_C[3]
+    p = p * x + _EXP_C[2]
+    p = p * x + _EXP_C[1]
+    p = p * x + _EXP_C[0]
     p = p * x + 1.0
     p = p * x + 1.0
-    ki = int(k)  # 0..174
-    return p * (pow2_neg(ki >> 1) * (0.7071067811865476 if ki & 1 else 1.0))
+    # 2**-k: k sits in the low bits of t's IEEE bits; shifted into the exponent field, the shifter's own
+    # bits drop out (no rounding or integer conversion instruction)
+    return p * _from_bits(_ONE_BITS - (_bits(t) << 52))
 
 
 @_inline
 def _log_reduced(y, k):
-    """k ln2 + log(y) for y in [1/sqrt2, sqrt2] (atanh series)."""
+    """k ln2 + log(y) for y in [1/sqrt2, sqrt2]: 2 u P(u**2), u = (y - 1) / (y + 1), P a degree-6 minimax
+    polynomial with P(0) = 1 exactly (``scripts/fit_kernel_polynomials.py``; the error vanishes like u**2
+    at y = 1). log(y) itself to a relative error <= 4e-16 (the fit's bound 1.9e-16, rounding included;
+    measured by ``tests/test_dtw_kernels_accuracy.py``)."""
     u = (y - 1.0) / (y + 1.0)  # |u| <= 0.1716, u**2 <= 0.0295
     w = u * u
-    p = 1.0 / 21.0
-    p = p * w + 1.0 / 19.0
-    p = p * w + 1.0 / 17.0
-    p = p * w + 1.0 / 15.0
-    p = p * w + 1.0 / 13.0
-    p = p * w + 1.0 / 11.0
-    p = p * w + 1.0 / 9.0
-    p = p * w + 1.0 / 7.0
-    p = p * w + 1.0 / 5.0
-    p = p * w + 1.0 / 3.0
+    p = _LOG_C[5]
+    p = p * w + _LOG_C[4]
+    p = p * w + _LOG_C[3]
+    p = p * w + _LOG_C[2]
+    p = p * w + _LOG_C[1]
+    p = p * w + _LOG_C[0]
     p = p * w + 1.0
     return k * _LN2_HI + (k * _LN2_LO + 2.0 * u * p)
 
 
 @_inline
+def _log_bits(y):
+    """log(y) for a normal y > 0: y = 2**k r with r in [1/sqrt2, sqrt2) straight from the IEEE bits (k from
+    the bits less those of 1/sqrt2, so the mantissa's comparison with sqrt2 is the borrow), then
+    ``_log_reduced``. Integer operations and one conversion only: vectorisable, no selects."""
+    b = _bits(y)
+    k = (b - _INV_SQRT2_BITS) >> 52
+    return _log_reduced(_from_bits(b - (k << 52)), float(k))
+
+
+@_inline
 def log_small(y):
-    """log(y) for y in [1, 4). The range reduction is written as selects: a float made from a comparison
-    (``1.0 * (y >= 2.0)``) kept LLVM from vectorising the loops that call this (2.4 against 1.0 ns per value
-    here)."""
-    big = y >= 2.0
-    y = y * 0.5 if big else y
-    k = 1.0 if big else 0.0
-    high = y > _SQRT2
-    y = y * 0.5 if high else y
-    k = k + 1.0 if high else k
-    return _log_reduced(y, k)
+    """log(y) for y in [1, 4) (the offline soft minimum's 1 + e1 + e2 in [1, 3]): ``_log_bits``."""
+    return _log_bits(y)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -228,21 +255,11 @@ def _two_chains(dist, cum, u, mins, c, m, acc, fac, a):
 
 
 @_inline_fma
-def _log_row(acc, dz, fac, cum, mins, row, gamma):
-    """row <- cum + mins - gamma log(acc) with acc >= 1: exponent and mantissa straight from the IEEE bits,
-    in a pass of their own (one fused loop measured 3x slower: LLVM then schedules the division badly)."""
-    bits = acc.view(np.int64)
-    mant_bits = dz.view(np.int64)
+def _log_row(acc, cum, mins, row, gamma):
+    """row <- cum + mins - gamma log(acc) with acc >= 1 (``_log_bits``: exponent and mantissa straight from
+    the IEEE bits, as scalar bit casts in one vectorised loop)."""
     for j in range(acc.shape[0]):
-        b = bits[j]
-        fac[j] = float((b >> 52) - 1023)
-        mant_bits[j] = (b & _MANTISSA) | _ONE_BITS
-    for j in range(acc.shape[0]):
-        y = dz[j]  # in [1, 2)
-        high = y > _SQRT2
-        y = y * 0.5 if high else y
-        k = fac[j] + 1.0 if high else fac[j]
-        row[j] = cum[j] + mins[j] - gamma * _log_reduced(y, k)
+        row[j] = cum[j] + mins[j] - gamma * _log_bits(acc[j])
 
 
 @_inline
@@ -306,7 +323,7 @@ def _soft_row(dist, row, gamma, center, work):
         ld = 1 + (k - 1) * ROW_CHUNK if k >= 1 else 1  # terms and chain 2 on cells ld .. lb-1 (none in the first)
         _prefix_terms(dz[ld:lb], mins[ld - 1:lb - 1], fac[ld:lb], acc[ld:lb], inv)
         c, m, a = _two_chains(dist[lb:hb], cum[lb:hb], dz[lb:hb], mins[lb:hb], c, m, acc[ld:lb], fac[ld:lb], a)
-    _log_row(acc, dz, fac, cum, mins, row, gamma)
+    _log_row(acc, cum, mins, row, gamma)
 
 
 @_inline
