@@ -112,16 +112,15 @@ def _from_bits(typingctx, b):
 
 @_inline
 def exp_neg(z):
-    """exp(-z) for z >= 0 (z above 60 is clamped to 60), relative error <= 4e-16 over [0, 60] (measured by
-    ``tests/test_dtw_kernels_accuracy.py`` against ``np.exp``; 3.0e-16 is the fit's own bound).
+    """exp(-z) for z >= 0 (z above 60 is clamped to 60): relative error <= 6e-16 over [0, 60] (5.0e-16
+    measured against ``np.exp`` by ``tests/test_dtw_kernels_accuracy.py``, the fit's own bound 3.0e-16).
 
     z = k ln2 + r with |r| <= ln2 / 2 (Cody-Waite; k rounded by adding and subtracting 1.5 2**52), exp(-r)
     by a degree-10 minimax polynomial with its first two coefficients exactly 1
     (``scripts/fit_kernel_polynomials.py``: the error vanishes like r**2 at 0, so a product of many factors
     close to 1 does not gather it factor by factor), then an exact scaling by 2**-k built from its IEEE
-    bits. A negative z down to -700 is still exact to the same
-    bound (k < 0 scales up), but no caller passes one: their arguments are absolute values or differences
-    from a minimum. +inf gives exp(-60) (finite, masked by the callers that need 0).
+    bits. Every caller passes z >= 0 (absolute values, or differences from a minimum), so there is no
+    lower clamp; +inf gives exp(-60) (finite: the callers that need an exact 0 mask it).
     """
     z = min(z, EXP_CLAMP)
     t = z * _INV_LN2 + _SHIFTER  # rounded to an integer: t = 1.5 2**52 + k, k = round(z / ln2) in 0 .. 87
@@ -147,8 +146,8 @@ def exp_neg(z):
 def _log_reduced(y, k):
     """k ln2 + log(y) for y in [1/sqrt2, sqrt2]: 2 u P(u**2), u = (y - 1) / (y + 1), P a degree-6 minimax
     polynomial with P(0) = 1 exactly (``scripts/fit_kernel_polynomials.py``; the error vanishes like u**2
-    at y = 1). log(y) itself to a relative error <= 4e-16 (the fit's bound 1.9e-16, rounding included;
-    measured by ``tests/test_dtw_kernels_accuracy.py``)."""
+    at y = 1). log(y) to a relative error <= 8e-16 (6.6e-16 measured against ``np.log`` by
+    ``tests/test_dtw_kernels_accuracy.py``, the fit's own bound 1.9e-16)."""
     u = (y - 1.0) / (y + 1.0)  # |u| <= 0.1716, u**2 <= 0.0295
     w = u * u
     p = _LOG_C[5]
