@@ -1,6 +1,6 @@
 """Minimax coefficients of the soft-DTW kernels' exponential and logarithm (``pace_twin/dtw/_kernels.py``).
 
-    .venv/bin/python scripts/fit_kernel_polynomials.py            # prints the coefficients and the errors
+    .venv/bin/python scripts/fit_kernel_polynomials.py    # the kernels' coefficients (exp degree 10, log 6)
 
 A weighted Remez exchange in float64 (numpy only), for two relative-error approximations:
 
@@ -115,7 +115,7 @@ def fit_log(degree: int):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--exp-degree", type=int, default=9, help="total degree of exp's polynomial (default 9)")
+    ap.add_argument("--exp-degree", type=int, default=10, help="total degree of exp's polynomial (default 10)")
     ap.add_argument("--log-degree", type=int, default=6, help="degree in u**2 of the logarithm's (default 6)")
     args = ap.parse_args(argv)
     coef, err = fit_exp(args.exp_degree)

@@ -2,6 +2,9 @@
 logarithm in ``_log_row``) over their whole input ranges, compiled as the kernels use them, against NumPy:
 the bounds their docstrings state (``scripts/fit_kernel_polynomials.py`` fits them)."""
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 from numba import njit
@@ -83,3 +86,17 @@ def test_online_row_log_over_its_range(top):
     ok = acc > 1.0
     assert _rel(row[ok], want[ok]) <= LOG_BOUND
     assert np.all(row[~ok] == 0.0)
+
+
+def test_the_fit_script_gives_the_kernels_coefficients():
+    """``scripts/fit_kernel_polynomials.py`` (the kernels' defaults) reproduces the committed coefficients
+    (to 1e-6 relative: the exchange's last bits may depend on the linear-algebra library)."""
+    path = Path(__file__).resolve().parents[1] / "scripts" / "fit_kernel_polynomials.py"
+    spec = importlib.util.spec_from_file_location("fit_kernel_polynomials", path)
+    fit = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(fit)
+    exp_coef, exp_err = fit.fit_exp(10)
+    log_coef, log_err = fit.fit_log(6)
+    np.testing.assert_allclose(exp_coef, _kernels._EXP_C, rtol=1e-6)
+    np.testing.assert_allclose(log_coef, _kernels._LOG_C, rtol=1e-6)
+    assert exp_err < 3.1e-16 and log_err < 2e-16
