@@ -17,7 +17,7 @@ EXP_BOUND = 6e-16
 LOG_BOUND = 8e-16
 
 
-@njit(cache=True, fastmath={"contract", "arcp"})  # as the kernels that use them
+@njit(fastmath={"contract", "arcp"})  # as the kernels use them; not cached: a cache would not see an edit of _kernels
 def _exps(z):
     out = np.empty(z.shape[0])
     for i in range(z.shape[0]):
@@ -25,7 +25,7 @@ def _exps(z):
     return out
 
 
-@njit(cache=True, fastmath={"contract", "arcp"})  # as the kernels that use them
+@njit(fastmath={"contract", "arcp"})  # as the kernels use them; not cached: a cache would not see an edit of _kernels
 def _logs_small(y):
     out = np.empty(y.shape[0])
     for i in range(y.shape[0]):
