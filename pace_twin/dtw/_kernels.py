@@ -313,17 +313,18 @@ def _soft_row(dist, row, gamma, center, work):
 def _row_min(row):
     """min(row) in eight independent lanes (a vectorised reduction; the row is never NaN)."""
     n = row.shape[0]
-    lanes = np.empty(8)
-    for q in range(8):
-        lanes[q] = row[0]
+    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = row[0]  # scalars, not an array: no allocation (see online_update)
     n8 = n - n % 8
     for j in range(0, n8, 8):
-        for q in range(8):
-            v = row[j + q]
-            lanes[q] = v if v < lanes[q] else lanes[q]
-    m = lanes[0]
-    for q in range(1, 8):
-        m = lanes[q] if lanes[q] < m else m
+        m0 = min(m0, row[j])
+        m1 = min(m1, row[j + 1])
+        m2 = min(m2, row[j + 2])
+        m3 = min(m3, row[j + 3])
+        m4 = min(m4, row[j + 4])
+        m5 = min(m5, row[j + 5])
+        m6 = min(m6, row[j + 6])
+        m7 = min(m7, row[j + 7])
+    m = min(min(min(m0, m1), min(m2, m3)), min(min(m4, m5), min(m6, m7)))
     for j in range(n8, n):
         m = row[j] if row[j] < m else m
     return m
@@ -663,6 +664,14 @@ def _exact_query_stats(hist, qstat, w):
         qstat[1, k] = v
 
 
+@_inline
+def _tap(hist, slot, t, w, k, ma):
+    """Tap t (0: newest) of dimension k of the query window held in the ring buffer ``hist`` (newest sample at
+    row ``slot``), centred on its mean ``ma``."""
+    h = slot - t
+    return hist[h if h >= 0 else h + w, k] - ma
+
+
 @jit
 def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
@@ -735,14 +744,11 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             hist[slot, k] = x_in
         if slot == 0:
             _exact_query_stats(hist, qstat, w)
-        # exact co-moments for the columns whose diagonal is due (win: the centred window, newest first)
-        win = np.empty(w)
+        # exact co-moments for the columns whose diagonal is due; tap t of the centred query window (newest
+        # first) is hist[slot - t (mod w), k] - ma, recomputed per block of columns (the same bits as a
+        # window buffer, and no allocation: ``online_update`` runs without the NRT)
         for k in range(d):
             ma = qstat[0, k]
-            for t in range(slot + 1):
-                win[t] = hist[slot - t, k] - ma
-            for t in range(slot + 1, w):
-                win[t] = hist[slot - t + w, k] - ma
             c_new = cur[k]
             bk = pack[0, k]
             mbk = pack[1, k]
@@ -751,7 +757,7 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
                 mb = mbk[j]
                 s = 0.0
                 for t in range(w):
-                    s += win[t] * (bk[max(j - t, 0)] - mb)
+                    s += _tap(hist, slot, t, w, k, ma) * (bk[max(j - t, 0)] - mb)
                 c_new[j] = s
                 j += w
             # four columns at a time: four independent sums in one loop (each in its own order, so the
@@ -773,7 +779,7 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
                 u2 = np.uint64(j2)
                 u3 = np.uint64(j3)
                 for t in range(w):
-                    wt = win[t]
+                    wt = _tap(hist, slot, t, w, k, ma)
                     ut = np.uint64(t)
                     s0 += wt * (bk[u0 - ut] - mb0)
                     s1 += wt * (bk[u1 - ut] - mb1)
@@ -789,7 +795,7 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
                 s = 0.0
                 u0 = np.uint64(j)
                 for t in range(w):
-                    s += win[t] * (bk[u0 - np.uint64(t)] - mb)
+                    s += _tap(hist, slot, t, w, k, ma) * (bk[u0 - np.uint64(t)] - mb)
                 c_new[j] = s
                 j += w
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
@@ -935,7 +941,7 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
 # one signature (C-contiguous, writeable float64): an argument of any other type raises TypeError at the
 # call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check of its
 # own on the fast path
-@njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy")
+@njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy", _nrt=False)
 def online_update(x, state):
     """One step of Algorithm 2 on the flat ``state`` (``new_online_state``); returns the argmin of the new
     (rebased) row, -1 when ``x`` holds a NaN or a magnitude above ``MAX_ABS``, -2 when ``x`` is not of
