@@ -619,11 +619,33 @@ def _decode_probs(s1, s2):
 # --------------------------------------------------------------------------------------------------
 # distances
 # --------------------------------------------------------------------------------------------------
+#: first plane of the windowed Pearson pack's de-interleaved rows (see ``wp_reference_pack``)
+WP_ROWS = 6
+
+
+@_inline
+def _wp_row_length(n, w):
+    """Length of the windowed Pearson pack's de-interleaved rows: the columns j = r, r + w, r + 2 w, ...
+    (ceil(n / w) at most) share a row; a row holds one value more, for the taps reaching one step before
+    the reference's start (``wp_reference_pack``)."""
+    return (n + w - 1) // w + 1
+
+
 @jit
 def wp_reference_pack(ref, w):
-    """Prepare a reference (n, d) for the windowed Pearson distance (direct two-pass window stats)."""
+    """Prepare a reference (n, d) for the windowed Pearson distance (direct two-pass window stats).
+
+    Planes 0-5: see the module docstring. Planes ``WP_ROWS`` on, read as one (d, S) array: for each dimension
+    2 w de-interleaved rows of ``_wp_row_length`` values, row q from offset q * length: row r < w holds
+    b~[r + m w] (m = 0 .. length-1) for the reference padded in front with w copies of its first sample
+    (b~[u] = b[max(u - w, 0)], clamped at the end), row w + r holds mb[r + m w] (clamped); the exact
+    co-moments of the columns j = r (mod w) read contiguous runs of them (``_exact_columns``).
+    """
     n, d = ref.shape
-    pack = np.empty((6, d, n))
+    length = _wp_row_length(n, w)
+    planes = WP_ROWS + (2 * w * length + n - 1) // n
+    pack = np.zeros((planes, d, n))
+    rows = pack[WP_ROWS:].reshape((d, -1))
     for k in range(d):
         for j in range(n):
             m = 0.0
@@ -645,6 +667,13 @@ def wp_reference_pack(ref, w):
             pack[3, k, j] = b_in - mb_prev
             pack[4, k, j] = b_out - mb_prev
             pack[5, k, j] = (b_in - b_out) / w
+        for q in range(2 * w):
+            for m in range(length):
+                if q < w:
+                    value = ref[min(max(q + m * w - w, 0), n - 1), k]
+                else:
+                    value = pack[1, k, min(q - w + m * w, n - 1)]
+                rows[k, q * length + m] = value
     return pack
 
 
@@ -670,6 +699,53 @@ def _tap(hist, slot, t, w, k, ma):
     row ``slot``), centred on its mean ``ma``."""
     h = slot - t
     return hist[h if h >= 0 else h + w, k] - ma
+
+
+@_inline
+def _exact_columns(hist, qstat, pack, cur, w, slot, acc):
+    """Exact co-moments of the columns j = slot + m w into ``cur`` (d, n): for each, the sum over the taps
+    t = 0 .. w-1, in that order, of win[t] (b_{max(j-t, 0)} - mb_j), win the centred query window newest first
+    (``_tap``). All the columns of one residue at once, from the pack's de-interleaved rows
+    (``wp_reference_pack``): a vectorised loop over the columns, two taps per pass, each column with its own
+    sum in the same order (the same bits as one column at a time). Tap t reads row slot - t from column 1 on
+    (t <= slot), else row slot - t + w from column 0. ``acc`` (>= ceil(n / w),): scratch."""
+    d, n = cur.shape
+    if slot >= n:
+        return
+    length = _wp_row_length(n, w)
+    cols = length - 1
+    cnt = cols if slot + (cols - 1) * w < n else cols - 1
+    rows = pack[WP_ROWS:].reshape((d, -1))
+    o_mb = (w + slot) * length
+    for k in range(d):
+        ma = qstat[0, k]
+        rk = rows[k]
+        for m in range(cnt):
+            acc[m] = 0.0
+        for lo, hi, o in ((0, slot + 1, slot * length + 1), (slot + 1, w, (w - 1) * length)):
+            # taps lo .. hi-1 read consecutive rows downwards, from offset o
+            t = lo
+            while t + 1 < hi:
+                w0 = _tap(hist, slot, t, w, k, ma)
+                w1 = _tap(hist, slot, t + 1, w, k, ma)
+                _two_taps(acc, rk, np.uint64(o), np.uint64(o - length), np.uint64(o_mb), w0, w1, cnt)
+                o -= 2 * length
+                t += 2
+            if t < hi:
+                _two_taps(acc, rk, np.uint64(o), np.uint64(o), np.uint64(o_mb), _tap(hist, slot, t, w, k, ma), 0.0,
+                          cnt)
+        for m in range(cnt):
+            cur[k, slot + m * w] = acc[m]
+
+
+@_inline
+def _two_taps(acc, rk, u0, u1, um, w0, w1, cnt):
+    """acc[m] <- (acc[m] + w0 (rk[u0 + m] - rk[um + m])) + w1 (rk[u1 + m] - rk[um + m]) for m < cnt (w1 = 0: one
+    tap; adding the zero w1 (...) changes no value)."""
+    for m in range(cnt):
+        u = np.uint64(m)
+        mb = rk[um + u]
+        acc[m] = (acc[m] + w0 * (rk[u0 + u] - mb)) + w1 * (rk[u1 + u] - mb)
 
 
 @jit
@@ -744,60 +820,7 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             hist[slot, k] = x_in
         if slot == 0:
             _exact_query_stats(hist, qstat, w)
-        # exact co-moments for the columns whose diagonal is due; tap t of the centred query window (newest
-        # first) is hist[slot - t (mod w), k] - ma, recomputed per block of columns (the same bits as a
-        # window buffer, and no allocation: ``online_update`` runs without the NRT)
-        for k in range(d):
-            ma = qstat[0, k]
-            c_new = cur[k]
-            bk = pack[0, k]
-            mbk = pack[1, k]
-            j = slot
-            if j < w - 1 and j < n:  # the one column whose window reaches before the reference's start
-                mb = mbk[j]
-                s = 0.0
-                for t in range(w):
-                    s += _tap(hist, slot, t, w, k, ma) * (bk[max(j - t, 0)] - mb)
-                c_new[j] = s
-                j += w
-            # four columns at a time: four independent sums in one loop (each in its own order, so the
-            # same bits as one column at a time, without waiting on one addition chain)
-            while j + 3 * w < n:
-                j1 = j + w
-                j2 = j1 + w
-                j3 = j2 + w
-                mb0 = mbk[j]
-                mb1 = mbk[j1]
-                mb2 = mbk[j2]
-                mb3 = mbk[j3]
-                s0 = 0.0
-                s1 = 0.0
-                s2 = 0.0
-                s3 = 0.0
-                u0 = np.uint64(j)  # unsigned indices: no negative-index wrap-around code per tap
-                u1 = np.uint64(j1)
-                u2 = np.uint64(j2)
-                u3 = np.uint64(j3)
-                for t in range(w):
-                    wt = _tap(hist, slot, t, w, k, ma)
-                    ut = np.uint64(t)
-                    s0 += wt * (bk[u0 - ut] - mb0)
-                    s1 += wt * (bk[u1 - ut] - mb1)
-                    s2 += wt * (bk[u2 - ut] - mb2)
-                    s3 += wt * (bk[u3 - ut] - mb3)
-                c_new[j] = s0
-                c_new[j1] = s1
-                c_new[j2] = s2
-                c_new[j3] = s3
-                j = j3 + w
-            while j < n:
-                mb = mbk[j]
-                s = 0.0
-                u0 = np.uint64(j)
-                for t in range(w):
-                    s += _tap(hist, slot, t, w, k, ma) * (bk[u0 - np.uint64(t)] - mb)
-                c_new[j] = s
-                j += w
+        _exact_columns(hist, qstat, pack, cur, w, slot, dist)
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
         sa0 = 1.0 / math.sqrt(max(qstat[1, 0], 0.0) / (w - 1) + VAR_EPS)
         sa1 = 1.0 / math.sqrt(max(qstat[1, 1], 0.0) / (w - 1) + VAR_EPS)
