@@ -21,14 +21,19 @@ Layouts
 -------
 ``pack`` (P, d, n): the reference prepared for a metric, one contiguous row per dimension.
   Euclidean metrics: P = 1, ``pack[0] = reference.T``.
-  Windowed Pearson (window w): P = 6,
+  Windowed Pearson (window w): P = 6 + (planes of de-interleaved rows),
   ``pack[0] = b`` (sample b_j), ``pack[1] = mb`` (mean of the window ending at j), ``pack[2] = sb``
   (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
-  ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``).
+  ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``);
+  ``pack[WP_ROWS:]``, read as (d, S): b and mb de-interleaved by index mod w (``wp_reference_pack``), so the
+  exact co-moments of the columns j = i (mod w) read contiguous runs. The streaming step reads planes 2-5
+  and the rows; planes 0 and 1 are the reference and its window means as such.
 Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
 (n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
 row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` (one explicit signature) and
-``online_stream`` take it. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
+``online_stream`` take it. ``online_update`` is compiled without numba's runtime (NRT): its arguments are
+unboxed without a meminfo each and the state's views are not reference-counted, so nothing in its call tree
+may allocate. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
 metrics):
   ``hist`` (w, d) ring buffer of the last w (front-padded) samples, ``qstat`` (2, d) the query window's
   mean and co-moment sum of squares, ``comom`` (2, d, n) double-buffered co-moments
@@ -753,8 +758,10 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
 
     Windowed Pearson: O(n d) by sliding co-moments along the diagonals of the (query, reference) window
-    grid; the co-moments of the columns j = i (mod w) are recomputed exactly at every step, so each
-    diagonal restarts from an exact value at least every w steps (bounded drift, cost O(n d) per step).
+    grid (C[i, j] from C[i-1, j-1]); the co-moments of the columns j = i (mod w), i.e. of the diagonals
+    j - i = 0 (mod w), are recomputed exactly at every step (``_exact_columns``, cost O(n d) per step). Every
+    other diagonal starts exactly (0 at column 0 or at step 0) and slides for fewer than n steps, so its
+    drift is bounded by the reference length, not the stream's. Allocates nothing (``online_update``).
     """
     d = pack.shape[1]
     n = pack.shape[2]
@@ -963,7 +970,9 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
 
 # one signature (C-contiguous, writeable float64): an argument of any other type raises TypeError at the
 # call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check of its
-# own on the fast path
+# own on the fast path. ``_nrt=False`` (numba's option for compiling without its runtime): the two arrays are
+# unboxed without a meminfo each (a malloc and a free per call) and no view of the state is reference-counted
+# (atomic increments and decrements, ~0.3 us a call with the windowed Pearson); the call tree allocates nothing
 @njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy", _nrt=False)
 def online_update(x, state):
     """One step of Algorithm 2 on the flat ``state`` (``new_online_state``); returns the argmin of the new
