@@ -136,7 +136,9 @@ def test_exp_scaling_is_bit_identical():
 
 @pytest.mark.parametrize("w", [2, 3, 5, 20, 50])
 def test_windowed_pearson_distances_are_bit_identical(w):
-    for n, m in [(7, 40), (60, 130), (401, 90)]:
+    """Every residue of the exact recompute (streams longer than 2 w), references shorter than the window,
+    as long as it, one longer, multiples of it and not."""
+    for n, m in [(7, 40), (20, 60), (21, 60), (60, 130), (401, 110)]:
         for _, ref, query in stream_shapes(w + n, n, m):
             pack, code, _ = reference_pack(ref, WindowedPearson(w))
             old_state = _kernels._new_state(3, n, code, w)
