@@ -100,3 +100,34 @@ def test_the_fit_script_gives_the_kernels_coefficients():
     np.testing.assert_allclose(exp_coef, _kernels._EXP_C, rtol=1e-6)
     np.testing.assert_allclose(log_coef, _kernels._LOG_C, rtol=1e-6)
     assert exp_err < 3.1e-16 and log_err < 2e-16
+
+
+def test_a_numba_without_the_private_no_runtime_option_compiles_with_its_runtime(monkeypatch):
+    """``online_update`` asks numba for ``_nrt=False``; a numba that rejects the option must still compile it."""
+    seen = []
+
+    def njit_without_nrt(*args, **options):
+        seen.append("_nrt" in options)
+        if "_nrt" in options:
+            raise KeyError("Unrecognized options: {'_nrt'}. Known options are dict_keys([...])")
+        return njit(*args, **options)
+
+    monkeypatch.setattr(_kernels, "njit", njit_without_nrt)
+
+    def twice(x):
+        return 2 * x
+
+    compiled = _kernels._without_runtime("int64(int64)")(twice)
+    assert compiled(21) == 42
+    assert seen == [True, False]
+
+
+def test_the_no_runtime_wrapper_keeps_other_key_errors(monkeypatch):
+    def broken(_signature, **_options):
+        def apply(_func):
+            raise KeyError("something else")
+        return apply
+
+    monkeypatch.setattr(_kernels, "njit", broken)
+    with pytest.raises(KeyError, match="something else"):
+        _kernels._without_runtime("int64(int64)")(lambda x: x)

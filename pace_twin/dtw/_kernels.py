@@ -24,14 +24,19 @@ Layouts
 -------
 ``pack`` (P, d, n): the reference prepared for a metric, one contiguous row per dimension.
   Euclidean metrics: P = 1, ``pack[0] = reference.T``.
-  Windowed Pearson (window w): P = 6,
+  Windowed Pearson (window w): P = 6 + (planes of de-interleaved rows),
   ``pack[0] = b`` (sample b_j), ``pack[1] = mb`` (mean of the window ending at j), ``pack[2] = sb``
   (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
-  ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``).
+  ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``);
+  ``pack[WP_ROWS:]``, read as (d, S): b and mb de-interleaved by index mod w (``wp_reference_pack``), so the
+  exact co-moments of the columns j = i (mod w) read contiguous runs. The streaming step reads planes 2-5
+  and the rows; planes 0 and 1 are the reference and its window means as such.
 Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
 (n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
 row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` (one explicit signature) and
-``online_stream`` take it. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
+``online_stream`` take it. ``online_update`` is compiled without numba's runtime (NRT): its arguments are
+unboxed without a meminfo each and the state's views are not reference-counted, so nothing in its call tree
+may allocate. Stream state (windowed Pearson only; zero-size arrays for the Euclidean
 metrics):
   ``hist`` (w, d) ring buffer of the last w (front-padded) samples, ``qstat`` (2, d) the query window's
   mean and co-moment sum of squares, ``comom`` (2, d, n) double-buffered co-moments
@@ -329,17 +334,18 @@ def _soft_row(dist, row, gamma, center, work):
 def _row_min(row):
     """min(row) in eight independent lanes (a vectorised reduction; the row is never NaN)."""
     n = row.shape[0]
-    lanes = np.empty(8)
-    for q in range(8):
-        lanes[q] = row[0]
+    m0 = m1 = m2 = m3 = m4 = m5 = m6 = m7 = row[0]  # scalars, not an array: no allocation (see online_update)
     n8 = n - n % 8
     for j in range(0, n8, 8):
-        for q in range(8):
-            v = row[j + q]
-            lanes[q] = v if v < lanes[q] else lanes[q]
-    m = lanes[0]
-    for q in range(1, 8):
-        m = lanes[q] if lanes[q] < m else m
+        m0 = min(m0, row[j])
+        m1 = min(m1, row[j + 1])
+        m2 = min(m2, row[j + 2])
+        m3 = min(m3, row[j + 3])
+        m4 = min(m4, row[j + 4])
+        m5 = min(m5, row[j + 5])
+        m6 = min(m6, row[j + 6])
+        m7 = min(m7, row[j + 7])
+    m = min(min(min(m0, m1), min(m2, m3)), min(min(m4, m5), min(m6, m7)))
     for j in range(n8, n):
         m = row[j] if row[j] < m else m
     return m
@@ -634,11 +640,33 @@ def _decode_probs(s1, s2):
 # --------------------------------------------------------------------------------------------------
 # distances
 # --------------------------------------------------------------------------------------------------
+#: first plane of the windowed Pearson pack's de-interleaved rows (see ``wp_reference_pack``)
+WP_ROWS = 6
+
+
+@_inline
+def _wp_row_length(n, w):
+    """Length of the windowed Pearson pack's de-interleaved rows: the columns j = r, r + w, r + 2 w, ...
+    (ceil(n / w) at most) share a row; a row holds one value more, for the taps reaching one step before
+    the reference's start (``wp_reference_pack``)."""
+    return (n + w - 1) // w + 1
+
+
 @jit
 def wp_reference_pack(ref, w):
-    """Prepare a reference (n, d) for the windowed Pearson distance (direct two-pass window stats)."""
+    """Prepare a reference (n, d) for the windowed Pearson distance (direct two-pass window stats).
+
+    Planes 0-5: see the module docstring. Planes ``WP_ROWS`` on, read as one (d, S) array: for each dimension
+    2 w de-interleaved rows of ``_wp_row_length`` values, row q from offset q * length: row r < w holds
+    b~[r + m w] (m = 0 .. length-1) for the reference padded in front with w copies of its first sample
+    (b~[u] = b[max(u - w, 0)], clamped at the end), row w + r holds mb[r + m w] (clamped); the exact
+    co-moments of the columns j = r (mod w) read contiguous runs of them (``_exact_columns``).
+    """
     n, d = ref.shape
-    pack = np.empty((6, d, n))
+    length = _wp_row_length(n, w)
+    planes = WP_ROWS + (2 * w * length + n - 1) // n
+    pack = np.zeros((planes, d, n))
+    rows = pack[WP_ROWS:].reshape((d, -1))
     for k in range(d):
         for j in range(n):
             m = 0.0
@@ -660,6 +688,13 @@ def wp_reference_pack(ref, w):
             pack[3, k, j] = b_in - mb_prev
             pack[4, k, j] = b_out - mb_prev
             pack[5, k, j] = (b_in - b_out) / w
+        for q in range(2 * w):
+            for m in range(length):
+                if q < w:
+                    value = ref[min(max(q + m * w - w, 0), n - 1), k]
+                else:
+                    value = pack[1, k, min(q - w + m * w, n - 1)]
+                rows[k, q * length + m] = value
     return pack
 
 
@@ -679,13 +714,70 @@ def _exact_query_stats(hist, qstat, w):
         qstat[1, k] = v
 
 
+@_inline
+def _tap(hist, slot, t, w, k, ma):
+    """Tap t (0: newest) of dimension k of the query window held in the ring buffer ``hist`` (newest sample at
+    row ``slot``), centred on its mean ``ma``."""
+    h = slot - t
+    return hist[h if h >= 0 else h + w, k] - ma
+
+
+@_inline
+def _exact_columns(hist, qstat, pack, cur, w, slot, acc):
+    """Exact co-moments of the columns j = slot + m w into ``cur`` (d, n): for each, the sum over the taps
+    t = 0 .. w-1, in that order, of win[t] (b_{max(j-t, 0)} - mb_j), win the centred query window newest first
+    (``_tap``). All the columns of one residue at once, from the pack's de-interleaved rows
+    (``wp_reference_pack``): a vectorised loop over the columns, two taps per pass, each column with its own
+    sum in the same order (the same bits as one column at a time). Tap t reads row slot - t from column 1 on
+    (t <= slot), else row slot - t + w from column 0. ``acc`` (>= ceil(n / w),): scratch."""
+    d, n = cur.shape
+    if slot >= n:
+        return
+    length = _wp_row_length(n, w)
+    cols = length - 1
+    cnt = cols if slot + (cols - 1) * w < n else cols - 1
+    rows = pack[WP_ROWS:].reshape((d, -1))
+    o_mb = (w + slot) * length
+    for k in range(d):
+        ma = qstat[0, k]
+        rk = rows[k]
+        for m in range(cnt):
+            acc[m] = 0.0
+        for lo, hi, o in ((0, slot + 1, slot * length + 1), (slot + 1, w, (w - 1) * length)):
+            # taps lo .. hi-1 read consecutive rows downwards, from offset o
+            t = lo
+            while t + 1 < hi:
+                w0 = _tap(hist, slot, t, w, k, ma)
+                w1 = _tap(hist, slot, t + 1, w, k, ma)
+                _two_taps(acc, rk, np.uint64(o), np.uint64(o - length), np.uint64(o_mb), w0, w1, cnt)
+                o -= 2 * length
+                t += 2
+            if t < hi:
+                _two_taps(acc, rk, np.uint64(o), np.uint64(o), np.uint64(o_mb), _tap(hist, slot, t, w, k, ma), 0.0,
+                          cnt)
+        for m in range(cnt):
+            cur[k, slot + m * w] = acc[m]
+
+
+@_inline
+def _two_taps(acc, rk, u0, u1, um, w0, w1, cnt):
+    """acc[m] <- (acc[m] + w0 (rk[u0 + m] - rk[um + m])) + w1 (rk[u1 + m] - rk[um + m]) for m < cnt (w1 = 0: one
+    tap; adding the zero w1 (...) changes no value)."""
+    for m in range(cnt):
+        u = np.uint64(m)
+        mb = rk[um + u]
+        acc[m] = (acc[m] + w0 * (rk[u0 + u] - mb)) + w1 * (rk[u1 + u] - mb)
+
+
 @jit
 def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
 
     Windowed Pearson: O(n d) by sliding co-moments along the diagonals of the (query, reference) window
-    grid; the co-moments of the columns j = i (mod w) are recomputed exactly at every step, so each
-    diagonal restarts from an exact value at least every w steps (bounded drift, cost O(n d) per step).
+    grid (C[i, j] from C[i-1, j-1]); the co-moments of the columns j = i (mod w), i.e. of the diagonals
+    j - i = 0 (mod w), are recomputed exactly at every step (``_exact_columns``, cost O(n d) per step). Every
+    other diagonal starts exactly (0 at column 0 or at step 0) and slides for fewer than n steps, so its
+    drift is bounded by the reference length, not the stream's. Allocates nothing (``online_update``).
     """
     d = pack.shape[1]
     n = pack.shape[2]
@@ -751,63 +843,7 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             hist[slot, k] = x_in
         if slot == 0:
             _exact_query_stats(hist, qstat, w)
-        # exact co-moments for the columns whose diagonal is due (win: the centred window, newest first)
-        win = np.empty(w)
-        for k in range(d):
-            ma = qstat[0, k]
-            for t in range(slot + 1):
-                win[t] = hist[slot - t, k] - ma
-            for t in range(slot + 1, w):
-                win[t] = hist[slot - t + w, k] - ma
-            c_new = cur[k]
-            bk = pack[0, k]
-            mbk = pack[1, k]
-            j = slot
-            if j < w - 1 and j < n:  # the one column whose window reaches before the reference's start
-                mb = mbk[j]
-                s = 0.0
-                for t in range(w):
-                    s += win[t] * (bk[max(j - t, 0)] - mb)
-                c_new[j] = s
-                j += w
-            # four columns at a time: four independent sums in one loop (each in its own order, so the
-            # same bits as one column at a time, without waiting on one addition chain)
-            while j + 3 * w < n:
-                j1 = j + w
-                j2 = j1 + w
-                j3 = j2 + w
-                mb0 = mbk[j]
-                mb1 = mbk[j1]
-                mb2 = mbk[j2]
-                mb3 = mbk[j3]
-                s0 = 0.0
-                s1 = 0.0
-                s2 = 0.0
-                s3 = 0.0
-                u0 = np.uint64(j)  # unsigned indices: no negative-index wrap-around code per tap
-                u1 = np.uint64(j1)
-                u2 = np.uint64(j2)
-                u3 = np.uint64(j3)
-                for t in range(w):
-                    wt = win[t]
-                    ut = np.uint64(t)
-                    s0 += wt * (bk[u0 - ut] - mb0)
-                    s1 += wt * (bk[u1 - ut] - mb1)
-                    s2 += wt * (bk[u2 - ut] - mb2)
-                    s3 += wt * (bk[u3 - ut] - mb3)
-                c_new[j] = s0
-                c_new[j1] = s1
-                c_new[j2] = s2
-                c_new[j3] = s3
-                j = j3 + w
-            while j < n:
-                mb = mbk[j]
-                s = 0.0
-                u0 = np.uint64(j)
-                for t in range(w):
-                    s += win[t] * (bk[u0 - np.uint64(t)] - mb)
-                c_new[j] = s
-                j += w
+        _exact_columns(hist, qstat, pack, cur, w, slot, dist)
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
         sa0 = 1.0 / math.sqrt(max(qstat[1, 0], 0.0) / (w - 1) + VAR_EPS)
         sa1 = 1.0 / math.sqrt(max(qstat[1, 1], 0.0) / (w - 1) + VAR_EPS)
@@ -948,10 +984,26 @@ def stream(query, i0, center, pack, metric, w, gamma, hist, qstat, comom, dist, 
         out[i] = center
 
 
+def _without_runtime(signature: str) -> Any:
+    """``njit(signature, cache=True, error_model="numpy", _nrt=False)``; ``_nrt`` is a private numba option,
+    so a numba that no longer knows it compiles the function with its runtime instead (the same results,
+    ~0.05-0.3 us more per call)."""
+    def wrap(func: Any) -> Any:
+        try:
+            return njit(signature, cache=True, error_model="numpy", _nrt=False)(func)
+        except KeyError as exc:  # numba: "Unrecognized options: {'_nrt'} ..."
+            if "_nrt" not in str(exc):
+                raise
+            return njit(signature, cache=True, error_model="numpy")(func)
+    return wrap
+
+
 # one signature (C-contiguous, writeable float64): an argument of any other type raises TypeError at the
 # call instead of compiling another specialisation, so ``OnlineOSDTW.update`` needs no type check of its
-# own on the fast path
-@njit("int64(float64[::1], float64[::1])", cache=True, error_model="numpy")
+# own on the fast path. ``_nrt=False`` (numba's option for compiling without its runtime): the two arrays are
+# unboxed without a meminfo each (a malloc and a free per call) and no view of the state is reference-counted
+# (atomic increments and decrements, ~0.3 us a call with the windowed Pearson); the call tree allocates nothing
+@_without_runtime("int64(float64[::1], float64[::1])")
 def online_update(x, state):
     """One step of Algorithm 2 on the flat ``state`` (``new_online_state``); returns the argmin of the new
     (rebased) row, -1 when ``x`` holds a NaN or a magnitude above ``MAX_ABS``, -2 when ``x`` is not of
