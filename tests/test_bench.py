@@ -98,21 +98,14 @@ def test_executor_arguments_are_checked():
 
 
 @pytest.mark.slow
-def test_ray_gives_the_same_results_and_retries_a_lost_worker(tmp_path):
-    ray = pytest.importorskip("ray")
+def test_ray_gives_the_same_results_and_retries_a_lost_worker(tmp_path, ray_instance):
     from pace_twin.bench.executors import RayExecutor
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024 * 1024,
-             runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in __import__("sys").path
-                                                                     if p and os.path.isdir(p))}})
-    try:
-        cells = _cells(tmp_path / "log.txt") + [
-            Cell("t", "dies", "test_bench:dies_once", {"marker": str(tmp_path / "marker")}, None, "d")]
-        with RayExecutor(2) as ex:  # uses the instance this test started
-            on_ray = run_cells(cells, tmp_path / "ray", ex, progress=False)
-        assert ray.is_initialized()
-    finally:
-        ray.shutdown()
+    cells = _cells(tmp_path / "log.txt") + [
+        Cell("t", "dies", "test_bench:dies_once", {"marker": str(tmp_path / "marker")}, None, "d")]
+    with RayExecutor(2) as ex:  # uses the instance already started (the shared one), and leaves it open
+        on_ray = run_cells(cells, tmp_path / "ray", ex, progress=False)
+    assert ray_instance.is_initialized()
     with LocalExecutor(2) as ex:
         local = run_cells(cells[:-1], tmp_path / "local", ex, progress=False)
     assert on_ray.failures == []

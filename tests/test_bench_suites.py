@@ -7,12 +7,15 @@ inherit it).
 
 import json
 import os
-import sys
 
 import numpy as np
 import pytest
 
 from pace_twin.bench import LocalExecutor, run_suite, suite_config
+
+# the Ray test reads the module fixture `quick_run`: the whole file runs where the shared Ray instance is
+# (tests/conftest.py)
+pytestmark = pytest.mark.xdist_group("ray")
 
 PLUGIN = "test_bench_suites:NearestSampleEstimator"
 BROKEN = "test_bench_suites:RaisingEstimator"
@@ -150,20 +153,13 @@ def test_bench_command_rejects_an_unknown_estimator(capsys):
 
 
 @pytest.mark.slow
-def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run):
-    ray = pytest.importorskip("ray")
+def test_ray_and_the_local_pool_give_identical_tables(tmp_path, quick_run, ray_instance):
     from pace_twin.bench import RayExecutor
 
     config, local_out, _ = quick_run
     config = config.replace(parts=("phase", "completion", "robustness", "assembly", "twin", "findings"))
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024 * 1024,
-             runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p and os.path.isdir(p)),
-                                       "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1"}})
-    try:
-        with RayExecutor(2) as ex:
-            result = run_suite(config, tmp_path, executor=ex, progress=False)
-    finally:
-        ray.shutdown()
+    with RayExecutor(2) as ex:
+        result = run_suite(config, tmp_path, executor=ex, progress=False)
     assert [f["id"] for f in result.failures] == [] and result.manifest["executor"]["name"] == "ray"
     on_ray = tables(tmp_path)
     # the leaderboard (latencies: machine-dependent) is not run on Ray here; the video part has no table

@@ -13,6 +13,7 @@ from pace_twin.bench.report import Report, Table
 PLUGIN = "test_bench_suites:NearestSampleEstimator"
 
 
+@pytest.mark.slow
 def test_leaderboard_scores_builtins_and_a_plugin_in_one_table(tmp_path):
     config = suite_config("leaderboard", estimators=[PLUGIN], base_estimators=("nominal", "os-dtw-wp"),
                           actions=("rail_placing",), test_limit=1, leaderboard_seeds=2, assembly_chunk=2,

@@ -439,22 +439,18 @@ def test_suite_outputs_do_not_follow_a_directory_symlink_out_of_out(tmp_path):
 
 
 @pytest.mark.slow
-def test_ray_charges_a_lost_worker_to_its_task_only_and_cancels_a_hanging_one(tmp_path):
-    ray = pytest.importorskip("ray")
+def test_ray_charges_a_lost_worker_to_its_task_only_and_cancels_a_hanging_one(tmp_path, ray_instance):
     from pace_twin.bench.executors import RayExecutor
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, object_store_memory=128 * 1024 * 1024,
-             runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p and os.path.isdir(p))}})
-    try:
-        # the hanging cell first: its timeout runs out while the other slot runs the rest
-        cells = [_cell("hang", "hang")] + [_cell("ok", f"ok{i}") for i in range(3)] + [_cell("die", "die")]
-        with RayExecutor(2, max_retries=1, cell_timeout=20.0) as ex:
-            run = run_cells(cells, tmp_path, ex, progress=False)
-    finally:
-        ray.shutdown()
+    # the hanging cell first: its timeout runs out while the other slot runs the rest. Ray's timeout counts
+    # from submission, so each healthy cell must finish within it: the lost one's retry waits for a fresh
+    # Ray worker (1-3 s here); 10 s leaves room for a loaded machine without waiting out 20
+    cells = [_cell("hang", "hang")] + [_cell("ok", f"ok{i}") for i in range(3)] + [_cell("die", "die")]
+    with RayExecutor(2, max_retries=1, cell_timeout=10.0) as ex:
+        run = run_cells(cells, tmp_path, ex, progress=False)
     failed = {f["label"]: f["traceback"] for f in run.failures}
     assert sorted(failed) == ["die", "hang"]
-    assert "cell timeout of 20 s" in failed["hang"] and "cell timeout" not in failed["die"]
+    assert "cell timeout of 10 s" in failed["hang"] and "cell timeout" not in failed["die"]
     assert sorted(r["result"]["label"] for r in run.results.values()) == ["ok0", "ok1", "ok2"]
 
 

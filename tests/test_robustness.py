@@ -83,6 +83,7 @@ def test_perturbations_are_seeded_and_checked(sample):
         levels_of("offset", "medium")
 
 
+@pytest.mark.slow
 def test_robustness_suite_scores_every_estimator_per_level(tmp_path):
     config = suite_config("robustness", estimators=(PLUGIN,), actions=("rail_placing",),
                           base_estimators=("nominal", "os-dtw-eu"), test_limit=2, robustness_levels="quick")
