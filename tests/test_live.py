@@ -388,8 +388,9 @@ def test_live_estimate_on_the_network_matches_replay(tmp_path):
                            "--out", str(tmp_path / "net.jsonl")], stderr=subprocess.PIPE, text=True, env=env)
     assert "listening on 127.0.0.1:" + port in rx.stderr.readline()
     assert main(["live", "send", "demo:screw_placing", "--port", port, "--speed", "50"]) == 0
-    assert rx.wait(timeout=60) == 0
+    # the replay while the listener waits out its 2 s without data
     assert main([*estimate, "--replay", "demo:screw_placing", "--out", str(tmp_path / "file.jsonl")]) == 0
+    assert rx.wait(timeout=60) == 0
     net = (tmp_path / "net.jsonl").read_text()
     assert net == (tmp_path / "file.jsonl").read_text() and len(net.splitlines()) > 100
 
