@@ -57,6 +57,35 @@ def test_a_hanging_cell_times_out_and_its_worker_is_replaced(tmp_path):
     assert sorted(r["result"]["label"] for r in run.results.values()) == ["a", "b"]
 
 
+_ORPHANED_WORKER = """
+import multiprocessing as mp, sys
+sys.path.insert(0, sys.argv[1])
+from pace_twin.bench.cells import Cell
+from pace_twin.bench.executors import _worker_main
+if __name__ == "__main__":
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    worker = ctx.Process(target=_worker_main, args=(child, {}))
+    worker.start()
+    child.close()
+    parent.send(Cell("t", "x", "hostile_plugins:ok", {}, None, "a").to_dict())
+    parent.close()  # gone before the worker can report (as an interrupted parent is)
+    worker.join(60)
+    print("exit", worker.exitcode)
+"""
+
+
+def test_a_worker_whose_parent_is_gone_exits_quietly_when_it_reports():
+    # an interrupted suite's worker that finishes its cell after the parent closed the pipe: no
+    # BrokenPipeError traceback on the terminal (the SIGINT test forbids one), a clean exit
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": "egl"}
+    done = subprocess.run([sys.executable, "-c", _ORPHANED_WORKER, str(HOSTILE)], capture_output=True,
+                          text=True, env=env, cwd=ROOT, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["exit", "0"], done.stderr
+    assert "Traceback" not in done.stderr
+
+
 #: the CLI, with SIGINT at Python's default handler (see the SIGINT test)
 _CLI = ("-c", "import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
               "sys.argv[0] = 'pace-twin'; runpy.run_module('pace_twin', run_name='__main__')")

@@ -105,7 +105,11 @@ def _worker_main(conn, env: dict[str, str]) -> None:
             return
         if cell_dict is None:
             return
-        conn.send(execute_cell(cell_dict))
+        record = execute_cell(cell_dict)
+        try:
+            conn.send(record)
+        except OSError:  # BrokenPipeError: the parent is gone (interrupted), nobody is left to report to
+            return
 
 
 class _Worker:
