@@ -29,7 +29,7 @@ Layouts
   (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
   ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``);
   ``pack[WP_ROWS:]``, read as (d, S): b and mb de-interleaved by index mod w (``wp_reference_pack``), so the
-  exact co-moments of the columns j = i (mod w) read contiguous runs. The streaming step reads planes 2-5
+  exact co-moments of the columns due at step i (j = 2 i (mod w)) read contiguous runs. The streaming step reads planes 2-5
   and the rows; planes 0 and 1 are the reference and its window means as such.
 Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
 (n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
@@ -723,27 +723,28 @@ def _tap(hist, slot, t, w, k, ma):
 
 
 @_inline
-def _exact_columns(hist, qstat, pack, cur, w, slot, acc):
-    """Exact co-moments of the columns j = slot + m w into ``cur`` (d, n): for each, the sum over the taps
-    t = 0 .. w-1, in that order, of win[t] (b_{max(j-t, 0)} - mb_j), win the centred query window newest first
-    (``_tap``). All the columns of one residue at once, from the pack's de-interleaved rows
-    (``wp_reference_pack``): a vectorised loop over the columns, two taps per pass, each column with its own
-    sum in the same order (the same bits as one column at a time). Tap t reads row slot - t from column 1 on
-    (t <= slot), else row slot - t + w from column 0. ``acc`` (>= ceil(n / w),): scratch."""
+def _exact_columns(hist, qstat, pack, cur, w, slot, r, acc):
+    """Exact co-moments of the columns j = r + m w (0 <= r < w) into ``cur`` (d, n): for each, the sum over
+    the taps t = 0 .. w-1, in that order, of win[t] (b_{max(j-t, 0)} - mb_j), win the centred query window
+    newest first (``_tap``; the newest sample at row ``slot`` of the ring buffer). All the columns of one
+    residue at once, from the pack's de-interleaved rows (``wp_reference_pack``): a vectorised loop over the
+    columns, two taps per pass, each column with its own sum in the same order (the same bits as one column
+    at a time). Tap t reads row r - t from column 1 on (t <= r), else row r - t + w from column 0. ``acc``
+    (>= ceil(n / w),): scratch."""
     d, n = cur.shape
-    if slot >= n:
+    if r >= n:
         return
     length = _wp_row_length(n, w)
     cols = length - 1
-    cnt = cols if slot + (cols - 1) * w < n else cols - 1
+    cnt = cols if r + (cols - 1) * w < n else cols - 1
     rows = pack[WP_ROWS:].reshape((d, -1))
-    o_mb = (w + slot) * length
+    o_mb = (w + r) * length
     for k in range(d):
         ma = qstat[0, k]
         rk = rows[k]
         for m in range(cnt):
             acc[m] = 0.0
-        for lo, hi, o in ((0, slot + 1, slot * length + 1), (slot + 1, w, (w - 1) * length)):
+        for lo, hi, o in ((0, r + 1, r * length + 1), (r + 1, w, (w - 1) * length)):
             # taps lo .. hi-1 read consecutive rows downwards, from offset o
             t = lo
             while t + 1 < hi:
@@ -756,7 +757,7 @@ def _exact_columns(hist, qstat, pack, cur, w, slot, acc):
                 _two_taps(acc, rk, np.uint64(o), np.uint64(o), np.uint64(o_mb), _tap(hist, slot, t, w, k, ma), 0.0,
                           cnt)
         for m in range(cnt):
-            cur[k, slot + m * w] = acc[m]
+            cur[k, r + m * w] = acc[m]
 
 
 @_inline
@@ -774,10 +775,13 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
 
     Windowed Pearson: O(n d) by sliding co-moments along the diagonals of the (query, reference) window
-    grid (C[i, j] from C[i-1, j-1]); the co-moments of the columns j = i (mod w), i.e. of the diagonals
-    j - i = 0 (mod w), are recomputed exactly at every step (``_exact_columns``, cost O(n d) per step). Every
-    other diagonal starts exactly (0 at column 0 or at step 0) and slides for fewer than n steps, so its
-    drift is bounded by the reference length, not the stream's. Allocates nothing (``online_update``).
+    grid (C[i, j] from C[i-1, j-1]); at step i the co-moments of the columns j = 2 i (mod w), i.e. of the
+    diagonals j - i = i (mod w), are recomputed exactly (``_exact_columns``, n / w columns: cost O(n d) per
+    step). The diagonal residue due cycles through all w residues in w steps, so every diagonal restarts
+    from an exact value at least every w steps (or starts exactly, 0 at column 0 or at step 0, fewer than w
+    steps before): each distance carries at most w - 1 slide steps of rounding, whatever the stream's
+    length. The query window's mean and sum of squares are recomputed exactly every w steps (i = 0 mod w).
+    Allocates nothing (``online_update``).
     """
     d = pack.shape[1]
     n = pack.shape[2]
@@ -843,7 +847,7 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             hist[slot, k] = x_in
         if slot == 0:
             _exact_query_stats(hist, qstat, w)
-        _exact_columns(hist, qstat, pack, cur, w, slot, dist)
+        _exact_columns(hist, qstat, pack, cur, w, slot, 2 * slot % w, dist)
     if d == 3:  # hand positions: one fused pass (same operations in the same order as below)
         sa0 = 1.0 / math.sqrt(max(qstat[1, 0], 0.0) / (w - 1) + VAR_EPS)
         sa1 = 1.0 / math.sqrt(max(qstat[1, 1], 0.0) / (w - 1) + VAR_EPS)
