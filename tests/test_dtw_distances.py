@@ -2,8 +2,11 @@
 
 import numpy as np
 import pytest
+from numba import njit
 
 from pace_twin.dtw import OnlineOSDTW, WindowedPearson, distance_matrix, distance_row, open_end_phases, pair_distance
+from pace_twin.dtw import _kernels
+from pace_twin.dtw.distances import reference_pack
 
 
 def _direct_wp(a_hist, b_hist, w):
@@ -50,6 +53,81 @@ def test_sliding_windowed_pearson_after_1e5_streamed_steps():
     est.update(stream[-1] + 0.5)
     hist = np.vstack([stream[-w + 1 :], stream[-1] + 0.5])
     np.testing.assert_allclose(est.distance_row, distance_row(hist, ref, WindowedPearson(w)), atol=1e-9)
+
+
+@pytest.mark.parametrize("w", [2, 3, 5, 20])
+def test_every_diagonal_restarts_exactly_within_w_steps(w):
+    """A perturbation of every sliding co-moment is gone, bit for bit, w steps later and not before (n >= 2 w):
+    each diagonal of the window grid is recomputed exactly (or restarts from 0 at column 0) at least once
+    every w steps, so no rounding outlives w - 1 slide steps, however long the stream. Every residue of the
+    step at which the perturbation lands; references shorter than the window and longer."""
+    rng = np.random.default_rng(w)
+    for n in (7, 37, 60):
+        ref = np.cumsum(rng.normal(scale=0.05, size=(n, 3)), axis=0)
+        query = np.cumsum(rng.normal(scale=0.05, size=(3 * w + 1, 3)), axis=0)
+        pack, code, _ = reference_pack(ref, WindowedPearson(w))
+        for i0 in range(w, 2 * w):
+            clean, dirty = _kernels._new_state(3, n, code, w), _kernels._new_state(3, n, code, w)
+            a, b = np.empty(n), np.empty(n)
+            for i in range(i0 + w + 1):
+                _kernels.distance_step(query[i], i, pack, code, w, *clean, a)
+                _kernels.distance_step(query[i], i, pack, code, w, *dirty, b)
+                if i == i0:  # the co-moments the next step slides
+                    dirty[2][i % 2] += rng.normal(size=(3, n))
+                elif i == i0 + w - 1 and n >= 2 * w:
+                    assert not np.array_equal(b, a), (n, i0)
+            np.testing.assert_array_equal(b, a, err_msg=f"n {n} perturbed at step {i0}")
+
+
+@njit(error_model="numpy")
+def _worst_wp_error(query, ref, pack, w, stride):
+    """max |streamed distance - direct formula| over the steps i = 0 (mod stride) and the last 2 w steps."""
+    m, d = query.shape
+    n = ref.shape[0]
+    hist, qstat, comom = _kernels._new_state(d, n, _kernels.WINDOWED_PEARSON, w)
+    dist = np.empty(n)
+    window = np.empty((w, d))
+    worst = 0.0
+    for i in range(m):
+        _kernels.distance_step(query[i], i, pack, _kernels.WINDOWED_PEARSON, w, hist, qstat, comom, dist)
+        if i % stride == 0 or i >= m - 2 * w:
+            for t in range(w):
+                window[t] = query[max(i - w + 1 + t, 0)]
+            worst = max(worst, np.abs(dist - _kernels.wp_direct_row(window, ref, w)).max())
+    return worst
+
+
+def long_streams(n, m, seed):
+    """(reference (n, 3), [random walk, warped copy, stationary hand] (m, 3) each), as benchmarks/dtw_speed.py
+    builds them: the copy follows the reference at twice its speed on a warped time axis, over and over."""
+    rng = np.random.default_rng(seed)
+    ref = np.cumsum(rng.normal(scale=0.05, size=(n, 3)), axis=0)
+    walk = np.cumsum(rng.normal(scale=0.05, size=(m, 3)), axis=0)
+    cycle = max(2, n // 2)
+    idx = ((np.arange(m) % cycle) / (cycle - 1)) ** 1.4 * (n - 1)
+    copy = np.stack([np.interp(idx, np.arange(n), ref[:, k]) for k in range(3)], axis=1)
+    copy += 0.003 * rng.normal(size=copy.shape)
+    still = ref[n // 3] + 0.002 * rng.normal(size=(m, 3))
+    return ref, [walk, copy, still]
+
+
+#: max |streamed - direct| over these 20 000-sample streams (n = 400; distances lie in [0, 6]): about twice the
+#: largest measured with every diagonal restarted at least every w steps (1.7e-8, 1.7e-10, 4.5e-12, 1.1e-11,
+#: 4.0e-12, 9.9e-13 for w = 2 .. 50), below what the schedule that restarted only the diagonals j - i = 0
+#: (mod w) gave (6.2e-7, 1.7e-9, 3.1e-11, 3.9e-11, 2.0e-11, 3.3e-12; benchmarks/RESULTS.md, "WP diagonal
+#: restarts"). The rest is the slide's conditioning, not drift: a co-moment of a window whose spread shrinks
+#: a lot within w - 1 steps keeps the rounding of the larger one (one slide step at w = 2 already costs ~1e-8).
+SLIDE_BOUND = {2: 4e-8, 3: 4e-10, 5: 1e-11, 10: 2.5e-11, 20: 8e-12, 50: 2e-12}
+
+
+@pytest.mark.parametrize("w", sorted(SLIDE_BOUND))
+def test_streamed_windowed_pearson_over_20000_samples(w):
+    """The streamed distances against the direct formula (``wp_direct_row``) over 20 000 samples of the
+    three stream shapes, at every 7th step and the last 2 w (every residue of the restart schedule)."""
+    ref, streams = long_streams(400, 20_000, seed=w)
+    pack, _, _ = reference_pack(ref, WindowedPearson(w))
+    for stream in streams:
+        assert _worst_wp_error(stream, ref, pack, w, 7) <= SLIDE_BOUND[w]
 
 
 def test_windowed_pearson_is_offset_and_gain_invariant():

@@ -1,6 +1,9 @@
 """The online row kernels equal the frozen pre-issue-18 copy (tests/dtw_legacy.py) to 1e-12, on the three
 stream shapes the speed benchmark uses: a random walk, a warped copy of the reference, a stationary hand;
-the offline value equals the plain recursion (tests/dtw_reference.py) to 1e-12 on the same shapes."""
+the offline value equals the plain recursion (tests/dtw_reference.py) to 1e-12 on the same shapes. The
+windowed Pearson's distances now restart every diagonal of the window grid (the frozen copy restarted only
+j - i = 0 (mod w)): they are compared with the direct formula, and its rows and phases with the frozen
+copy's (still within 1e-12 and identical on these streams)."""
 
 import dtw_legacy
 import numpy as np
@@ -16,7 +19,7 @@ from pace_twin.dtw import (
     soft_dtw,
     soft_dtw_alignment,
 )
-from pace_twin.dtw.distances import reference_pack
+from pace_twin.dtw.distances import _padded_window, reference_pack
 
 
 def _walk(rng, m, d=3, scale=0.05):
@@ -117,19 +120,32 @@ def test_any_sample_type_takes_the_same_path():
 
 
 @pytest.mark.parametrize("w", [2, 3, 5, 20, 50])
-def test_windowed_pearson_distances_are_bit_identical(w):
-    """Every residue of the exact recompute (streams longer than 2 w), references shorter than the window,
-    as long as it, one longer, multiples of it and not."""
+def test_windowed_pearson_distances_no_farther_from_the_direct_formula(w):
+    """The streamed distances restart every diagonal of the window grid at least every w steps, the frozen
+    kernels only those with j - i = 0 (mod w), so they are no longer bit-identical: on each stream, the
+    largest distance from the direct formula (``wp_direct_row``) is at most the frozen kernels' (over all the
+    streams of a window, and on each where either exceeds 1e-13: below it, on streams too short for the two
+    schedules to part, both are at the rounding of the direct formula itself; distances lie in [0, 6]). The
+    long-stream bounds are in ``tests/test_dtw_distances.py``. Every residue
+    of the exact recompute (streams longer than 2 w), references shorter than the window, as long as it, one
+    longer, multiples of it and not."""
+    all_old = all_new = 0.0
     for n, m in [(7, 40), (20, 60), (21, 60), (60, 130), (401, 110)]:
-        for _, ref, query in stream_shapes(w + n, n, m):
+        for name, ref, query in stream_shapes(w + n, n, m):
             pack, code, _ = reference_pack(ref, WindowedPearson(w))
             old_state = _kernels._new_state(3, n, code, w)
             new_state = _kernels._new_state(3, n, code, w)
             old, new = np.empty(n), np.empty(n)
+            worst_old = worst_new = 0.0
             for i in range(m):
                 dtw_legacy.distance_step(query[i], i, pack, code, w, *old_state, old)
                 _kernels.distance_step(query[i], i, pack, code, w, *new_state, new)
-                np.testing.assert_array_equal(new, old)
+                direct = _kernels.wp_direct_row(_padded_window(query[: i + 1], w), ref, w)
+                worst_old = max(worst_old, float(np.abs(old - direct).max()))
+                worst_new = max(worst_new, float(np.abs(new - direct).max()))
+            assert worst_new <= max(worst_old, 1e-13), (name, n, worst_new, worst_old)
+            all_old, all_new = max(all_old, worst_old), max(all_new, worst_new)
+    assert all_new <= all_old
 
 
 @pytest.mark.parametrize("metric", [_kernels.EUCLIDEAN, _kernels.SQEUCLIDEAN])
