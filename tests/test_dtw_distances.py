@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 from numba import njit
 
-from pace_twin.dtw import OnlineOSDTW, WindowedPearson, distance_matrix, distance_row, open_end_phases, pair_distance
-from pace_twin.dtw import _kernels
+from pace_twin.dtw import (
+    OnlineOSDTW,
+    WindowedPearson,
+    _kernels,
+    distance_matrix,
+    distance_row,
+    open_end_phases,
+    pair_distance,
+)
 from pace_twin.dtw.distances import reference_pack
 
 

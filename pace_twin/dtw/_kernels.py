@@ -29,8 +29,8 @@ Layouts
   (``1 / ((w - 1) * sqrt(var_j + 1e-12))``), ``pack[3] = b_j - mb_{j-1}``, ``pack[4] = b_{j-w} - mb_{j-1}``,
   ``pack[5] = (b_j - b_{j-w}) / w`` (out-of-range indices are padded with the first sample; ``mb_{-1} = b_0``);
   ``pack[WP_ROWS:]``, read as (d, S): b and mb de-interleaved by index mod w (``wp_reference_pack``), so the
-  exact co-moments of the columns due at step i (j = 2 i (mod w)) read contiguous runs. The streaming step reads planes 2-5
-  and the rows; planes 0 and 1 are the reference and its window means as such.
+  exact co-moments of the columns due at step i (j = 2 i (mod w), ``distance_step``) read contiguous runs. The
+  streaming step reads planes 2-5 and the rows; planes 0 and 1 are the reference and its window means as such.
 Online stream (``OnlineOSDTW``): one flat float64 array (``new_online_state``, ``_state_views``): a header
 (n, d, pack planes, metric, window, step, argmin, gamma), the pack, the distance row, the cost row, the
 row scratch (5 n), then the windowed Pearson's stream state; ``online_update`` (one explicit signature) and
