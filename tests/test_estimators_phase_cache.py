@@ -1,5 +1,6 @@
 """The on-disk phase-stream cache: hits equal fresh computation; any change of estimator, parameters,
-data, code or stream is a miss; broken entries are recomputed; plug-ins and PACE_TWIN_CACHE=off bypass it."""
+data, code or stream is a miss; broken entries and packs are recomputed; plug-ins and PACE_TWIN_CACHE=off
+bypass it; packing at exit serves a fingerprint's streams from one file and loses none."""
 
 import sys
 from pathlib import Path
@@ -30,6 +31,15 @@ def _prepared(name, ref, training, dt=0.1, **params):
 
 def _entries(tmp_path):
     return sorted((tmp_path / "pace-twin-cache" / "phases").rglob("*.f64"))
+
+
+def _packs(tmp_path):
+    return sorted((tmp_path / "pace-twin-cache" / "phases").rglob(phase_cache.PACK_NAME))
+
+
+def _new_process(monkeypatch):
+    """This process's cache state as a fresh process has it: no pack read, nothing pending."""
+    monkeypatch.setattr(phase_cache, "_PACKS", {})
 
 
 class Counting(BaseEstimator):
@@ -79,6 +89,16 @@ def test_any_change_is_a_miss(tmp_path, monkeypatch):
     changed["attribute"] = retuned
     fps = {k: phase_cache.estimator_fingerprint(e) for k, e in changed.items()}
     assert fp not in fps.values() and len(set(fps.values())) == len(fps)
+    # changed after its fingerprint was taken (and memoised): a new fingerprint too
+    later = _prepared("os-dtw-wp", ref, training, gamma=0.5, window=10)
+    assert phase_cache.estimator_fingerprint(later) == fp
+    later.gamma = 0.25
+    assert phase_cache.estimator_fingerprint(later) == fps["attribute"]
+    later.gamma = 0.5
+    later.params["gamma"] = 0.75  # the parameters changed in place
+    assert phase_cache.estimator_fingerprint(later) not in (fp, *fps.values())
+    later.params["gamma"] = 0.5
+    assert phase_cache.estimator_fingerprint(later) == fp
     # the metric: Euclidean and squared Euclidean can give different phases, so they must never share entries
     # (before 1bbb850 they had one fingerprint, and whichever ran first served the other)
     eu, sq = (make("os-dtw-eu", action="rail_placing") for _ in range(2))
@@ -299,3 +319,106 @@ def test_training_the_suites_and_tuning_share_one_cache(tmp_path, monkeypatch):
     assert len(_entries(tmp_path)) == n_tuned
     with pytest.raises(pytest.fail.Exception, match="computed despite a cache hit"):  # a new parameter: a miss
         objective({"gamma": 0.5, "window": 11})
+
+
+def test_packing_serves_a_fingerprints_streams_from_one_file(tmp_path, monkeypatch):
+    """At exit (``flush``) the loose entries become one pack per fingerprint; a fresh process reads every
+    stream from it, computing none; a stream computed later is merged into the same pack."""
+    ref, training, streams = _data(7)
+    names = ("os-dtw-wp", "oe-dtw-eu")
+    first = {name: estimate_phases(_prepared(name, ref, training), streams) for name in names}
+    assert len(_entries(tmp_path)) == 4 and _packs(tmp_path) == []
+    phase_cache.flush()
+    assert _entries(tmp_path) == [] and len(_packs(tmp_path)) == 2
+    _new_process(monkeypatch)
+    more = streams[0][::2].copy()
+    with monkeypatch.context() as m:
+        _forbid_computing(m)
+        for name in names:
+            for a, b in zip(first[name], estimate_phases(_prepared(name, ref, training), streams)):
+                np.testing.assert_array_equal(a, b)
+        # a changed estimator misses even with the pack there
+        assert phase_cache.cached_phases(phase_cache.estimator_fingerprint(
+            _prepared("os-dtw-wp", ref, training, gamma=0.31)), streams[0]) is None
+        assert phase_cache.cached_phases(phase_cache.estimator_fingerprint(_prepared("os-dtw-wp", ref, training)),
+                                         more) is None
+    late = estimate_phases(_prepared("os-dtw-wp", ref, training), [more])[0]
+    assert len(_entries(tmp_path)) == 1
+    phase_cache.flush()
+    assert _entries(tmp_path) == [] and len(_packs(tmp_path)) == 2
+    _new_process(monkeypatch)
+    _forbid_computing(monkeypatch)
+    got = estimate_phases(_prepared("os-dtw-wp", ref, training), [*streams, more])
+    for a, b in zip([*first["os-dtw-wp"], late], got):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_packers_lose_no_entry(tmp_path, monkeypatch):
+    """Two processes computing streams of one fingerprint both pack at exit: the pack holds both sets; loose
+    entries a killed process never packed are merged by the next packer."""
+    ref, training, streams = _data(8)
+    extra = [streams[0][::2].copy(), streams[1][::3].copy()]
+    est = _prepared("os-dtw-eu", ref, training)
+    want = estimate_phases(est, [*streams, *extra], names=None)
+    _new_process(monkeypatch)  # process A computed streams[0]
+    for path in _entries(tmp_path):
+        path.unlink()
+    estimate_phases(_prepared("os-dtw-eu", ref, training), streams[:1])
+    a_state = phase_cache._PACKS
+    _new_process(monkeypatch)  # process B computed streams[1], and packed first
+    estimate_phases(_prepared("os-dtw-eu", ref, training), streams[1:2])
+    phase_cache.flush()
+    monkeypatch.setattr(phase_cache, "_PACKS", a_state)  # then A packs
+    phase_cache.flush()
+    _new_process(monkeypatch)  # a killed process left extra[0] loose; C computes extra[1] and packs
+    estimate_phases(_prepared("os-dtw-eu", ref, training), extra[:1])
+    _new_process(monkeypatch)
+    estimate_phases(_prepared("os-dtw-eu", ref, training), extra[1:])
+    phase_cache.flush()
+    assert _entries(tmp_path) == [] and len(_packs(tmp_path)) == 1
+    _new_process(monkeypatch)
+    _forbid_computing(monkeypatch)
+    for a, b in zip(want, estimate_phases(_prepared("os-dtw-eu", ref, training), [*streams, *extra])):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "longer", "one bit", "values", "loose entry's format",
+                                    "another fingerprint's pack", "header only", "index past the end"])
+def test_a_damaged_pack_is_a_miss_and_is_rewritten(damage, tmp_path, monkeypatch):
+    ref, training, streams = _data(9)
+    good = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)
+    estimate_phases(_prepared("os-dtw-wp", ref, training), streams)
+    phase_cache.flush()
+    fp = phase_cache.estimator_fingerprint(_prepared("os-dtw-eu", ref, training))
+    pack = next(p for p in _packs(tmp_path) if p.parent.name == fp)
+    other = next(p for p in _packs(tmp_path) if p != pack)
+    data = pack.read_bytes()
+    head = len(phase_cache.PACK_MAGIC) + phase_cache._CHECKSUM
+    nan = np.full((len(data) - head - 8 - 2 * phase_cache._INDEX.itemsize) // 8, np.nan).tobytes()
+    damaged = {"truncated": data[:-3], "empty": b"", "longer": data + b"\0" * 8,
+               "one bit": _flip_last_payload_byte(data),
+               "values": data[:len(data) - len(nan)] + nan,
+               "loose entry's format": phase_cache.MAGIC + data[len(phase_cache.MAGIC):],
+               "another fingerprint's pack": other.read_bytes(),
+               "header only": data[:head],
+               "index past the end": data[:head] + (10**6).to_bytes(8, "little") + data[head + 8:]}[damage]
+    pack.write_bytes(damaged)
+    _new_process(monkeypatch)
+    assert all(phase_cache.cached_phases(fp, s) is None for s in streams)
+    again = estimate_phases(_prepared("os-dtw-eu", ref, training), streams)  # recomputed, equal
+    for a, b in zip(good, again):
+        np.testing.assert_array_equal(a, b)
+    phase_cache.flush()
+    assert pack.read_bytes() == data  # rewritten whole
+
+
+def test_pack_keys_are_the_whole_digests():
+    """Stream digests ending in zero bytes keep them (a fixed-width bytes field would strip them)."""
+    rng = np.random.default_rng(0)
+    entries = {bytes(15) + b"\0": rng.random(3), b"\x07" + bytes(15): rng.random(5), bytes(range(16)): np.empty(0)}
+    name = "f" * 32 + "/" + phase_cache.PACK_NAME
+    index, payload = phase_cache._parse_pack(phase_cache._pack_bytes(name, entries), name)
+    assert set(index) == set(entries)
+    for digest, phases in entries.items():
+        offset, length = index[digest]
+        np.testing.assert_array_equal(payload[offset:offset + length], phases)
