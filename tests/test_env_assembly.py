@@ -175,3 +175,35 @@ def test_decision_accepts_integral_zero_or_one_only():
     for bad in (0.5, 2, -1, "1", None, np.array([0, 1])):
         with pytest.raises(ValueError, match="action"):
             decision(bad)
+
+
+def test_without_info_the_same_episodes_and_what_training_makes(env):
+    """``info=False`` (what PPO training makes, without gym.make's wrappers) gives the same observations,
+    rewards and flags, truncation at max_decisions included, and an empty info; render still works."""
+    from pace_twin.policies.ppo import training_env
+
+    lean = training_env(estimator=env.estimator)
+    assert isinstance(lean, PaceAssemblyEnv) and not lean.with_info and lean.max_decisions == env.max_decisions
+    for seed in (0, 7, 11):
+        rng = np.random.default_rng(seed)
+        o1, _ = env.reset(seed=seed)
+        o2, info = lean.reset(seed=seed)
+        np.testing.assert_array_equal(o1, o2)
+        assert info == {}
+        steps, done = 0, False
+        while not done:
+            a = 0 if seed == 11 else int(rng.integers(2))  # seed 11: never assists, truncated
+            full, short = env.step(a), lean.step(a)
+            np.testing.assert_array_equal(full[0], short[0])
+            assert full[1:4] == short[1:4] and short[4] == {}
+            done, steps = full[2] or full[3], steps + 1
+    assert full[3] and not full[2] and steps == lean.max_decisions
+    with pytest.raises(RuntimeError, match="the episode is over"):
+        lean.step(0)
+    shown = PaceAssemblyEnv(render_mode="ansi", info=False)
+    shown.reset(seed=3)
+    shown.step(0)
+    full = PaceAssemblyEnv(render_mode="ansi")
+    full.reset(seed=3)
+    full.step(0)
+    assert shown.render() == full.render()

@@ -59,6 +59,9 @@ class PaceAssemblyEnv(gym.Env):
             ``max_episode_steps`` is 100 too: pass ``max_episode_steps=`` to ``gym.make`` with a larger one).
         render_mode: ``"ansi"`` (``render()`` returns the state as text), ``"rgb_array"`` (the twin's
             progress HUD drawn from the state: what ``stable_baselines3``'s ``make_vec_env`` asks for) or None.
+        info: False: ``reset`` and ``step`` return an empty ``info`` and build none (PPO training: learning
+            reads none, and SB3's DummyVecEnv deep-copies every one); observations, rewards and flags are
+            the same.
 
     Observation (12,) float32 and ``Discrete(2)`` actions: see :mod:`pace_twin.envs.spaces`.
     ``info``: a :class:`~pace_twin.tasks.records.StepInfo`: ``waits`` (per joint action running human/robot
@@ -74,7 +77,7 @@ class PaceAssemblyEnv(gym.Env):
 
     def __init__(self, estimator: str = DEFAULT_ESTIMATOR, estimator_params: dict | None = None, phase: bool = True,
                  lam: float = 3.0, split: str = "train", dataset=None, durations: DurationModel | None = None,
-                 max_decisions: int = MAX_DECISIONS, render_mode: str | None = None):
+                 max_decisions: int = MAX_DECISIONS, render_mode: str | None = None, info: bool = True):
         super().__init__()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: expected one of {self.metadata['render_modes']} or None, got {render_mode!r}")
@@ -94,6 +97,7 @@ class PaceAssemblyEnv(gym.Env):
         self.estimator = estimator
         self.estimator_params = dict(estimator_params or {})
         self.use_phase = bool(phase)
+        self.with_info = bool(info)
         self.lam = float(lam)
         self.max_decisions = max_decisions
         self.durations = durations if durations is not None else default_durations(dataset, split)
@@ -121,12 +125,15 @@ class PaceAssemblyEnv(gym.Env):
         self._sim = Collaboration(self.episode, lam=self.lam, max_decisions=self.max_decisions)
         self._cost = 0.0
         self._episode_streams = {}
+        self._last_decision = None
+        if not self.with_info:
+            self._info = None
+            return self._observation()[0], {}
         obs, info = self._observe()
         info["timeline"] = self.episode.to_dict()
         info["demonstrations"] = dict(self.demonstrations)
         info["episode_seed"] = episode_seed
         self._info = info
-        self._last_decision = None
         return obs, info
 
     def step(self, action):
@@ -138,6 +145,8 @@ class PaceAssemblyEnv(gym.Env):
         tr = self._sim.decide(a)
         self._last_decision = a
         self._cost -= tr.reward
+        if not self.with_info:
+            return self._observation()[0], float(tr.reward), tr.terminated, self._sim.truncated, {}
         obs, info = self._observe()
         info["robot_idle"], info["human_idle"] = tr.robot_idle, tr.human_idle
         self._info = info
@@ -150,7 +159,7 @@ class PaceAssemblyEnv(gym.Env):
             return None
         if self._sim is None:
             raise RuntimeError("PaceAssemblyEnv.render: call reset() first")
-        i = self._info
+        i = self._info if self._info is not None else self._observe()[1]  # (info=False keeps none)
         human = HUMAN_ACTIONS[i["human_action"]]
         last = ROBOT_TASK_ACTIONS[self._sim.last_robot_action].name
         if self.render_mode == "rgb_array":
@@ -174,7 +183,8 @@ class PaceAssemblyEnv(gym.Env):
                 f"waits: {waits}  cost {i['cost']:.2f}\n")
 
     # -- helpers -------------------------------------------------------------------------------------
-    def _observe(self) -> tuple[np.ndarray, StepInfo]:
+    def _observation(self) -> tuple[np.ndarray, int, float, float | None, float, float]:
+        """``(obs, human action index, elapsed, its end or None, phase, true phase)`` at the current decision."""
         sim, episode = cast(Collaboration, self._sim), cast(EpisodeDurations, self.episode)  # set by reset()
         j, elapsed, end = sim.human_state()
         if _IS_JOINT[j]:
@@ -183,7 +193,12 @@ class PaceAssemblyEnv(gym.Env):
             duration = episode.human[j]
             phase_true = min(1.0, elapsed / duration)
             phase = self._phase(HUMAN_ACTIONS[j].name, elapsed, duration) if self.use_phase else 0.0
-        obs = encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase)
+        return encode_observation(sim.last_robot_action, j, elapsed, phase, self.use_phase), j, elapsed, end, \
+            phase, phase_true
+
+    def _observe(self) -> tuple[np.ndarray, StepInfo]:
+        obs, j, elapsed, end, phase, phase_true = self._observation()
+        sim = cast(Collaboration, self._sim)
         info: StepInfo = {"waits": sim.waits(), "time": sim.t, "human_action": j, "human_action_end": end,
                           "elapsed": elapsed, "phase": phase, "phase_true": phase_true,
                           "decision_count": sim.decision_count, "joint_action": min(sim.l, _LAST_JOINT),

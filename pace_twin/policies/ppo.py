@@ -203,22 +203,14 @@ def training_env(**env_kwargs):
     """``PaceAssembly-v0`` as PPO sees it: same observations, rewards and episodes, empty ``info``.
 
     Learning needs no ``info``, and SB3's DummyVecEnv deep-copies every step's ``info``, which costs
-    more than the step itself; dropping it keeps training close to the cost of a no-op environment.
+    more than the step itself: the environment is made with ``info=False`` (it builds none). It is made
+    directly rather than by ``gym.make``, whose wrappers would repeat what it does itself (it refuses a
+    step before ``reset`` and truncates after ``max_decisions``, the registered ``max_episode_steps``),
+    which keeps training close to the cost of a no-op environment.
     """
-    import gymnasium as gym
+    from pace_twin.envs.assembly import PaceAssemblyEnv
 
-    import pace_twin.envs  # noqa: F401  (registers the environments)
-
-    class WithoutInfo(gym.Wrapper):
-        def reset(self, **kwargs):
-            obs, _ = self.env.reset(**kwargs)
-            return obs, {}
-
-        def step(self, action):
-            obs, reward, terminated, truncated, _ = self.env.step(action)
-            return obs, reward, terminated, truncated, {}
-
-    return WithoutInfo(gym.make("pace_twin/PaceAssembly-v0", disable_env_checker=True, **env_kwargs))
+    return PaceAssemblyEnv(info=False, **env_kwargs)
 
 
 def duration_model_provenance() -> dict:
