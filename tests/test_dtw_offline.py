@@ -132,6 +132,16 @@ def test_offline_bad_inputs():
     bad[3, 1] = np.nan
     with pytest.raises(ValueError, match="x: expected finite"):
         soft_dtw(bad, y, 1.0)
+    # one reduction checks NaN, inf and magnitude; each still gets its own message, for x and y alike
+    for value, message in ((np.inf, "expected finite values"), (-np.inf, "expected finite values"),
+                           (np.nan, "expected finite values"), (-2e100, r"expected \|values\| <= 1e\+100 .* row 3 is")):
+        bad = x.copy()
+        bad[3, 1] = value
+        for fn in (soft_dtw, soft_dtw_alignment):
+            with pytest.raises(ValueError, match=f"^x: {message}"):
+                fn(bad, y, 0.5)
+            with pytest.raises(ValueError, match=f"^y: {message}"):
+                fn(x, bad[:, ::-1].copy(), 0.5)
     with pytest.raises(ValueError, match="y: expected at least 1 samples"):
         soft_dtw_alignment(x, np.empty((0, 3)), 1.0)
     with pytest.raises(ValueError, match="E"):

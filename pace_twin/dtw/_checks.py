@@ -33,9 +33,11 @@ def as_series(x: ArrayLike, name: str, *, min_length: int = 1, dim: int | None =
         raise ValueError(f"{name}: expected at least 1 dimension, got shape {a.shape}")
     if dim is not None and a.shape[1] != dim:
         raise ValueError(f"{name}: expected dimension d = {dim} (as the reference), got {a.shape[1]}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"{name}: expected finite values, found NaN or inf")
-    if a.size and np.abs(a).max() > MAX_ABS:
+    # one reduction checks both: the largest |value| is NaN if any value is NaN, and > MAX_ABS if any is
+    # infinite or too large (the offline soft-DTW's inputs are checked on every call)
+    if a.size and not np.abs(a).max() <= MAX_ABS:
+        if not np.isfinite(a).all():
+            raise ValueError(f"{name}: expected finite values, found NaN or inf")
         i = int(np.argmax(np.abs(a).max(axis=1) > MAX_ABS))
         raise ValueError(f"{name}: expected |values| <= {MAX_ABS:g} (larger ones would overflow the distances), "
                          f"row {i} is {a[i].tolist()}")
