@@ -14,7 +14,7 @@ alternated in each round and the best of ``--repeat`` rounds kept. Kinds:
 - ``phase, cold cache``: ``--estimator`` (default os-dtw-wp) with an empty ``$PACE_TWIN_CACHE``: every phase
   stream an episode needs is computed (and stored).
 - ``phase, warm cache``: the same command again in a new process, the folder now filled by the cold run.
-  Target (issue 18): warm / no-phase <= 1.3.
+  Target (issue 18): warm / no-phase <= 1.3, and warm / no-op env <= 1.3 (the stricter yardstick).
 - ``no-op env``: for context, the same ``train`` with ``benchmarks/env_speed.NoOpEnv`` (same spaces, constant
   observation, 7-decision episodes) in place of ``PaceAssembly-v0``: PPO, torch and the process alone.
 - ``phase, cold cache and cold numba`` (``--cold-numba``): also an empty ``$NUMBA_CACHE_DIR``, as on the
@@ -130,9 +130,11 @@ def main() -> None:
         r = best[kind]
         lines.append(f"| {kind} | {r['wall_s']:.2f} | {r['cpu_s']:.2f} | {r['learn_s']:.1f} | "
                      f"{r['wall_s'] / base['wall_s']:.2f}x | {r['cpu_s'] / base['cpu_s']:.2f}x |")
-    warm = best["phase, warm cache"]
+    warm, noop = best["phase, warm cache"], best["no-op env"]
     lines += ["", f"Target: a fresh train with the cache warm <= 1.3x the no-phase environment: CPU "
-                  f"{warm['cpu_s'] / base['cpu_s']:.2f}x, wall {warm['wall_s'] / base['wall_s']:.2f}x."]
+                  f"{warm['cpu_s'] / base['cpu_s']:.2f}x, wall {warm['wall_s'] / base['wall_s']:.2f}x; "
+                  f"against the no-op env (`NoOpEnv`): CPU {warm['cpu_s'] / noop['cpu_s']:.2f}x, "
+                  f"wall {warm['wall_s'] / noop['wall_s']:.2f}x."]
     print("\n".join(lines))
     if args.out is not None:
         args.out.write_text(json.dumps({"timesteps": args.timesteps, "seed": args.seed, "estimator": args.estimator,

@@ -34,7 +34,7 @@ from pace_twin.tasks.cube_sorting import ROBOT_TASK_ACTIONS
 from pace_twin.tasks.durations import DurationModel
 from pace_twin.tasks.observation import decision, encode_observation
 from pace_twin.tasks.records import StepInfo
-from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, draw_episode
+from pace_twin.tasks.timeline import Collaboration, EpisodeDurations, _draw_episode
 
 __all__ = ["PaceAssemblyEnv", "default_durations", "DEFAULT_ESTIMATOR"]
 
@@ -120,7 +120,8 @@ class PaceAssemblyEnv(gym.Env):
     # -- gymnasium API -------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        draw = draw_episode(self.np_random, self.durations, self.n_demos, n_robot_moves=self.max_decisions + 1)
+        # draw_episode's draws; n_demos was checked at construction
+        draw = _draw_episode(self.np_random, self.durations, self.n_demos, n_robot_moves=self.max_decisions + 1)
         episode_seed, self.demonstrations, self.episode = draw
         self._sim = Collaboration(self.episode, lam=self.lam, max_decisions=self.max_decisions)
         self._cost = 0.0

@@ -10,6 +10,8 @@ from typing import TYPE_CHECKING, Any, Sequence, cast
 
 import numpy as np
 
+from pace_twin.estimators import phase_cache
+from pace_twin.estimators.base import _real
 from pace_twin.estimators.completion import HybridPredictor, completion_mae, t_bar
 from pace_twin.estimators.metrics import QUARTILES, nanmean, phase_mse
 from pace_twin.estimators.parameters import truth_params
@@ -43,16 +45,13 @@ def estimate_phases(estimator: Any, streams: Sequence[np.ndarray], *, names: Seq
         EstimatorError: an output is not a phase; the message names the estimator (``label``), the
             trajectory (``names[k]``, default "stream k") and the step.
     """
-    from pace_twin.estimators.base import _real
-    from pace_twin.estimators.phase_cache import cached_phases, estimator_fingerprint, store_phases
-
     many = getattr(estimator, "update_many", None)
     label = label or getattr(estimator, "name", None) or type(estimator).__name__
 
     def where(k: int) -> str:
         return f"estimator {label!r} on trajectory {names[k] if names is not None else f'stream {k}'}"
 
-    fingerprint = estimator_fingerprint(estimator)
+    fingerprint = phase_cache.estimator_fingerprint(estimator)
     streams = list(streams)
     out: list[np.ndarray | None] = [None] * len(streams)
     all_real = fingerprint is not None
@@ -63,7 +62,7 @@ def estimate_phases(estimator: Any, streams: Sequence[np.ndarray], *, names: Seq
             except (TypeError, ValueError):
                 all_real = False  # not real numbers: update_many below gives the estimator's own error
                 continue
-            out[k] = cached_phases(fingerprint, s)
+            out[k] = phase_cache.cached_phases(fingerprint, s)
     todo = [k for k, phases in enumerate(out) if phases is None]
     batch = getattr(estimator, "_batch_phases", None) if all_real else None  # built-ins, real streams
     if callable(batch) and len(todo) >= 2:
@@ -74,7 +73,7 @@ def estimate_phases(estimator: Any, streams: Sequence[np.ndarray], *, names: Seq
         if computed is not None and fingerprint is not None:  # (a batch runs only with a fingerprint)
             for k, phases in zip(todo, computed):
                 out[k] = checked = check_phases(np.asarray(phases, dtype=np.float64), len(streams[k]), where(k))
-                store_phases(fingerprint, streams[k], checked)
+                phase_cache.store_phases(fingerprint, streams[k], checked)
             todo = []
     for k in todo:
         s = streams[k]
@@ -90,7 +89,7 @@ def estimate_phases(estimator: Any, streams: Sequence[np.ndarray], *, names: Seq
             raise EstimatorError(f"{where(k)}: returned something that is not a phase ({exc})") from exc
         out[k] = checked = check_phases(phases, len(s), where(k))
         if fingerprint is not None:
-            store_phases(fingerprint, s, checked)
+            phase_cache.store_phases(fingerprint, s, checked)
     return cast("list[np.ndarray]", out)  # every entry is filled by now
 
 

@@ -123,7 +123,7 @@ def _cacheable(estimator: object) -> bool:
 def _update_array(h: Any, a: np.ndarray) -> None:
     a = np.ascontiguousarray(a, dtype=np.float64)
     h.update(repr(a.shape).encode())
-    h.update(a.tobytes())
+    h.update(a)  # (its C-ordered bytes, as a.tobytes(), without the copy)
 
 
 def _attributes(estimator: Any) -> tuple[Any, ...]:

@@ -259,6 +259,13 @@ def draw_episode(seed: int | np.random.Generator, model: DurationModel, n_demos:
         n = n_demos[action]
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"draw_episode: n_demos[{action!r}] must be an integer >= 1, got {n!r}")
+    return _draw_episode(np_random, model, n_demos, n_robot_moves)
+
+
+def _draw_episode(np_random: np.random.Generator, model: DurationModel, n_demos: Mapping[str, int],
+                  n_robot_moves: int) -> EpisodeDraw:
+    """:func:`draw_episode` from a generator and a checked ``n_demos`` (the POMDP checks it once, at
+    construction, not at every reset)."""
     episode_seed = int(np_random.integers(0, 2**63 - 1))
     rng = np.random.default_rng(episode_seed)
     # a fixed number of draws first (the demonstrations), then the durations (their count last)
