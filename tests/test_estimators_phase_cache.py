@@ -417,8 +417,49 @@ def test_pack_keys_are_the_whole_digests():
     rng = np.random.default_rng(0)
     entries = {bytes(15) + b"\0": rng.random(3), b"\x07" + bytes(15): rng.random(5), bytes(range(16)): np.empty(0)}
     name = "f" * 32 + "/" + phase_cache.PACK_NAME
-    index, payload = phase_cache._parse_pack(phase_cache._pack_bytes(name, entries), name)
-    assert set(index) == set(entries)
+    recipes = {bytes(16): bytes(15) + b"\0", b"\1" * 16: b"\2" * 16}  # the second names no entry: dropped
+    index, kept, payload = phase_cache._parse_pack(phase_cache._pack_bytes(name, entries, recipes), name)
+    assert set(index) == set(entries) and kept == {bytes(16): bytes(15) + b"\0"}
     for digest, phases in entries.items():
         offset, length = index[digest]
         np.testing.assert_array_equal(payload[offset:offset + length], phases)
+
+
+def test_the_environments_recipes_serve_their_streams_and_follow_the_data(tmp_path, monkeypatch):
+    """PaceAssembly-v0's streams are also recorded under their recipe (demonstration, length, stretching
+    code): a new process finds them without stretching; a changed demonstration, length or stretching code
+    is another recipe; a recipe is only as good as its entry (a damaged pack serves neither)."""
+    from pace_twin.data import builtin_dataset
+    from pace_twin.envs import _phase
+    from pace_twin.envs._phase import PhaseStreams
+
+    ds, action = builtin_dataset(), "rail_placing"
+    demo = ds.split(action, "test")[1]
+    n = len(demo) + 17
+    want = PhaseStreams(ds, "test", "os-dtw-eu").stream(action, 1, n)
+    np.testing.assert_array_equal(want, estimate_phases(PhaseStreams(ds, "test", "os-dtw-eu")._estimators[action],
+                                                        [_phase.stretch(demo.positions, n)])[0])
+    phase_cache.flush()
+    _new_process(monkeypatch)
+    with monkeypatch.context() as m:
+        _forbid_computing(m)
+        m.setattr(_phase, "stretch", lambda *a: pytest.fail("stretched despite a recipe hit"))
+        np.testing.assert_array_equal(PhaseStreams(ds, "test", "os-dtw-eu").stream(action, 1, n), want)
+        est = PhaseStreams(ds, "test", "os-dtw-eu")._estimators[action]
+        fp = phase_cache.estimator_fingerprint(est)
+        recipe = phase_cache.recipe_digest(phase_cache.recipe_digest("stretch", _phase._stretch_code(), demo.positions), n)
+        assert phase_cache.cached_recipe(fp, recipe) is not None
+        moved = demo.positions.copy()
+        moved[4, 2] += 1e-12
+        for other in (phase_cache.recipe_digest(phase_cache.recipe_digest("stretch", _phase._stretch_code(), moved), n),
+                      phase_cache.recipe_digest(phase_cache.recipe_digest("stretch", _phase._stretch_code(),
+                                                                          demo.positions), n + 1),
+                      phase_cache.recipe_digest(phase_cache.recipe_digest("stretch", "other code", demo.positions), n)):
+            assert phase_cache.cached_recipe(fp, other) is None
+    pack = next(p for p in _packs(tmp_path) if p.parent.name == fp)
+    pack.write_bytes(_flip_last_payload_byte(pack.read_bytes()))
+    _new_process(monkeypatch)
+    assert phase_cache.cached_recipe(fp, recipe) is None
+    np.testing.assert_array_equal(PhaseStreams(ds, "test", "os-dtw-eu").stream(action, 1, n), want)  # recomputed
+    with pytest.raises(TypeError, match="recipe_digest"):
+        phase_cache.recipe_digest(1.5)

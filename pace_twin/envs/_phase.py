@@ -9,12 +9,21 @@ reused by every environment with the same estimator (:func:`shared_streams`). Th
 online over the stream (``start()`` then ``update_many``); because it is causal, the phase after the
 first ``i`` samples is the ``i``-th entry of the whole stream's output, exactly what feeding the samples
 decision by decision gives (a test checks it).
+
+On disk the phases are the estimator's entries in the phase-stream cache
+(:mod:`pace_twin.estimators.phase_cache`), keyed by the stretched stream like every other caller's; each
+is also recorded under its recipe (the demonstration's samples, ``n`` and the source of
+:mod:`pace_twin.data.trajectory`, which stretches), so a new process finds a stream's phases without
+stretching the demonstration and hashing the result first.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import json
 from collections import OrderedDict
+from pathlib import Path
 
 import numpy as np
 
@@ -37,6 +46,7 @@ class PhaseStreams:
 
     def __init__(self, dataset, split: str, estimator: str, estimator_params: dict | None = None,
                  max_cached: int = 50_000):
+        from pace_twin.estimators import phase_cache
         from pace_twin.estimators.preparation import prepared
 
         self.split = split
@@ -45,12 +55,14 @@ class PhaseStreams:
         self.demos: dict[str, list[np.ndarray]] = {}
         self.dt: dict[str, float] = {}
         self._estimators = {}
+        self._recipes: dict[str, list[bytes]] = {}
         for action in HUMAN_ONLY_ACTIONS:
             demos = dataset.split(action, split)
             if not demos:
                 raise ValueError(f"split {split!r}: no demonstrations of action {action!r}")
             self._estimators[action] = prepared(estimator, dataset, action, self.estimator_params)
             self.demos[action] = [t.positions for t in demos]
+            self._recipes[action] = [phase_cache.recipe_digest("stretch", _stretch_code(), p) for p in self.demos[action]]
             self.dt[action] = float(dataset.reference(action).dt)
         self._cache: OrderedDict[tuple[str, int, int], np.ndarray] = OrderedDict()
         self.max_cached = int(max_cached)
@@ -62,11 +74,17 @@ class PhaseStreams:
         if cached is not None:
             self._cache.move_to_end(key)
             return cached
-        from pace_twin.estimators import estimate_phases  # start(), then update_many, or update for plug-ins without it
+        from pace_twin.estimators import estimate_phases, phase_cache  # start(), then update_many, or update for plug-ins
 
         est = self._estimators[action]
-        phases = estimate_phases(est, [stretch(self.demos[action][demo], n)],
-                                 names=[f"{action} demonstration {demo} (stretched to {n} samples)"])[0]
+        fingerprint = phase_cache.estimator_fingerprint(est)  # None: a plug-in, never cached
+        recipe = phase_cache.recipe_digest(self._recipes[action][demo], int(n)) if fingerprint is not None else None
+        phases = phase_cache.cached_recipe(fingerprint, recipe) if recipe is not None else None
+        if phases is None:
+            samples = stretch(self.demos[action][demo], n)
+            phases = estimate_phases(est, [samples], names=[f"{action} demonstration {demo} (stretched to {n} samples)"])[0]
+            if recipe is not None:
+                phase_cache.store_recipe(fingerprint, recipe, samples)
         phases.setflags(write=False)
         self._cache[key] = phases
         if len(self._cache) > self.max_cached:
@@ -91,3 +109,11 @@ def shared_streams(dataset, split: str, estimator: str, estimator_params: dict |
     else:
         _SHARED.move_to_end(key)
     return streams
+
+
+@functools.lru_cache(maxsize=1)
+def _stretch_code() -> str:
+    """Digest of the module that stretches demonstrations (a change of it is a new recipe)."""
+    import pace_twin.data.trajectory as trajectory
+
+    return hashlib.sha256(Path(trajectory.__file__).read_bytes()).hexdigest()[:16]

@@ -19,10 +19,13 @@ estimators are never cached (their code cannot be fingerprinted).
 Layout: one folder per fingerprint, ``<folder>/<fingerprint>/``, holding
 
 - one pack, ``streams.pack``, with every stream of that fingerprint a process has packed: an 8-byte magic
-  (``PTPACK01``), a 16-byte checksum (BLAKE2b of the pack's name ``<fingerprint>/streams.pack`` and the
-  body), then the body: the entry count, per entry its stream digest and length, then all the float64
-  phases. A process reads it once, on its first look-up under that fingerprint (one file read and one
-  checksum, not one per stream), and serves every look-up it holds from memory;
+  (``PTPACK02``), a 16-byte checksum (BLAKE2b of the pack's name ``<fingerprint>/streams.pack`` and the
+  body), then the body: the entry count, per entry its stream digest and length, the recipe count, per
+  recipe its digest and its stream's digest, then all the float64 phases. A process reads it once, on its
+  first look-up under that fingerprint (one file read and one checksum, not one per stream), and serves
+  every look-up it holds from memory. The recipes (:func:`recipe_digest`: what a caller that makes its
+  streams, such as ``PaceAssembly-v0`` stretching a demonstration, knows before making one) let such a
+  caller find the phases without making the stream;
 - loose entries, ``<stream digest>.f64``, one per stream computed since the last packing: an 8-byte magic,
   a 16-byte checksum (BLAKE2b of the entry's name ``<fingerprint>/<stream digest>`` and the payload) and
   the float64 phases.
@@ -58,7 +61,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["cache_dir", "estimator_fingerprint", "cached_phases", "store_phases", "flush"]
+__all__ = ["cache_dir", "estimator_fingerprint", "cached_phases", "store_phases", "recipe_digest", "cached_recipe",
+           "store_recipe", "flush"]
 
 #: Environment variable naming the cache folder (``off`` / ``0`` / empty: no cache).
 CACHE_ENV = "PACE_TWIN_CACHE"
@@ -66,7 +70,7 @@ _DISABLED = ("", "0", "off", "none", "false")
 #: First bytes of every loose entry (the format's version: a new format is a new magic, old entries are misses).
 MAGIC = b"PTPHASE1"
 #: First bytes of every pack.
-PACK_MAGIC = b"PTPACK01"
+PACK_MAGIC = b"PTPACK02"
 #: The pack's file name inside a fingerprint's folder.
 PACK_NAME = "streams.pack"
 _CHECKSUM = 16
@@ -74,6 +78,8 @@ _HEADER = len(MAGIC) + _CHECKSUM
 _DIGEST = 16
 #: One index record of a pack: the stream digest and the number of phases.
 _INDEX = np.dtype([("digest", f"V{_DIGEST}"), ("length", "<u8")])  # (V, not S: S drops trailing zero bytes)
+#: One recipe record of a pack: the recipe digest and the digest of the stream it makes.
+_RECIPES = np.dtype([("recipe", f"V{_DIGEST}"), ("digest", f"V{_DIGEST}")])
 #: Attributes of an estimator that its phases depend on besides ``params`` (read if present).
 _COMPUTATION_ATTRS = ("gamma", "window", "metric", "k", "temperature", "_metric")
 
@@ -220,11 +226,13 @@ class _Pack:
         self.payload = np.empty(0)
         self.signature: tuple[int, int, int] | None = None
         self.pending: dict[bytes, np.ndarray] = {}
+        self.recipes: dict[bytes, bytes] = {}
+        self.pending_recipes: dict[bytes, bytes] = {}
         self.reload()
 
     def reload(self) -> None:
         """Read the pack from disk; a missing, unreadable or damaged one holds nothing."""
-        self.entries, self.payload, self.signature = {}, np.empty(0), None
+        self.entries, self.payload, self.signature, self.recipes = {}, np.empty(0), None, {}
         try:
             with open(self.path, "rb") as f:
                 stat = os.fstat(f.fileno())
@@ -233,7 +241,7 @@ class _Pack:
             return
         parsed = _parse_pack(raw, f"{self.fingerprint}/{PACK_NAME}")
         if parsed is not None:
-            self.entries, self.payload = parsed
+            self.entries, self.recipes, self.payload = parsed
             self.signature = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
 
     def changed(self) -> bool:
@@ -252,35 +260,49 @@ class _Pack:
         return self.payload[offset:offset + length].copy()
 
 
-def _parse_pack(raw: bytes, name: str) -> tuple[dict[bytes, tuple[int, int]], np.ndarray] | None:
-    """A pack's index and phases, or None when it is damaged in any way (magic, checksum, sizes, values)."""
+def _parse_pack(raw: bytes, name: str
+                ) -> tuple[dict[bytes, tuple[int, int]], dict[bytes, bytes], np.ndarray] | None:
+    """A pack's index, recipes and phases, or None when it is damaged in any way (magic, checksum, sizes,
+    values)."""
     head = len(PACK_MAGIC) + _CHECKSUM
-    if len(raw) < head + 8 or raw[:len(PACK_MAGIC)] != PACK_MAGIC:
+    if len(raw) < head + 16 or raw[:len(PACK_MAGIC)] != PACK_MAGIC:
         return None
     body = memoryview(raw)[head:]
     if raw[len(PACK_MAGIC):head] != _checksum(name, body):
         return None
     count = int.from_bytes(body[:8], "little")
     index_end = 8 + count * _INDEX.itemsize
-    if index_end > len(body) or (len(body) - index_end) % 8:
+    if index_end + 8 > len(body):
+        return None
+    n_recipes = int.from_bytes(body[index_end:index_end + 8], "little")
+    recipes_end = index_end + 8 + n_recipes * _RECIPES.itemsize
+    if recipes_end > len(body) or (len(body) - recipes_end) % 8:
         return None
     index = np.frombuffer(body, dtype=_INDEX, count=count, offset=8)
+    recipes = np.frombuffer(body, dtype=_RECIPES, count=n_recipes, offset=index_end + 8)
     lengths = index["length"].astype(np.int64)
-    payload = np.frombuffer(body, dtype=np.float64, offset=index_end)
+    payload = np.frombuffer(body, dtype=np.float64, offset=recipes_end)
     if int(lengths.sum()) != payload.size or (payload.size and not (payload.min() >= 0.0 and payload.max() <= 1.0)):
         return None  # (a NaN fails both comparisons)
     offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).tolist() if count else []
-    return dict(zip(index["digest"].tolist(), zip(offsets, lengths.tolist()))), payload
+    entries = dict(zip(index["digest"].tolist(), zip(offsets, lengths.tolist())))
+    return entries, dict(zip(recipes["recipe"].tolist(), recipes["digest"].tolist())), payload
 
 
-def _pack_bytes(name: str, entries: dict[bytes, np.ndarray]) -> bytes:
-    """The pack file holding ``entries`` (stream digest -> phases), in digest order."""
+def _pack_bytes(name: str, entries: dict[bytes, np.ndarray], recipes: dict[bytes, bytes] | None = None) -> bytes:
+    """The pack file holding ``entries`` (stream digest -> phases), in digest order, and those of the
+    ``recipes`` (recipe digest -> stream digest) whose stream it holds."""
     digests = sorted(entries)
     index = np.empty(len(digests), dtype=_INDEX)
     index["digest"] = digests
     index["length"] = [len(entries[d]) for d in digests]
+    kept = sorted((r, d) for r, d in (recipes or {}).items() if d in entries)
+    table = np.empty(len(kept), dtype=_RECIPES)
+    table["recipe"] = [r for r, _ in kept]
+    table["digest"] = [d for _, d in kept]
     payload = np.concatenate([np.empty(0), *(entries[d] for d in digests)]).astype(np.float64).tobytes()
-    body = len(digests).to_bytes(8, "little") + index.tobytes() + payload
+    body = len(digests).to_bytes(8, "little") + index.tobytes() + len(kept).to_bytes(8, "little") + \
+        table.tobytes() + payload
     return PACK_MAGIC + _checksum(name, body) + body
 
 
@@ -340,6 +362,49 @@ def cached_phases(fingerprint: str, stream: np.ndarray) -> np.ndarray | None:
     return phases
 
 
+def recipe_digest(*parts: str | int | bytes | np.ndarray) -> bytes:
+    """16 bytes naming how a stream is made: BLAKE2b of ``parts`` (strings, integers, bytes such as another
+    recipe digest, arrays by shape and samples). The caller names everything the stream depends on, the
+    code that makes it included."""
+    h = hashlib.blake2b(b"recipe|", digest_size=_DIGEST)
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            h.update(b"array:")
+            _update_array(h, part)
+        elif isinstance(part, bytes):
+            h.update(b"bytes:%d:" % len(part) + part)
+        elif isinstance(part, (str, int)) and not isinstance(part, bool):
+            h.update(f"{type(part).__name__}:{len(str(part))}:{part}|".encode())
+        else:
+            raise TypeError(f"recipe_digest: expected str, int, bytes or an array, got {type(part).__name__}")
+    return h.digest()
+
+
+def cached_recipe(fingerprint: str, recipe: bytes) -> np.ndarray | None:
+    """The stored phases of the stream that ``recipe`` (:func:`recipe_digest`) makes, from the fingerprint's
+    pack, or None (then make the stream, look it up or compute it, and :func:`store_recipe`)."""
+    folder = _folder()
+    if folder is None:
+        return None
+    pack = _pack(folder, fingerprint)
+    digest = pack.recipes.get(recipe)
+    if digest is None and pack.changed():
+        pack.reload()
+        digest = pack.recipes.get(recipe)
+    hit = None if digest is None else pack.entries.get(digest)
+    if hit is None:
+        return None
+    offset, length = hit
+    return pack.payload[offset:offset + length].copy()
+
+
+def store_recipe(fingerprint: str, recipe: bytes, stream: np.ndarray) -> None:
+    """Record that ``recipe`` makes ``stream`` (whose phases are stored): kept in the pack at exit."""
+    folder = _folder()
+    if folder is not None:
+        _pack(folder, fingerprint).pending_recipes[recipe] = _stream_digest(stream)
+
+
 def store_phases(fingerprint: str, stream: np.ndarray, phases: np.ndarray) -> None:
     """Store the phases (m,) of ``stream`` (m, d) as a loose entry, atomically (staged beside the entry,
     then renamed), and keep them for this process's packing at exit. A folder that cannot be written is
@@ -381,7 +446,7 @@ def flush() -> None:
     from pace_twin.files import atomic_write_bytes
 
     for pack in list(_PACKS.values()):
-        if not pack.pending:
+        if not pack.pending and pack.pending_recipes.keys() <= pack.recipes.keys():
             continue
         where = f"{pack.folder}/{pack.fingerprint}"
         try:
@@ -401,8 +466,9 @@ def flush() -> None:
         pack.reload()  # after the listing: a packer that deleted loose entries wrote them into this pack first
         for digest, (offset, length) in pack.entries.items():
             merged.setdefault(digest, pack.payload[offset:offset + length])
+        recipes = {**pack.recipes, **pack.pending_recipes}
         try:
-            atomic_write_bytes(pack.path, _pack_bytes(f"{pack.fingerprint}/{PACK_NAME}", merged))
+            atomic_write_bytes(pack.path, _pack_bytes(f"{pack.fingerprint}/{PACK_NAME}", merged, recipes))
         except (OSError, ConfigurationError):
             continue
         for n in names:
@@ -411,7 +477,7 @@ def flush() -> None:
                     os.unlink(f"{where}/{n}")
                 except OSError:
                     pass
-        pack.pending = {}
+        pack.pending, pack.pending_recipes = {}, {}
         pack.reload()
 
 
