@@ -74,16 +74,17 @@ class PhaseStreams:
         if cached is not None:
             self._cache.move_to_end(key)
             return cached
-        from pace_twin.estimators import estimate_phases, phase_cache  # start(), then update_many, or update for plug-ins
+        # estimate_phases: start(), then update_many, or update for plug-ins without it
+        from pace_twin.estimators import estimate_phases, phase_cache
 
         est = self._estimators[action]
         fingerprint = phase_cache.estimator_fingerprint(est)  # None: a plug-in, never cached
         recipe = phase_cache.recipe_digest(self._recipes[action][demo], int(n)) if fingerprint is not None else None
-        phases = phase_cache.cached_recipe(fingerprint, recipe) if recipe is not None else None
+        phases = phase_cache.cached_recipe(fingerprint, recipe) if fingerprint is not None and recipe else None
         if phases is None:
             samples = stretch(self.demos[action][demo], n)
             phases = estimate_phases(est, [samples], names=[f"{action} demonstration {demo} (stretched to {n} samples)"])[0]
-            if recipe is not None:
+            if fingerprint is not None and recipe is not None:
                 phase_cache.store_recipe(fingerprint, recipe, samples)
         phases.setflags(write=False)
         self._cache[key] = phases

@@ -204,7 +204,7 @@ def _folder() -> str | None:
         return found
 
 
-def _checksum(name: str, payload: bytes) -> bytes:
+def _checksum(name: str, payload: bytes | memoryview) -> bytes:
     """BLAKE2b of the file's name (fingerprint and stream digest, or the pack's) and its payload: a file
     copied under another name, or with any byte changed, fails it."""
     h = hashlib.blake2b(f"{name}|".encode(), digest_size=_CHECKSUM)
