@@ -62,12 +62,14 @@ def test_sliding_windowed_pearson_after_1e5_streamed_steps():
     np.testing.assert_allclose(est.distance_row, distance_row(hist, ref, WindowedPearson(w)), atol=1e-9)
 
 
-@pytest.mark.parametrize("w", [2, 3, 5, 20])
+@pytest.mark.parametrize("w", [2, 3, 4, 5, 20])
 def test_every_diagonal_restarts_exactly_within_w_steps(w):
     """A perturbation of every sliding co-moment is gone, bit for bit, w steps later and not before (n >= 2 w):
     each diagonal of the window grid is recomputed exactly (or restarts from 0 at column 0) at least once
-    every w steps, so no rounding outlives w - 1 slide steps, however long the stream. Every residue of the
-    step at which the perturbation lands; references shorter than the window and longer."""
+    every w steps, so no rounding outlives w - 1 slide steps, however long the stream. Windows of at most
+    ``WP_DIRECT_MAX`` samples slide nothing: gone the next step. Every residue of the step at which the
+    perturbation lands; references shorter than the window and longer."""
+    life = 1 if w <= _kernels.WP_DIRECT_MAX else w
     rng = np.random.default_rng(w)
     for n in (7, 37, 60):
         ref = np.cumsum(rng.normal(scale=0.05, size=(n, 3)), axis=0)
@@ -76,12 +78,12 @@ def test_every_diagonal_restarts_exactly_within_w_steps(w):
         for i0 in range(w, 2 * w):
             clean, dirty = _kernels._new_state(3, n, code, w), _kernels._new_state(3, n, code, w)
             a, b = np.empty(n), np.empty(n)
-            for i in range(i0 + w + 1):
+            for i in range(i0 + life + 1):
                 _kernels.distance_step(query[i], i, pack, code, w, *clean, a)
                 _kernels.distance_step(query[i], i, pack, code, w, *dirty, b)
                 if i == i0:  # the co-moments the next step slides
                     dirty[2][i % 2] += rng.normal(size=(3, n))
-                elif i == i0 + w - 1 and n >= 2 * w:
+                elif i == i0 + life - 1 and life > 1 and n >= 2 * w:
                     assert not np.array_equal(b, a), (n, i0)
             np.testing.assert_array_equal(b, a, err_msg=f"n {n} perturbed at step {i0}")
 
@@ -118,13 +120,15 @@ def long_streams(n, m, seed):
     return ref, [walk, copy, still]
 
 
-#: max |streamed - direct| over these 20 000-sample streams (n = 400; distances lie in [0, 6]): about twice the
-#: largest measured with every diagonal restarted at least every w steps (1.7e-8, 1.7e-10, 4.5e-12, 1.1e-11,
-#: 4.0e-12, 9.9e-13 for w = 2 .. 50), below what the schedule that restarted only the diagonals j - i = 0
-#: (mod w) gave (6.2e-7, 1.7e-9, 3.1e-11, 3.9e-11, 2.0e-11, 3.3e-12; benchmarks/RESULTS.md, "WP diagonal
-#: restarts"). The rest is the slide's conditioning, not drift: a co-moment of a window whose spread shrinks
-#: a lot within w - 1 steps keeps the rounding of the larger one (one slide step at w = 2 already costs ~1e-8).
-SLIDE_BOUND = {2: 4e-8, 3: 4e-10, 5: 1e-11, 10: 2.5e-11, 20: 8e-12, 50: 2e-12}
+#: max |streamed - direct| over these 20 000-sample streams (n = 400; distances lie in [0, 6]). Windows of at
+#: most ``WP_DIRECT_MAX`` (3) samples compute every co-moment directly: 1.8e-15 measured (w = 2 .. 12), bound
+#: 1e-14, against the slide's 1.7e-8 / 1.7e-10 at w = 2 / 3 (benchmarks/RESULTS.md, "WP small windows: direct
+#: co-moments"). Larger windows slide, with every diagonal restarted at least every w steps: about twice the
+#: largest measured (2.2e-11, 4.5e-12, 1.1e-11, 4.0e-12, 9.9e-13 for w = 4, 5, 10, 20, 50), below what the
+#: schedule that restarted only the diagonals j - i = 0 (mod w) gave (3.1e-11, 3.9e-11, 2.0e-11, 3.3e-12 for
+#: w = 5 .. 50; "WP diagonal restarts"). The rest is the slide's conditioning, not drift: a co-moment of a
+#: window whose spread shrinks a lot within w - 1 steps keeps the rounding of the larger one.
+SLIDE_BOUND = {2: 1e-14, 3: 1e-14, 4: 5e-11, 5: 1e-11, 10: 2.5e-11, 20: 8e-12, 50: 2e-12}
 
 
 @pytest.mark.parametrize("w", sorted(SLIDE_BOUND))

@@ -770,6 +770,13 @@ def _two_taps(acc, rk, u0, u1, um, w0, w1, cnt):
         acc[m] = (acc[m] + w0 * (rk[u0 + u] - mb)) + w1 * (rk[u1 + u] - mb)
 
 
+#: windows up to this many samples: every co-moment and the query window's mean and sum of squares computed
+#: directly at every step (O(n w d)); the slide's rounding, amplified by a near-constant window's normaliser, is
+#: worst at small w. At w = 2 / 3 the direct step costs 1.0x / 1.1-1.2x the slide's, at w = 4 / 5 1.2-1.4x /
+#: 1.3-1.55x (benchmarks/RESULTS.md, "WP small windows: direct co-moments")
+WP_DIRECT_MAX = 3
+
+
 @jit
 def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     """Fill ``dist`` (n,) with delta(a_i, b_j) for the i-th query sample ``x`` (d,).
@@ -781,6 +788,8 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
     from an exact value at least every w steps (or starts exactly, 0 at column 0 or at step 0, fewer than w
     steps before): each distance carries at most w - 1 slide steps of rounding, whatever the stream's
     length. The query window's mean and sum of squares are recomputed exactly every w steps (i = 0 mod w).
+    Windows of at most ``WP_DIRECT_MAX`` samples slide nothing: every step computes all the co-moments
+    (``_exact_columns`` for every residue) and the query window's statistics directly, O(n w d).
     Allocates nothing (``online_update``).
     """
     d = pack.shape[1]
@@ -825,6 +834,12 @@ def distance_step(x, i, pack, metric, w, hist, qstat, comom, dist):
             qstat[1, k] = 0.0
             for j in range(n):
                 cur[k, j] = 0.0
+    elif w <= WP_DIRECT_MAX:  # small windows: every co-moment direct (see the docstring)
+        for k in range(d):
+            hist[slot, k] = x[k]
+        _exact_query_stats(hist, qstat, w)
+        for r in range(w):
+            _exact_columns(hist, qstat, pack, cur, w, slot, r, dist)
     else:
         inv_w = 1.0 / w
         for k in range(d):
