@@ -86,6 +86,14 @@ def _steps(seconds: float) -> int:
     return int(round(seconds / TIMESTEP))
 
 
+def _replayed(trajectory: Any) -> np.ndarray:
+    """(m, 3) m: the positions the hand replays of ``trajectory``: its clean positions (the motion before the
+    recording's sensor errors; the twin's sensor adds its own), or the recorded ones for data without them.
+    Every path into a replay ends at its first point: the recorded first point is off it by the recording's
+    sensor error (1-3 cm), a jump of 5-12 m/s in one physics step (measured, ``benchmarks/hand_jumps.py``)."""
+    return trajectory.positions if trajectory.clean_positions is None else trajectory.clean_positions
+
+
 def _reach(p0: Any, p1: Any, start: float, late: float = 0.0) -> list[HandPath]:
     """The hand's paths from ``p0`` to ``p1`` (3,) m starting at ``start`` s: ``late`` s still, then a
     minimum-jerk reach at ``HAND_SPEED`` on average."""
@@ -177,7 +185,7 @@ class HumanSide:
         self.j = 0
         self.state = HumanState.PENDING  # before time 0
         self.start = 0
-        hold = HoldPath(self.trajectories["rail_placing"].positions[0], 0.0, 0.0)
+        hold = HoldPath(_replayed(self.trajectories["rail_placing"])[0], 0.0, 0.0)
         self._hand_path: HandPath = hold
         self._paths: list[HandPath] = []
         self._press_at = -1
@@ -251,13 +259,13 @@ class HumanSide:
         positions (the motion before the recording's sensor errors; the sensor adds its own), or the
         recorded ones for data without them (recordings)."""
         traj = self.trajectories[action]
-        positions = traj.positions if traj.clean_positions is None else traj.clean_positions
-        path = ReplayPath(positions, traj.dt, n * TIMESTEP, TIMESTEP)
+        path = ReplayPath(_replayed(traj), traj.dt, n * TIMESTEP, TIMESTEP)
         return path, n + (len(traj.positions) - 1) * _STEPS_PER_SAMPLE, traj.meta
 
     def next_start(self, j: int) -> np.ndarray:
-        """Where the hand goes after a joint action: the start of human action ``j``'s demonstration."""
-        return self.trajectories[HUMAN_ACTIONS[j].name].positions[0]
+        """Where the hand goes after a joint action: the first point of human action ``j``'s replayed path
+        (:meth:`motion`), so that the replay starts where the hand is."""
+        return _replayed(self.trajectories[HUMAN_ACTIONS[j].name])[0]
 
     def _end_action(self, n: int) -> None:
         j = self.j
@@ -285,8 +293,8 @@ class HumanSide:
         self._robot_clear = False
         now = n * TIMESTEP
         hand = self.hand().copy()
-        if l == 0:
-            self._paths = [FollowPath(self._handle_site, now, now)]
+        if l == 0:  # it holds the far end where it took it: the grip's offset from the handle is kept
+            self._paths = [FollowPath(self._handle_site, now, now, hand - self.data.site_xpos[self._handle_site])]
         else:
             self._paths = _reach(hand, self._take_point(self._key_end(l - 1)), now)
 
