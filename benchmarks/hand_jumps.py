@@ -26,7 +26,7 @@ def hand_speeds(seed: int, policy: str = "explicit") -> dict:
 
     def recording(self, target):
         original(self, target)
-        rows.append((float(self.data.time), np.array(target, float), f"{self.state.name}/{self.stage.name}/j{self.j}"))
+        rows.append((float(self.data.time), self.hand().copy(), f"{self.state.name}/{self.stage.name}/j{self.j}"))
 
     HumanSide.move_hand = recording
     try:

@@ -108,3 +108,33 @@ def test_nothing_is_force_seated_at_the_actions_end(scene, data):
         mujoco.mj_step(scene.model, data)
     np.testing.assert_allclose(scene.pose(data, "screw_0")[:3], in_hand[:3], atol=2e-3)  # let go where it was
     np.testing.assert_allclose(scene.pose(data, "screw_1")[:3], wc.SCREW_STARTS[1], atol=2e-3)
+
+
+#: m/s: no real hand's wrist in this task moves faster. EN ISO 13855:2010 takes 2.0 m/s for an upper-limb
+#: reach (as summarised by Leuze, "Basic principles of minimum distances"); the built-in demonstrations
+#: reach at most 2.15 m/s (benchmarks/hand_jumps.py, seeds 0-4); 2.5 m/s leaves a margin over both.
+HAND_SPEED_BOUND = 2.5
+
+
+@pytest.mark.parametrize("seed", [0, 1, 3])
+def test_the_replayed_hand_never_jumps(seed, monkeypatch):
+    """Every physics step of an explicit-query episode, the mocap hand moves at most HAND_SPEED_BOUND: each
+    path (the first replay, the reach to a joint action, following the side, moving on to the next replay)
+    starts where the hand is. Before the fix the paths into a replay ended at the recorded first sample,
+    1-3 cm off the replayed one: 5-13 m/s in one step."""
+    from pace_twin.policies.twin import twin_runner
+    from pace_twin.twin.human_side import HumanSide
+    from pace_twin.twin.scene import TIMESTEP
+
+    hands = []
+    move_hand = HumanSide.move_hand
+
+    def recording(self, target):  # each move is for one physics step; in between the hand stands still
+        move_hand(self, target)
+        hands.append(self.hand().copy())
+
+    monkeypatch.setattr(HumanSide, "move_hand", recording)
+    summary = twin_runner("explicit", seed).run()
+    assert summary["joint_actions_done"] == 3  # every transition happened
+    speeds = np.linalg.norm(np.diff(np.array(hands), axis=0), axis=1) / TIMESTEP
+    assert speeds.max() <= HAND_SPEED_BOUND, f"{speeds.max():.2f} m/s at move {int(speeds.argmax())}"
