@@ -116,8 +116,8 @@ def test_nothing_is_force_seated_at_the_actions_end(scene, data):
 HAND_SPEED_BOUND = 2.5
 
 
-@pytest.mark.parametrize("seed", [0, 1, 3])
-def test_the_replayed_hand_never_jumps(seed, monkeypatch):
+@pytest.mark.slow  # one whole twin episode (seed 0 went 10.9 m/s before the fix; every path change is in it)
+def test_the_replayed_hand_never_jumps(monkeypatch):
     """Every physics step of an explicit-query episode, the mocap hand moves at most HAND_SPEED_BOUND: each
     path (the first replay, the reach to a joint action, following the side, moving on to the next replay)
     starts where the hand is. Before the fix the paths into a replay ended at the recorded first sample,
@@ -134,7 +134,7 @@ def test_the_replayed_hand_never_jumps(seed, monkeypatch):
         hands.append(self.hand().copy())
 
     monkeypatch.setattr(HumanSide, "move_hand", recording)
-    summary = twin_runner("explicit", seed).run()
+    summary = twin_runner("explicit", 0).run()
     assert summary["joint_actions_done"] == 3  # every transition happened
     speeds = np.linalg.norm(np.diff(np.array(hands), axis=0), axis=1) / TIMESTEP
     assert speeds.max() <= HAND_SPEED_BOUND, f"{speeds.max():.2f} m/s at move {int(speeds.argmax())}"
