@@ -6,8 +6,15 @@ from dtw_reference import accumulated_cost
 
 from pace_twin.dtw import WindowedPearson, alignment_phase, distance_matrix, soft_dtw, soft_dtw_alignment
 
-tslearn_metrics = pytest.importorskip("tslearn.metrics")
 dtw_ndim = pytest.importorskip("dtaidistance.dtw_ndim")
+
+
+@pytest.fixture(scope="module")
+def tslearn_metrics():
+    """tslearn, imported by the tests that use it (it imports torch: 1.7 s in every worker at collection)."""
+    return pytest.importorskip("tslearn.metrics")
+
+
 
 GAMMAS = [0.01, 0.1, 1.0, 10.0]
 
@@ -19,14 +26,14 @@ def _pair(seed, m=23, n=31, d=3):
 
 @pytest.mark.parametrize("gamma", GAMMAS)
 @pytest.mark.parametrize("seed", [0, 1])
-def test_soft_dtw_matches_tslearn(gamma, seed):
+def test_soft_dtw_matches_tslearn(gamma, seed, tslearn_metrics):
     x, y = _pair(seed)
     assert soft_dtw(x, y, gamma) == pytest.approx(tslearn_metrics.soft_dtw(x, y, gamma=gamma), rel=1e-9)
     assert soft_dtw(y, x, gamma) == pytest.approx(tslearn_metrics.soft_dtw(y, x, gamma=gamma), rel=1e-9)
 
 
 @pytest.mark.parametrize("gamma", GAMMAS)
-def test_soft_dtw_alignment_matches_tslearn(gamma):
+def test_soft_dtw_alignment_matches_tslearn(gamma, tslearn_metrics):
     x, y = _pair(2, m=17, n=26, d=2)
     e, value = soft_dtw_alignment(x, y, gamma)
     a_ref, v_ref = tslearn_metrics.soft_dtw_alignment(x, y, gamma=gamma)
